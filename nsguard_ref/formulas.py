@@ -1,0 +1,85 @@
+"""The derivations' results as numeric functions bound to one parameter set.
+
+This is the only numeric face of the formulas: every rule calls these, the fast guard calls their
+``vector`` twins, and both are generated from the sympy source by :mod:`nsguard_ref.lower.numeric`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from nsguard_ref.derivations import symbols as S
+from nsguard_ref.lower.numeric import Lowered, lower
+from nsguard_ref.params import Params
+
+# Argument orders: scene quantities first, then parameters.
+_DSAFE_ARGS = (S.v_ego, S.v_obs, S.a_ego, S.a_obs, S.delta_brake, S.a_accel)
+_VALLOW_ARGS = (S.gap, S.v_obs, S.a_ego, S.a_obs, S.delta_brake, S.a_accel)
+_VSTOP_ARGS = (S.d, S.a_brake)
+_G_ARGS = (S.v_stop, S.v_ref, S.v_comfort, S.u_min)
+_SMAX_ARGS = (S.v_ego, S.wheelbase, S.steer_gain, S.a_lat_max, S.s_floor)
+_ALAT_ARGS = (S.v_ego, S.s, S.wheelbase, S.steer_gain)
+
+D_SAFE_RSS: Lowered = lower("rss", "d_safe_rss", _DSAFE_ARGS)
+V_ALLOW_RSS: Lowered = lower("rss", "v_allow_rss", _VALLOW_ARGS)
+V_STOP: Lowered = lower("template", "v_stop", _VSTOP_ARGS)
+G_TEMPLATE: Lowered = lower("template", "g_clipped", _G_ARGS)
+S_MAX: Lowered = lower("bicycle", "s_max", _SMAX_ARGS)
+A_LAT: Lowered = lower("bicycle", "a_lat", _ALAT_ARGS)
+
+
+class Formulas:
+    """Numeric formulas with the parameters of ``params`` filled in.
+
+    Parameters
+    ----------
+    params
+        The resolved profile. ``params.r1_distance`` selects paper Eq. 7 (``a_accel = 0``) or
+        the full RSS distance (``a_accel = rss_accel_max_mps2``); ρ is ``delta_brake_s`` in both.
+    """
+
+    def __init__(self, params: Params) -> None:
+        self.params = params
+        self.a_accel_mps2 = params.rss_accel_max_mps2 if params.r1_distance == "rss" else 0.0
+        self._r1 = (params.a_ego_mps2, params.a_obs_mps2, params.delta_brake_s, self.a_accel_mps2)
+        self._bike = (params.wheelbase_m, params.steer_gain_rad, params.a_lat_max_mps2,
+                      params.s_floor)
+
+    def d_safe_m(self, v_ego_mps: float, v_obs_mps: float) -> float:
+        r""":math:`d_\text{safe}` of paper Eq. 7 (or its RSS form), metres."""
+        return D_SAFE_RSS.scalar(v_ego_mps, v_obs_mps, *self._r1)
+
+    def v_allow_mps(self, gap_m: float, v_obs_mps: float) -> float:
+        r"""Largest ego speed with :math:`d_\text{safe} \le \text{gap}` (gap >= 0), m/s."""
+        return V_ALLOW_RSS.scalar(gap_m, v_obs_mps, *self._r1)
+
+    @staticmethod
+    def v_stop_mps(d_m: float, a_brake_mps2: float) -> float:
+        r""":math:`v_\text{stop} = \sqrt{2 a_\text{brake} \max(d, 0)}` (paper Eq. 8), m/s."""
+        return V_STOP.scalar(d_m, a_brake_mps2)
+
+    def template(self, v_stop_mps: float, v_ref_mps: float, u_min: float = -1.0) -> float:
+        r"""The normalised bound :math:`g_\bullet` of paper Eq. 8, clipped to [u_min, 1]."""
+        return G_TEMPLATE.scalar(v_stop_mps, v_ref_mps, self.params.v_comfort_mps, u_min)
+
+    def s_max(self, v_ego_mps: float) -> float:
+        r"""R5 steering cap :math:`s_\text{max}(v)` in (0, 1]; exactly 1 at v = 0."""
+        return S_MAX.scalar(v_ego_mps, *self._bike)
+
+    def a_lat_mps2(self, v_ego_mps: float, s: float) -> float:
+        """Small-angle lateral acceleration of the kinematic bicycle at command s, m/s²."""
+        return A_LAT.scalar(v_ego_mps, s, self.params.wheelbase_m, self.params.steer_gain_rad)
+
+    # Vectorised twins for the batched guard ---------------------------------------------------
+    def v_allow_vec(self, gap_m: Any, v_obs_mps: Any) -> Any:
+        return V_ALLOW_RSS.vector(gap_m, v_obs_mps, *self._r1)
+
+    def template_vec(self, v_stop_mps: Any, v_ref_mps: Any, u_min: Any = -1.0) -> Any:
+        return G_TEMPLATE.vector(v_stop_mps, v_ref_mps, self.params.v_comfort_mps, u_min)
+
+    def s_max_vec(self, v_ego_mps: Any) -> Any:
+        return S_MAX.vector(v_ego_mps, *self._bike)
+
+    @staticmethod
+    def v_stop_vec(d_m: Any, a_brake_mps2: Any) -> Any:
+        return V_STOP.vector(d_m, a_brake_mps2)
