@@ -50,15 +50,12 @@ class RulesTable:
 
     rows: tuple[Row, ...]
     D: np.ndarray
+    rhs: tuple[tuple[tuple[tuple[str, float], ...], float], ...]
+    """Each row's right-hand side as ``((bound, coefficient), ...), constant``."""
 
     def g(self, bounds: Mapping[str, float]) -> list[float]:
         """The right-hand side vector for one step's bounds ``{"coll": ..., ...}``."""
-        out: list[float] = []
-        for row in self.rows:
-            _, rhs = lower_cvxpy.row_of(row.relation, (U, S_))
-            value = rhs.subs({BOUND_SYMBOLS[b]: bounds[b] for b in BOUND_NAMES if b in bounds})
-            out.append(float(value))
-        return out
+        return [const + sum(c * bounds[b] for b, c in terms) for terms, const in self.rhs]
 
     def cvxpy_constraints(self, x: cp.Variable, g: Mapping[str, cp.Parameter]) -> list[cp.Constraint]:
         """The rows as cvxpy constraints over ``x = [u, s]`` and one Parameter per bound."""
@@ -89,8 +86,17 @@ def load_table(path: str | None = None) -> RulesTable:
         if not isinstance(rel, sp.LessThan):
             raise ParamError(f"{where}: constraint {raw['constraint']!r} is not of the form lhs <= rhs")
         rows.append(Row(raw["rule"], raw["bound"], rel, raw.get("description", "")))
-    D, _ = lower_cvxpy.matrix([r.relation for r in rows], (U, S_))
-    return RulesTable(tuple(rows), D)
+    D, rhs_exprs = lower_cvxpy.matrix([r.relation for r in rows], (U, S_))
+    symbols = [BOUND_SYMBOLS[b] for b in BOUND_NAMES]
+    rhs = []
+    for expr in rhs_exprs:
+        coeffs, const = lower_cvxpy.affine_coefficients(expr, symbols)
+        if const.free_symbols:
+            raise ParamError(f"rules table: right-hand side {expr} uses unknown symbols")
+        rhs.append(
+            (tuple((b, c) for b, c in zip(BOUND_NAMES, coeffs, strict=True) if c != 0.0), float(const))
+        )
+    return RulesTable(tuple(rows), D, tuple(rhs))
 
 
 def is_axis_aligned(D: Sequence[Sequence[float]] | np.ndarray) -> bool:

@@ -26,6 +26,8 @@ V_STOP: Lowered = lower("template", "v_stop", _VSTOP_ARGS)
 G_TEMPLATE: Lowered = lower("template", "g_clipped", _G_ARGS)
 S_MAX: Lowered = lower("bicycle", "s_max", _SMAX_ARGS)
 A_LAT: Lowered = lower("bicycle", "a_lat", _ALAT_ARGS)
+_CAP_ARGS = (S.v_ref, S.d, S.delta_brake, S.dt, S.a_brake_max, S.a_throttle_max)
+U_CAP: Lowered = lower("sampled", "u_cap", _CAP_ARGS)
 
 
 class Formulas:
@@ -42,8 +44,7 @@ class Formulas:
         self.params = params
         self.a_accel_mps2 = params.rss_accel_max_mps2 if params.r1_distance == "rss" else 0.0
         self._r1 = (params.a_ego_mps2, params.a_obs_mps2, params.delta_brake_s, self.a_accel_mps2)
-        self._bike = (params.wheelbase_m, params.steer_gain_rad, params.a_lat_max_mps2,
-                      params.s_floor)
+        self._bike = (params.wheelbase_m, params.steer_gain_rad, params.a_lat_max_mps2, params.s_floor)
 
     def d_safe_m(self, v_ego_mps: float, v_obs_mps: float) -> float:
         r""":math:`d_\text{safe}` of paper Eq. 7 (or its RSS form), metres."""
@@ -69,6 +70,11 @@ class Formulas:
     def a_lat_mps2(self, v_ego_mps: float, s: float) -> float:
         """Small-angle lateral acceleration of the kinematic bicycle at command s, m/s²."""
         return A_LAT.scalar(v_ego_mps, s, self.params.wheelbase_m, self.params.steer_gain_rad)
+
+    def u_cap(self, v_mps: float, d_m: float) -> float:
+        """Sampled-data cap: the largest command keeping (v, d) brake-safe after one period."""
+        p = self.params
+        return U_CAP.scalar(v_mps, d_m, p.delta_brake_s, p.dt_s, p.a_brake_max_mps2, p.a_throttle_max_mps2)
 
     # Vectorised twins for the batched guard ---------------------------------------------------
     def v_allow_vec(self, gap_m: Any, v_obs_mps: Any) -> Any:

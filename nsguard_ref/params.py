@@ -97,6 +97,7 @@ class Params:
     omega_ped_m: float
     v_ped_max_mps: float
     ped_buffer_m: float
+    ped_t_reach_max_s: float
     wheelbase_m: float
     steer_gain_rad: float
     a_lat_max_mps2: float
@@ -177,8 +178,7 @@ def _check_value(info: ParamInfo, value: object, source: str) -> float | int | b
     assert info.low is not None and info.high is not None
     if not math.isfinite(num) or not info.low <= num <= info.high:
         raise ParamError(
-            f"{where} = {value!r} is outside its valid range "
-            f"[{info.low:g}, {info.high:g}] {info.unit}"
+            f"{where} = {value!r} is outside its valid range [{info.low:g}, {info.high:g}] {info.unit}"
         )
     return int(num) if info.kind == "int" else num
 
@@ -272,9 +272,11 @@ def load_params(profile: str = "paper", override: str | Path | Mapping[str, Any]
         if not isinstance(user_profiles, Mapping):
             raise ParamError(f"{source}: 'profile' must be a table of profiles")
         for pname, table in user_profiles.items():
-            _check_keys({k: v for k, v in table.items()
-                         if k not in ("inherit", "description", "provenance")},
-                        source, f"[profile.{pname}]")
+            _check_keys(
+                {k: v for k, v in table.items() if k not in ("inherit", "description", "provenance")},
+                source,
+                f"[profile.{pname}]",
+            )
             merged = dict(doc["profile"].get(pname, {}))
             merged.update(table)
             doc["profile"][pname] = merged

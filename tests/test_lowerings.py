@@ -41,19 +41,24 @@ obstacle_speeds = _edge(-30.0, 30.0, 0.0, -0.0, 1e-12, -1e-12)
 gaps = _edge(0.0, 200.0, 0.0, 1e-12)
 distances = _edge(-50.0, 200.0, 0.0, -1e-9)
 
-R1_PARAMS = st.tuples(_param("a_ego_mps2"), _param("a_obs_mps2"), _param("delta_brake_s"),
-                      _param("rss_accel_max_mps2"))
-BIKE_PARAMS = st.tuples(_param("wheelbase_m"), _param("steer_gain_rad"), _param("a_lat_max_mps2"),
-                        _param("s_floor"))
+R1_PARAMS = st.tuples(
+    _param("a_ego_mps2"), _param("a_obs_mps2"), _param("delta_brake_s"), _param("rss_accel_max_mps2")
+)
+BIKE_PARAMS = st.tuples(
+    _param("wheelbase_m"), _param("steer_gain_rad"), _param("a_lat_max_mps2"), _param("s_floor")
+)
 
 CASES: dict[str, tuple[Lowered, st.SearchStrategy[tuple[float, ...]]]] = {
-    "d_safe_rss": (FM.D_SAFE_RSS, st.tuples(speeds, obstacle_speeds).flatmap(
-        lambda a: R1_PARAMS.map(lambda p: a + p))),
-    "v_allow_rss": (FM.V_ALLOW_RSS, st.tuples(gaps, obstacle_speeds).flatmap(
-        lambda a: R1_PARAMS.map(lambda p: a + p))),
+    "d_safe_rss": (
+        FM.D_SAFE_RSS,
+        st.tuples(speeds, obstacle_speeds).flatmap(lambda a: R1_PARAMS.map(lambda p: a + p)),
+    ),
+    "v_allow_rss": (
+        FM.V_ALLOW_RSS,
+        st.tuples(gaps, obstacle_speeds).flatmap(lambda a: R1_PARAMS.map(lambda p: a + p)),
+    ),
     "v_stop": (FM.V_STOP, st.tuples(distances, _param("a_red_mps2"))),
-    "g_template": (FM.G_TEMPLATE, st.tuples(speeds, speeds, _param("v_comfort_mps"),
-                                            st.floats(-1.0, 0.0))),
+    "g_template": (FM.G_TEMPLATE, st.tuples(speeds, speeds, _param("v_comfort_mps"), st.floats(-1.0, 0.0))),
     "s_max": (FM.S_MAX, st.tuples(speeds).flatmap(lambda a: BIKE_PARAMS.map(lambda p: a + p))),
 }
 
@@ -97,8 +102,7 @@ def test_z3_lowering_uses_one_root_per_radicand_and_refuses_unknown_constructs()
 
 
 @settings(max_examples=100, deadline=None)
-@given(x=st.tuples(st.floats(-1, 1), st.floats(-1, 1)),
-       g=st.tuples(*[st.floats(-1, 1) for _ in BOUND_NAMES]))
+@given(x=st.tuples(st.floats(-1, 1), st.floats(-1, 1)), g=st.tuples(*[st.floats(-1, 1) for _ in BOUND_NAMES]))
 def test_cvxpy_constraints_and_D_are_the_same_rows(x: tuple[float, float], g: tuple[float, ...]) -> None:
     bounds = dict(zip(BOUND_NAMES, g, strict=True))
     var = cp.Variable(2)

@@ -27,53 +27,111 @@ def _build() -> Derivation:
     steps: list[Step] = []
 
     d_resp = _v * _rho + _acc * _rho**2 / 2
-    steps.append(Step("response", "During the response time the ego travels at up to a_accel "
-                      "acceleration (constant-acceleration kinematics).",
-                      sp.Symbol("d_resp"), d_resp))
+    steps.append(
+        Step(
+            "response",
+            "During the response time the ego travels at up to a_accel "
+            "acceleration (constant-acceleration kinematics).",
+            sp.Symbol("d_resp"),
+            d_resp,
+        )
+    )
     v_resp = _v + _rho * _acc
-    steps.append(Step("response_speed", "Its speed when braking begins.",
-                      sp.Symbol("v_resp"), v_resp))
+    steps.append(Step("response_speed", "Its speed when braking begins.", sp.Symbol("v_resp"), v_resp))
     # v^2 = 2 a d at constant deceleration a, solved for d.
-    stop = sp.solve(sp.Eq(sp.Symbol("w") ** 2, 2 * sp.Symbol("b", positive=True) * sp.Symbol("x")),
-                    sp.Symbol("x"))[0]
+    stop = sp.solve(
+        sp.Eq(sp.Symbol("w") ** 2, 2 * sp.Symbol("b", positive=True) * sp.Symbol("x")), sp.Symbol("x")
+    )[0]
     ego_brake = stop.subs({sp.Symbol("w"): v_resp, sp.Symbol("b", positive=True): _a})
     obs_brake = stop.subs({sp.Symbol("w"): _vo, sp.Symbol("b", positive=True): _ao})
-    steps.append(Step("ego_brake", "Ego braking distance from v_resp at a_ego, from v^2 = 2 a d.",
-                      sp.Symbol("d_brake_ego"), ego_brake))
-    steps.append(Step("obs_brake", "Distance the obstacle clears while braking at a_obs.",
-                      sp.Symbol("d_brake_obs"), obs_brake))
+    steps.append(
+        Step(
+            "ego_brake",
+            "Ego braking distance from v_resp at a_ego, from v^2 = 2 a d.",
+            sp.Symbol("d_brake_ego"),
+            ego_brake,
+        )
+    )
+    steps.append(
+        Step(
+            "obs_brake",
+            "Distance the obstacle clears while braking at a_obs.",
+            sp.Symbol("d_brake_obs"),
+            obs_brake,
+        )
+    )
 
     same = d_resp + ego_brake - obs_brake
-    steps.append(Step("same_direction", "Obstacle moving with traffic (v_obs >= 0): the ego "
-                      "must cover its own distance less what the obstacle clears.",
-                      sp.Symbol("d_safe_1"), same))
+    steps.append(
+        Step(
+            "same_direction",
+            "Obstacle moving with traffic (v_obs >= 0): the ego "
+            "must cover its own distance less what the obstacle clears.",
+            sp.Symbol("d_safe_1"),
+            same,
+        )
+    )
     closing = (d_resp + ego_brake).subs(_v, _vc)
-    steps.append(Step("approaching", "Obstacle approaching (v_obs < 0): only the closing speed "
-                      "v_closing = v_ego - v_obs counts; its motion is not credited.",
-                      sp.Symbol("d_safe_2"), closing))
+    steps.append(
+        Step(
+            "approaching",
+            "Obstacle approaching (v_obs < 0): only the closing speed "
+            "v_closing = v_ego - v_obs counts; its motion is not credited.",
+            sp.Symbol("d_safe_2"),
+            closing,
+        )
+    )
 
     rss = sp.Piecewise((same, _vo >= 0), (closing.subs(_vc, _v - _vo), True))
-    steps.append(Step("rss", "Both cases: the RSS longitudinal safe distance.",
-                      sp.Symbol("d_safe_rss"), rss))
+    steps.append(Step("rss", "Both cases: the RSS longitudinal safe distance.", sp.Symbol("d_safe_rss"), rss))
     eq7 = rss.subs(_acc, 0)
-    steps.append(Step("eq7", "With no acceleration during the delay (a_accel = 0, rho = "
-                      "delta_brake) this is paper Eq. 7.", sp.Symbol("d_safe"), eq7, paper_eq=7))
+    steps.append(
+        Step(
+            "eq7",
+            "With no acceleration during the delay (a_accel = 0, rho = delta_brake) this is paper Eq. 7.",
+            sp.Symbol("d_safe"),
+            eq7,
+            paper_eq=7,
+        )
+    )
 
     # Inversion: the largest candidate speed v with d_safe(v) <= gap.
     root_same = larger_root(same.subs(_v, _cand) - _gap, _cand)
     root_closing = larger_root(closing.subs(_vc, _cand) - _gap, _cand)
-    steps.append(Step("invert_same", "Case v_obs >= 0: solve d_safe_1(v) = gap; d_safe_1 "
-                      "increases in v >= 0, so the larger root is the fastest safe speed.",
-                      sp.Symbol("v_allow_1"), root_same))
-    steps.append(Step("invert_closing", "Case v_obs < 0: solve d_safe_2 = gap for the closing "
-                      "speed; the ego speed is v_obs + v_closing, never below zero.",
-                      sp.Symbol("v_allow_2"), sp.Max(0, _vo + root_closing)))
+    steps.append(
+        Step(
+            "invert_same",
+            "Case v_obs >= 0: solve d_safe_1(v) = gap; d_safe_1 "
+            "increases in v >= 0, so the larger root is the fastest safe speed.",
+            sp.Symbol("v_allow_1"),
+            root_same,
+        )
+    )
+    steps.append(
+        Step(
+            "invert_closing",
+            "Case v_obs < 0: solve d_safe_2 = gap for the closing "
+            "speed; the ego speed is v_obs + v_closing, never below zero.",
+            sp.Symbol("v_allow_2"),
+            sp.Max(0, _vo + root_closing),
+        )
+    )
     v_allow_rss = sp.Piecewise((root_same, _vo >= 0), (sp.Max(0, _vo + root_closing), True))
-    steps.append(Step("v_allow_rss", "The allowed speed under the RSS distance.",
-                      sp.Symbol("v_allow_rss"), v_allow_rss))
+    steps.append(
+        Step(
+            "v_allow_rss", "The allowed speed under the RSS distance.", sp.Symbol("v_allow_rss"), v_allow_rss
+        )
+    )
     v_allow = v_allow_rss.subs(_acc, 0)
-    steps.append(Step("v_allow", "The allowed speed under Eq. 7 (a_accel = 0).",
-                      sp.Symbol("v_allow"), v_allow, paper_eq=7))
+    steps.append(
+        Step(
+            "v_allow",
+            "The allowed speed under Eq. 7 (a_accel = 0).",
+            sp.Symbol("v_allow"),
+            v_allow,
+            paper_eq=7,
+        )
+    )
 
     return Derivation(
         name="rss",
@@ -81,8 +139,7 @@ def _build() -> Derivation:
         summary=__doc__.strip().splitlines()[0] if __doc__ else "",
         quantities=(S.v_ego, S.v_obs, S.gap, S.a_ego, S.a_obs, S.delta_brake, S.a_accel, S.v),
         steps=tuple(steps),
-        results={"d_safe": eq7, "v_allow": v_allow,
-                 "d_safe_rss": rss, "v_allow_rss": v_allow_rss},
+        results={"d_safe": eq7, "v_allow": v_allow, "d_safe_rss": rss, "v_allow_rss": v_allow_rss},
     )
 
 

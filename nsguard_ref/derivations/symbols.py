@@ -11,42 +11,81 @@ import sympy as sp
 
 from nsguard_ref.derivations.base import Quantity
 
-v_ego = Quantity(sp.Symbol("v_ego", nonnegative=True), "m/s",
-                 "ego speed along the path, v_ego >= 0")
-v_obs = Quantity(sp.Symbol("v_obs", real=True), "m/s",
-                 "obstacle speed along the path; negative = moving toward the ego")
-gap = Quantity(sp.Symbol("gap", nonnegative=True), "m",
-               "free distance along the path to the obstacle after overhang and margins, >= 0")
-a_ego = Quantity(sp.Symbol("a_ego", positive=True), "m/s^2",
-                 "conservative ego braking rate (RSS brake_min)", "a_ego_mps2")
-a_obs = Quantity(sp.Symbol("a_obs", positive=True), "m/s^2",
-                 "strongest obstacle braking rate (RSS brake_max)", "a_obs_mps2")
-delta_brake = Quantity(sp.Symbol("delta_brake", nonnegative=True), "s",
-                       "actuation delay / response time before braking acts", "delta_brake_s")
-a_accel = Quantity(sp.Symbol("a_accel", nonnegative=True), "m/s^2",
-                   "largest ego acceleration during the response time (RSS accel_max)",
-                   "rss_accel_max_mps2")
+v_ego = Quantity(sp.Symbol("v_ego", nonnegative=True), "m/s", "ego speed along the path, v_ego >= 0")
+v_obs = Quantity(
+    sp.Symbol("v_obs", real=True), "m/s", "obstacle speed along the path; negative = moving toward the ego"
+)
+gap = Quantity(
+    sp.Symbol("gap", nonnegative=True),
+    "m",
+    "free distance along the path to the obstacle after overhang and margins, >= 0",
+)
+a_ego = Quantity(
+    sp.Symbol("a_ego", positive=True), "m/s^2", "conservative ego braking rate (RSS brake_min)", "a_ego_mps2"
+)
+a_obs = Quantity(
+    sp.Symbol("a_obs", positive=True),
+    "m/s^2",
+    "strongest obstacle braking rate (RSS brake_max)",
+    "a_obs_mps2",
+)
+delta_brake = Quantity(
+    sp.Symbol("delta_brake", nonnegative=True),
+    "s",
+    "actuation delay / response time before braking acts",
+    "delta_brake_s",
+)
+a_accel = Quantity(
+    sp.Symbol("a_accel", nonnegative=True),
+    "m/s^2",
+    "largest ego acceleration during the response time (RSS accel_max)",
+    "rss_accel_max_mps2",
+)
 v = Quantity(sp.Symbol("v", nonnegative=True), "m/s", "a candidate ego speed (inversion variable)")
 
-d = Quantity(sp.Symbol("d", real=True), "m",
-             "buffered distance to the hazard along the path (may be negative once passed)")
-a_brake = Quantity(sp.Symbol("a_brake", positive=True), "m/s^2",
-                   "braking rate of the stopping template (per rule)")
-v_stop = Quantity(sp.Symbol("v_stop", nonnegative=True), "m/s",
-                  "safe speed: the fastest speed that still stops within d")
-v_ref = Quantity(sp.Symbol("v_ref", nonnegative=True), "m/s",
-                 "reference speed compared with the safe speed (ego or worst-case closing)")
-v_comfort = Quantity(sp.Symbol("v_comfort", positive=True), "m/s",
-                     "speed error mapped to one unit of command", "v_comfort_mps")
+d = Quantity(
+    sp.Symbol("d", real=True),
+    "m",
+    "buffered distance to the hazard along the path (may be negative once passed)",
+)
+a_brake = Quantity(
+    sp.Symbol("a_brake", positive=True), "m/s^2", "braking rate of the stopping template (per rule)"
+)
+v_stop = Quantity(
+    sp.Symbol("v_stop", nonnegative=True), "m/s", "safe speed: the fastest speed that still stops within d"
+)
+v_ref = Quantity(
+    sp.Symbol("v_ref", nonnegative=True),
+    "m/s",
+    "reference speed compared with the safe speed (ego or worst-case closing)",
+)
+v_comfort = Quantity(
+    sp.Symbol("v_comfort", positive=True), "m/s", "speed error mapped to one unit of command", "v_comfort_mps"
+)
 u_min = Quantity(sp.Symbol("u_min", real=True), "1", "lower clip of a longitudinal bound")
 
 wheelbase = Quantity(sp.Symbol("L", positive=True), "m", "wheelbase", "wheelbase_m")
-steer_gain = Quantity(sp.Symbol("g_s", positive=True), "rad",
-                      "road-wheel angle at full steer, delta = g_s*s", "steer_gain_rad")
-a_lat_max = Quantity(sp.Symbol("A_lat_max", positive=True), "m/s^2",
-                     "largest admitted lateral acceleration", "a_lat_max_mps2")
+steer_gain = Quantity(
+    sp.Symbol("g_s", positive=True), "rad", "road-wheel angle at full steer, delta = g_s*s", "steer_gain_rad"
+)
+a_lat_max = Quantity(
+    sp.Symbol("A_lat_max", positive=True), "m/s^2", "largest admitted lateral acceleration", "a_lat_max_mps2"
+)
 s_floor = Quantity(sp.Symbol("s_floor", positive=True), "1", "smallest steering cap", "s_floor")
 s = Quantity(sp.Symbol("s", real=True), "1", "steering command, positive to the left")
 wheel_angle = Quantity(sp.Symbol("delta_w", real=True), "rad", "road-wheel steering angle")
 yaw_rate = Quantity(sp.Symbol("psi_dot", real=True), "rad/s", "yaw rate")
 a_lat = Quantity(sp.Symbol("a_lat", real=True), "m/s^2", "lateral acceleration")
+
+dt = Quantity(sp.Symbol("dt", positive=True), "s", "control period", "dt_s")
+a_cmd = Quantity(
+    sp.Symbol("a_cmd", real=True),
+    "m/s^2",
+    "acceleration the command produces over one period, a(u); negative = braking",
+)
+a_brake_max = Quantity(
+    sp.Symbol("a_brk", positive=True), "m/s^2", "deceleration at full brake (u = -1)", "a_brake_max_mps2"
+)
+a_throttle_max = Quantity(
+    sp.Symbol("a_thr", positive=True), "m/s^2", "acceleration at full throttle (u = 1)", "a_throttle_max_mps2"
+)

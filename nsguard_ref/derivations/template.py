@@ -20,20 +20,38 @@ def _build() -> Derivation:
     steps: list[Step] = []
     w = sp.Symbol("w", nonnegative=True)
     kin = sp.Eq(w**2, 2 * _a * sp.Max(_d, 0))
-    steps.append(Step("kinematics", "Braking at constant a_brake from speed w stops after "
-                      "w^2/(2 a_brake); only the distance not yet passed (d^+ = max(d, 0)) counts.",
-                      w**2, kin.rhs))
+    steps.append(
+        Step(
+            "kinematics",
+            "Braking at constant a_brake from speed w stops after "
+            "w^2/(2 a_brake); only the distance not yet passed (d^+ = max(d, 0)) counts.",
+            w**2,
+            kin.rhs,
+        )
+    )
     v_stop = sp.sqrt(kin.rhs)  # the principal (nonnegative) root of w^2 = 2 a d^+
     steps.append(Step("v_stop", "The safe speed is the nonnegative root.", _vs, v_stop, paper_eq=8))
     ratio = (_vs - _vr) / _vcomf
-    steps.append(Step("normalise", "Speed error normalised into command units.",
-                      sp.Symbol("e"), ratio))
+    steps.append(Step("normalise", "Speed error normalised into command units.", sp.Symbol("e"), ratio))
     g_general = clip(ratio, _umin, 1)
-    steps.append(Step("clip", "Clipped to the command interval [u_min, u_max] = [u_min, 1].",
-                      sp.Symbol("g_bullet"), g_general))
+    steps.append(
+        Step(
+            "clip",
+            "Clipped to the command interval [u_min, u_max] = [u_min, 1].",
+            sp.Symbol("g_bullet"),
+            g_general,
+        )
+    )
     g = g_general.subs(_umin, -1)
-    steps.append(Step("bound", "With u_min = -1 (the full command range) this is Eq. 8.",
-                      sp.Symbol("g_bullet"), g, paper_eq=8))
+    steps.append(
+        Step(
+            "bound",
+            "With u_min = -1 (the full command range) this is Eq. 8.",
+            sp.Symbol("g_bullet"),
+            g,
+            paper_eq=8,
+        )
+    )
     return Derivation(
         name="template",
         title="Stopping template (Eq. 8)",

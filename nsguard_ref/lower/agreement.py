@@ -62,8 +62,11 @@ class Agreement:
 
     @property
     def ok(self) -> bool:
-        return (close(self.scalar, self.exact) and close(self.vector, self.exact)
-                and (self.z3 is None or close(self.z3, self.exact)))
+        return (
+            close(self.scalar, self.exact)
+            and close(self.vector, self.exact)
+            and (self.z3 is None or close(self.z3, self.exact))
+        )
 
     @property
     def max_error(self) -> float:

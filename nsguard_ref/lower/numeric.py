@@ -59,8 +59,9 @@ def _vector(expr: sp.Expr, args: Sequence[sp.Symbol]) -> Callable[..., Any]:
         # (the v -> 0 branch of s_max). The selected value is unaffected.
         with np.errstate(divide="ignore", invalid="ignore"):
             out = fn(*values)
-        return np.asarray(out, dtype=np.float64) + np.zeros(np.broadcast_shapes(
-            *(np.shape(v) for v in values)))
+        return np.asarray(out, dtype=np.float64) + np.zeros(
+            np.broadcast_shapes(*(np.shape(v) for v in values))
+        )
 
     return call
 
@@ -71,7 +72,11 @@ def lower_expr(name: str, expr: sp.Expr, args: tuple[sp.Symbol, ...]) -> Lowered
     missing = expr.free_symbols - set(args)
     if missing:
         raise ValueError(f"{name}: free symbols {sorted(map(str, missing))} are not arguments")
-    scalar = sp.lambdify(args, expr, modules="math", cse=True)
+    raw = sp.lambdify(args, expr, modules="math", cse=True)
+
+    def scalar(*values: float) -> float:
+        return float(raw(*values))  # Min(1, .) may return the int 1
+
     source = sp.pycode(expr, fully_qualified_modules=False)
     return Lowered(name, expr, args, scalar, _vector(expr, args), source)
 

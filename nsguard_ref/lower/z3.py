@@ -179,8 +179,9 @@ class Z3Lowering:
         raise LoweringError(f"no z3 lowering for the condition {e}")
 
 
-def to_z3(expr: sp.Basic, env: Mapping[sp.Symbol, z3.ArithRef],
-          prefix: str = "sqrt") -> tuple[z3.ArithRef, list[z3.BoolRef]]:
+def to_z3(
+    expr: sp.Basic, env: Mapping[sp.Symbol, z3.ArithRef], prefix: str = "sqrt"
+) -> tuple[z3.ArithRef, list[z3.BoolRef]]:
     """Lower ``expr``; return the term and the side conditions its square roots need."""
     low = Z3Lowering(env, prefix)
     return low.term(expr), low.side

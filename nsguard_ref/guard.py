@@ -1,0 +1,279 @@
+"""The guard: read → reason → restrict (paper Eq. 9, Algorithm 1).
+
+:class:`Guard` turns a scene and the previous :class:`GuardState` into a :class:`Decision` and the
+next state. The rules fill the bound vector g (Eq. 4); the rules table gives D (Eq. 10); the
+executed command is the exact, certified projection of the proposal onto C (Eq. 11).
+
+Runtime contract: :meth:`Guard.step` never raises on bad input. An invalid scene, or a projection
+that cannot be certified, yields the fail-safe command (full brake, steer 0) with a status and the
+reason. Scenes built through the Python API validate on construction and raise
+:class:`~nsguard_ref.errors.SceneError` there.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+from typing import Any, Literal
+
+from nsguard_ref.commands import FULL_BRAKE
+from nsguard_ref.constraints import BOUND_NAMES, TABLE, RulesTable
+from nsguard_ref.errors import NsguardError, SceneError
+from nsguard_ref.formulas import Formulas
+from nsguard_ref.geometry import Path as PlannedPath
+from nsguard_ref.params import Params, load_params
+from nsguard_ref.projection import Projection, Projector
+from nsguard_ref.rules import RULES, Rule, RuleContext, RuleOutput
+from nsguard_ref.scene import Command, Scene
+
+Status = Literal["ok", "invalid_input", "projection_failed"]
+
+
+@dataclass(frozen=True)
+class GuardState:
+    """What the guard remembers between steps (R1's coast/recovery track, keyed by rule).
+
+    The same scenes in the same order from the same state give the same decisions.
+    """
+
+    rules: Mapping[str, Any] = field(default_factory=dict)
+    steps: int = 0
+    episode: str | None = None
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The result of one guard step, with its evidence.
+
+    Attributes
+    ----------
+    command
+        The executed command x* (float), inside C exactly up to float rounding of x_exact.
+    proposal
+        The agent's proposal x0 (``None`` when the input could not be read).
+    bounds
+        Each entry of g: ``coll``, ``speed``, ``red``, ``ped``, ``lat`` (1.0 where inactive);
+        empty when the scene could not be read.
+    binding
+        Rules whose constraint is tight at x* and moved the command, e.g. ``("R1",)``.
+    intervened
+        Whether x* differs from x0.
+    reasons
+        A sentence for every active rule.
+    outputs
+        The full :class:`~nsguard_ref.rules.base.RuleOutput` of each rule.
+    certificate
+        The exact projection certificate (``None`` on fail-safe paths).
+    status
+        ``ok``, ``invalid_input`` or ``projection_failed``.
+    reason
+        Why the fail-safe command was chosen (fail-safe paths only).
+    timings_s
+        ``rules``, ``projection`` and ``total`` wall time of this step.
+    """
+
+    command: Command
+    proposal: Command | None
+    bounds: Mapping[str, float]
+    binding: tuple[str, ...]
+    intervened: bool
+    reasons: Mapping[str, str]
+    outputs: Mapping[str, RuleOutput]
+    certificate: Projection | None
+    status: Status
+    reason: str | None = None
+    timings_s: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def command_exact(self) -> tuple[Fraction, Fraction] | None:
+        return None if self.certificate is None else self.certificate.x_exact
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (the ``nsguard-ref guard`` output)."""
+        cert = None
+        if self.certificate is not None:
+            c = self.certificate
+            cert = {
+                "method": c.certificate_method,
+                "active_rows": list(c.active),
+                "x_exact": [str(v) for v in c.x_exact],
+                "multipliers": [str(v) for v in c.multipliers],
+                "solver_status": c.solver_status,
+                "solver_primal_residual": c.solver_primal_residual,
+            }
+        return {
+            "command": self.command.to_dict(),
+            "proposal": None if self.proposal is None else self.proposal.to_dict(),
+            "bounds": {b: self.bounds.get(b) for b in BOUND_NAMES},
+            "binding": list(self.binding),
+            "intervened": self.intervened,
+            "status": self.status,
+            "reason": self.reason,
+            "reasons": dict(self.reasons),
+            "details": {k: _jsonable(o.details) for k, o in self.outputs.items()},
+            "certificate": cert,
+            "timings_s": dict(self.timings_s),
+        }
+
+
+def _jsonable(details: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in details.items():
+        out[k] = (
+            v
+            if isinstance(v, str | bool | int | type(None)) or not isinstance(v, float)
+            else (v if v == v else None)
+        )
+    return out
+
+
+class Guard:
+    """The safety guard for one parameter profile.
+
+    Parameters
+    ----------
+    profile
+        Profile name in ``spec/params.toml`` (``paper``, ``sampled``, ``rss``).
+    params
+        A resolved :class:`~nsguard_ref.params.Params` (overrides ``profile``).
+    override
+        A user TOML file or mapping applied on top of ``profile``.
+    table
+        The rules table (D); the shipped ``spec/rules.toml`` by default.
+    rules
+        The rules, in the order of the bound vector.
+    """
+
+    def __init__(
+        self,
+        profile: str = "paper",
+        *,
+        params: Params | None = None,
+        override: str | Path | Mapping[str, Any] | None = None,
+        table: RulesTable = TABLE,
+        rules: tuple[Rule, ...] = RULES,
+    ) -> None:
+        self.params = params if params is not None else load_params(profile, override)
+        self.formulas = Formulas(self.params)
+        self.table = table
+        self.rules = rules
+        self.projector = Projector(table.D)
+
+    # -- reason ---------------------------------------------------------------------------------
+    def reason(
+        self, scene: Scene, state: GuardState | None = None
+    ) -> tuple[dict[str, RuleOutput], GuardState]:
+        """Evaluate every rule (Algorithm 1 lines 2–5); return their outputs and the next state."""
+        state = state if state is not None else GuardState()
+        if scene.episode != state.episode and state.steps:
+            state = GuardState(episode=scene.episode)  # a new episode starts with no memory
+        path = PlannedPath.from_waypoints(scene.waypoints)
+        outputs: dict[str, RuleOutput] = {}
+        memory: dict[str, Any] = {}
+        for rule in self.rules:
+            ctx = RuleContext(scene, self.params, self.formulas, path, state.rules.get(rule.name))
+            out = rule.evaluate(ctx)
+            outputs[rule.name] = out
+            if out.state is not None:
+                memory[rule.name] = out.state
+        return outputs, GuardState(memory, state.steps + 1, scene.episode)
+
+    def bounds(self, outputs: Mapping[str, RuleOutput]) -> dict[str, float]:
+        """The bound vector g_act (Eq. 4) from the rule outputs (Algorithm 1 line 6)."""
+        g = {b: 1.0 for b in BOUND_NAMES}
+        for out in outputs.values():
+            g[out.bound] = min(g[out.bound], out.value)
+        return g
+
+    # -- restrict -------------------------------------------------------------------------------
+    def restrict(self, proposal: Command, bounds: Mapping[str, float]) -> Projection:
+        """The exact projection of the proposal onto C (Eq. 11, Algorithm 1 line 7)."""
+        return self.projector.project((proposal.u, proposal.s), self.table.g(bounds))
+
+    def _binding(self, proposal: Command, bounds: Mapping[str, float], cert: Projection) -> tuple[str, ...]:
+        g = [Fraction(v) for v in self.table.g(bounds)]
+        x0 = (Fraction(proposal.u), Fraction(proposal.s))
+        xs = cert.x_exact
+        if xs == x0:
+            return ()
+        names: list[str] = []
+        active = set(cert.active)
+        for i, row in enumerate(self.table.rows):
+            d = [Fraction(v) for v in self.table.D[i]]
+            tight = d[0] * xs[0] + d[1] * xs[1] == g[i]
+            violated = d[0] * x0[0] + d[1] * x0[1] > g[i]
+            if tight and (violated or i in active) and row.rule not in names:
+                names.append(row.rule)
+        return tuple(names)
+
+    # -- the step -------------------------------------------------------------------------------
+    def step(
+        self, scene: Scene | Mapping[str, Any], state: GuardState | None = None
+    ) -> tuple[Decision, GuardState]:
+        """One guard step. Never raises on bad input: see the module docstring."""
+        t0 = time.perf_counter()
+        state = state if state is not None else GuardState()
+        if not isinstance(scene, Scene):
+            try:
+                scene = Scene.from_dict(scene)
+            except SceneError as exc:
+                return self._fail_safe(None, "invalid_input", str(exc), state, t0), state
+        outputs, next_state = self.reason(scene, state)
+        g = self.bounds(outputs)
+        t1 = time.perf_counter()
+        try:
+            cert = self.restrict(scene.proposal, g)
+        except NsguardError as exc:
+            d = self._fail_safe(scene.proposal, "projection_failed", str(exc), state, t0, g, outputs)
+            return d, next_state
+        t2 = time.perf_counter()
+        command = Command(cert.x[0], cert.x[1])
+        intervened = cert.x_exact != (Fraction(scene.proposal.u), Fraction(scene.proposal.s))
+        decision = Decision(
+            command=command,
+            proposal=scene.proposal,
+            bounds=g,
+            binding=self._binding(scene.proposal, g, cert),
+            intervened=intervened,
+            reasons={k: o.reason for k, o in outputs.items() if o.active},
+            outputs=outputs,
+            certificate=cert,
+            status="ok",
+            timings_s={"rules": t1 - t0, "projection": t2 - t1, "total": t2 - t0},
+        )
+        return decision, next_state
+
+    def _fail_safe(
+        self,
+        proposal: Command | None,
+        status: Status,
+        reason: str,
+        state: GuardState,
+        t0: float,
+        g: Mapping[str, float] | None = None,
+        outputs: Mapping[str, RuleOutput] | None = None,
+    ) -> Decision:
+        return Decision(
+            command=FULL_BRAKE,
+            proposal=proposal,
+            bounds=dict(g) if g is not None else {},
+            binding=(),
+            intervened=True,
+            reasons={"fail-safe": f"full brake: {reason}"},
+            outputs=dict(outputs or {}),
+            certificate=None,
+            status=status,
+            reason=reason,
+            timings_s={"total": time.perf_counter() - t0},
+        )
+
+    def run(self, scenes: list[Scene | Mapping[str, Any]], state: GuardState | None = None) -> list[Decision]:
+        """Step through ``scenes`` in order, threading the state."""
+        out: list[Decision] = []
+        for sc in scenes:
+            d, state = self.step(sc, state)
+            out.append(d)
+        return out

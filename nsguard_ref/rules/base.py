@@ -1,0 +1,106 @@
+"""What every rule shares: the context it reads, the output it returns, the rule protocol.
+
+A rule is a procedure (paper §3.2): it reads the scene, applies one physical model through the
+lowered derivations (:class:`~nsguard_ref.formulas.Formulas`) and returns one bound.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from nsguard_ref.formulas import Formulas
+from nsguard_ref.geometry import Path
+from nsguard_ref.params import Params
+from nsguard_ref.scene import Scene
+
+
+@dataclass(frozen=True)
+class RuleContext:
+    """Everything a rule may read for one step.
+
+    ``state`` is the rule's own state from the previous step (``None`` at the start).
+    """
+
+    scene: Scene
+    params: Params
+    formulas: Formulas
+    path: Path
+    state: Any = None
+
+
+@dataclass(frozen=True)
+class Hazard:
+    """A longitudinal hazard behind a bound: what the sampled-data cap and the docs need.
+
+    Attributes
+    ----------
+    distance_m
+        Distance to the point the car must stop before (the rule's d or gap), metres.
+    what
+        Short description, e.g. ``"vehicle (channel A)"``.
+    """
+
+    distance_m: float
+    what: str
+
+
+@dataclass(frozen=True)
+class RuleOutput:
+    """One rule's contribution to the bound vector g (paper Eq. 4).
+
+    Attributes
+    ----------
+    rule
+        ``"R1"`` … ``"R5"``.
+    bound
+        The entry of g it fills: ``coll``, ``speed``, ``red``, ``ped`` or ``lat``.
+    value
+        The bound: u-bounds in [−1, 1], the steering cap in (0, 1].
+    active
+        Whether the rule restricts anything this step (value < 1).
+    reason
+        Human-readable sentence, e.g. ``"R1: vehicle at 12.4 m on path, v_allow 7.9 m/s"``.
+    details
+        Numbers behind the bound (gap, v_allow, confidence, ...), for reports and the docs.
+    hazard
+        The distance the bound protects, for longitudinal rules that have one.
+    state
+        The rule's state for the next step (stateful rules only).
+    """
+
+    rule: str
+    bound: str
+    value: float
+    active: bool
+    reason: str
+    details: Mapping[str, Any] = field(default_factory=dict)
+    hazard: Hazard | None = None
+    state: Any = None
+
+
+class Rule(Protocol):
+    """A safety rule: ``name`` (R1…), the ``bound`` it fills, and ``evaluate``."""
+
+    name: str
+    bound: str
+    title: str
+
+    def evaluate(self, ctx: RuleContext) -> RuleOutput: ...
+
+
+def inactive(rule: str, bound: str, why: str, state: Any = None) -> RuleOutput:
+    """A rule that imposes nothing this step (bound 1)."""
+    return RuleOutput(rule, bound, 1.0, False, f"{rule}: {why}", {}, None, state)
+
+
+def sampled_cap(ctx: RuleContext, value: float, distance_m: float) -> float:
+    """Under the ``sampled`` profile, cap a longitudinal bound so one period stays brake-safe.
+
+    ``min(value, u_cap(v_ego, d))`` with u_cap from :mod:`nsguard_ref.derivations.sampled`; the
+    hazard is taken as static (the ego's own speed against the distance). Other profiles: ``value``.
+    """
+    if not ctx.params.sampled:
+        return value
+    return min(value, ctx.formulas.u_cap(ctx.scene.ego.speed_mps, distance_m))

@@ -1,0 +1,29 @@
+"""R2 — speed-limit compliance (g_speed, paper Table 1).
+
+The template (Eq. 8) with the limit as the safe speed: v_stop := v_limit (the scene's limit, or the
+profile's urban ceiling), v_ref = v_ego, clipped below at g_speed_min so R2 asks for mild braking
+only.
+"""
+
+from __future__ import annotations
+
+from nsguard_ref.rules.base import RuleContext, RuleOutput
+
+
+class R2SpeedLimit:
+    """Speed-limit bound g_speed."""
+
+    name = "R2"
+    bound = "speed"
+    title = "Speed-limit compliance"
+
+    def evaluate(self, ctx: RuleContext) -> RuleOutput:
+        p, v_ego = ctx.params, ctx.scene.ego.speed_mps
+        limit = ctx.scene.speed_limit_mps
+        source = "scene limit" if limit is not None else "urban ceiling"
+        v_limit = p.urban_ceiling_mps if limit is None else limit
+        g = ctx.formulas.template(v_limit, v_ego, p.g_speed_min)
+        reason = f"R2: {v_ego:.1f} m/s against {source} {v_limit:.1f} m/s"
+        return RuleOutput(
+            self.name, self.bound, g, g < 1.0, reason, {"v_limit_mps": v_limit, "source": source}
+        )
