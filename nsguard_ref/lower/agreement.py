@@ -6,10 +6,13 @@ so both check agreement the same way.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Any
 
+import mpmath
 import numpy as np
 import sympy as sp
 import z3
@@ -21,10 +24,21 @@ REL_TOL = 1e-12
 """Relative tolerance (floor 1 absolute unit scale) for float lowerings against exact values."""
 
 
+@functools.cache
+def _mpmath_fn(expr: sp.Expr, args: tuple[sp.Symbol, ...]) -> Callable[..., Any]:
+    return sp.lambdify(args, expr, modules="mpmath")
+
+
 def sympy_value(low: Lowered, values: Sequence[float]) -> sp.Float:
-    """``low.expr`` at the exact rationals of ``values``, to 40 digits."""
-    subs = {s: sp.Rational(Fraction(v)) for s, v in zip(low.args, values, strict=True)}
-    return sp.N(low.expr.subs(subs), 40)
+    """``low.expr`` at ``values`` in 60-digit arithmetic (the inputs are exact binary floats).
+
+    Exact symbolic substitution is not used: at inputs within 1e-300 of a branch point sympy
+    cannot decide a ``Max`` and refuses; 60 significant digits decide every branch the float
+    lowerings can see.
+    """
+    with mpmath.workdps(60):
+        out = _mpmath_fn(low.expr, low.args)(*(mpmath.mpf(v) for v in values))
+        return sp.Float(out, 40)
 
 
 def z3_value(low: Lowered, values: Sequence[float], timeout_ms: int = 10_000) -> Fraction:
