@@ -26,7 +26,8 @@ REL_TOL = 1e-12
 
 @functools.cache
 def _mpmath_fn(expr: sp.Expr, args: tuple[sp.Symbol, ...]) -> Callable[..., Any]:
-    return sp.lambdify(args, expr, modules="mpmath")
+    fn: Callable[..., Any] = sp.lambdify(args, expr, modules="mpmath")
+    return fn
 
 
 def sympy_value(low: Lowered, values: Sequence[float]) -> sp.Float:
