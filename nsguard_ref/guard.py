@@ -161,6 +161,9 @@ class Guard:
         self.table = table
         self.rules = rules
         self.projector = Projector(table.D)
+        self._row_terms = [
+            tuple((j, Fraction(float(c))) for j, c in enumerate(row) if c != 0.0) for row in table.D
+        ]
 
     # -- reason ---------------------------------------------------------------------------------
     def reason(
@@ -194,18 +197,26 @@ class Guard:
         return self.projector.project((proposal.u, proposal.s), self.table.g(bounds))
 
     def _binding(self, proposal: Command, bounds: Mapping[str, float], cert: Projection) -> tuple[str, ...]:
-        g = [Fraction(v) for v in self.table.g(bounds)]
+        """Rules with a row tight at x* (exactly) that x0 violated or that the certificate uses."""
         x0 = (Fraction(proposal.u), Fraction(proposal.s))
         xs = cert.x_exact
         if xs == x0:
             return ()
-        names: list[str] = []
+        g = self.table.g(bounds)
         active = set(cert.active)
+        names: list[str] = []
         for i, row in enumerate(self.table.rows):
-            d = [Fraction(v) for v in self.table.D[i]]
-            tight = d[0] * xs[0] + d[1] * xs[1] == g[i]
-            violated = d[0] * x0[0] + d[1] * x0[1] > g[i]
-            if tight and (violated or i in active) and row.rule not in names:
+            if row.rule in names:
+                continue
+            terms = self._row_terms[i]
+            # float prefilter: a row off by more than 1e-9 cannot be tight
+            if abs(sum(c * float(xs[j]) for j, c in terms) - g[i]) > 1e-9:
+                continue
+            gi = Fraction(g[i])
+            if sum((c * xs[j] for j, c in terms), Fraction(0)) != gi:
+                continue
+            violated = sum((c * x0[j] for j, c in terms), Fraction(0)) > gi
+            if violated or i in active:
                 names.append(row.rule)
         return tuple(names)
 
