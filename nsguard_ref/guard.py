@@ -12,6 +12,7 @@ reason. Scenes built through the Python API validate on construction and raise
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -21,11 +22,11 @@ from typing import Any, Literal
 
 from nsguard_ref.commands import FULL_BRAKE
 from nsguard_ref.constraints import BOUND_NAMES, TABLE, RulesTable
-from nsguard_ref.errors import NsguardError, SceneError
+from nsguard_ref.errors import NsguardError, ProjectionError, SceneError
 from nsguard_ref.formulas import Formulas
 from nsguard_ref.geometry import Path as PlannedPath
 from nsguard_ref.params import Params, load_params
-from nsguard_ref.projection import Projection, Projector
+from nsguard_ref.projection import Projection, Projector, is_feasible_exact
 from nsguard_ref.rules import RULES, Rule, RuleContext, RuleOutput
 from nsguard_ref.scene import Command, Scene
 
@@ -237,11 +238,11 @@ class Guard:
         t1 = time.perf_counter()
         try:
             cert = self.restrict(scene.proposal, g)
+            command = self._float_inside(cert, g)
         except NsguardError as exc:
             d = self._fail_safe(scene.proposal, "projection_failed", str(exc), state, t0, g, outputs)
             return d, next_state
         t2 = time.perf_counter()
-        command = Command(cert.x[0], cert.x[1])
         intervened = cert.x_exact != (Fraction(scene.proposal.u), Fraction(scene.proposal.s))
         decision = Decision(
             command=command,
@@ -256,6 +257,17 @@ class Guard:
             timings_s={"rules": t1 - t0, "projection": t2 - t1, "total": t2 - t0},
         )
         return decision, next_state
+
+    def _float_inside(self, cert: Projection, bounds: Mapping[str, float]) -> Command:
+        """The float command nearest x*, moved by ulps toward less throttle and less steer if the
+        rounding of x* left it outside C (possible only for coupled rows of D)."""
+        u, s = cert.x
+        g = self.table.g(bounds)
+        for _ in range(8):
+            if is_feasible_exact(self.table.D, g, (u, s)):
+                return Command(u, s)
+            u, s = math.nextafter(u, -math.inf), math.nextafter(s, 0.0)
+        raise ProjectionError(f"no float command within 8 ulps of the exact projection {cert.x_exact}")
 
     def _fail_safe(
         self,

@@ -173,3 +173,63 @@ def test_a_new_episode_starts_without_memory(guard: Guard) -> None:
 
 def test_commands_are_the_command_type() -> None:
     assert isinstance(FULL_BRAKE, Command)
+
+
+COUPLED_TOML = """
+schema_version = 1
+variables = ["u", "s"]
+[[row]]
+rule = "R1"
+bound = "coll"
+constraint = "u + 0.3*s <= g_coll"
+[[row]]
+rule = "R1"
+bound = "coll"
+constraint = "u - 0.3*s <= g_coll"
+[[row]]
+rule = "R5"
+bound = "lat"
+constraint = "s <= g_lat"
+[[row]]
+rule = "R5"
+bound = "lat"
+constraint = "-s <= g_lat"
+"""
+
+
+@pytest.fixture(scope="module")
+def coupled_guard(tmp_path_factory: pytest.TempPathFactory) -> Guard:
+    from nsguard_ref.constraints import load_table
+
+    path = tmp_path_factory.mktemp("table") / "rules.toml"
+    path.write_text(COUPLED_TOML)
+    return Guard(table=load_table(str(path)))
+
+
+@SETTINGS
+@given(sc=hazard_scenes())
+def test_with_a_coupled_table_the_float_command_is_inside_C_exactly(coupled_guard: Guard, sc: Scene) -> None:
+    d, _ = coupled_guard.step(sc)
+    assert d.status == "ok"
+    assert is_feasible_exact(coupled_guard.table.D, coupled_guard.table.g(d.bounds), (d.command.u, d.command.s))
+
+
+def test_coupled_table_known_answer(coupled_guard: Guard) -> None:
+    """Static car at x 7.0 ⇒ emergency, g_coll = −1; v 0 ⇒ s_max 1. Rows u ± 0.3 s ≤ −1 with
+    u ≥ −1 force s = 0, u = −1: from x0 = (0.5, 0.8) the projection is full brake, straight."""
+    d, _ = coupled_guard.step(scene(0.0, u=0.5, s=0.8, detections=[vehicle(7.0)]))
+    assert (d.command.u, d.command.s) == (-1.0, 0.0) and d.binding == ("R1",)
+
+
+def test_a_projection_that_cannot_be_certified_fails_safe(monkeypatch: pytest.MonkeyPatch) -> None:
+    from nsguard_ref.errors import ProjectionError
+
+    g = Guard()
+
+    def broken(x0: object, gv: object) -> object:
+        raise ProjectionError("solver and certificate both failed")
+
+    monkeypatch.setattr(g.projector, "project", broken)
+    d, state = g.step(scene(5.0, u=0.4))
+    assert d.status == "projection_failed" and d.command == FULL_BRAKE
+    assert "certificate" in (d.reason or "") and state.steps == 1
