@@ -211,7 +211,8 @@ def coupled_guard(tmp_path_factory: pytest.TempPathFactory) -> Guard:
 def test_with_a_coupled_table_the_float_command_is_inside_C_exactly(coupled_guard: Guard, sc: Scene) -> None:
     d, _ = coupled_guard.step(sc)
     assert d.status == "ok"
-    assert is_feasible_exact(coupled_guard.table.D, coupled_guard.table.g(d.bounds), (d.command.u, d.command.s))
+    table = coupled_guard.table
+    assert is_feasible_exact(table.D, table.g(d.bounds), (d.command.u, d.command.s))
 
 
 def test_coupled_table_known_answer(coupled_guard: Guard) -> None:
