@@ -87,13 +87,13 @@ def test_r1_ignores_pedestrians_low_confidence_and_objects_behind(guard: Guard) 
 
 
 def test_r1_bypass_intent_tightens_the_corridor(guard: Guard) -> None:
-    """Parked car at (15, 0). Plan A keeps y = 0: gated. Plan B swerves to y = 1.3 for the
-    waypoints at x = 8, 11, 14 (three ≥ y_bypass 1.2, one side) and passes at 1.3 m: inside
-    ω = 1.75 but outside ω_tight = 0.9 ⇒ the guard defers to the evasive plan. With only two
-    swerved waypoints there is no bypass intent and the car is gated."""
+    """Parked car (1.8 m wide) at (15, 0). Plan A keeps y = 0: gated. Plan B swerves to y = 2.0
+    for the waypoints at x = 8, 11, 14 (three ≥ y_bypass 1.2, one side) and passes 2.0 m from its
+    centre, 1.1 m from its side: inside ω = 1.75 but outside ω_tight = 0.9 ⇒ the guard defers to
+    the evasive plan. With only two swerved waypoints there is no bypass intent: gated."""
     straight = scene(5.0, detections=[vehicle(15.0)])
-    swerve = [[4.0, 0.5], [8.0, 1.3], [11.0, 1.3], [14.0, 1.3], [17.0, 1.3], [22.0, 0.5]]
-    short = [[4.0, 0.5], [8.0, 1.0], [11.0, 1.3], [14.0, 1.3], [17.0, 1.0], [22.0, 0.5]]
+    swerve = [[4.0, 0.5], [8.0, 2.0], [11.0, 2.0], [14.0, 2.0], [17.0, 2.0], [22.0, 0.5]]
+    short = [[4.0, 0.5], [8.0, 1.0], [11.0, 2.0], [14.0, 2.0], [17.0, 1.0], [22.0, 0.5]]
     assert bound(guard, straight, "R1") < 1.0
     assert bound(guard, scene(5.0, detections=[vehicle(15.0)], waypoints=swerve), "R1") == 1.0
     assert bound(guard, scene(5.0, detections=[vehicle(15.0)], waypoints=short), "R1") < 1.0
@@ -243,3 +243,20 @@ def test_r5_wheelbase_override_from_the_scene(guard: Guard) -> None:
     sc = scene(10.0)
     long = scene(10.0, ego={"speed_mps": 10.0, "wheelbase_m": 2.654})
     assert bound(guard, long, "R5") == pytest.approx(2 * bound(guard, sc, "R5"))
+
+
+def test_r1_gate_measures_to_the_obstacles_near_side(guard: Guard) -> None:
+    """A 1.8 m wide car centred at y 2.5 beside a straight path reaches to y 1.6 ≤ ω 1.75:
+    gated. Centred at y 2.7 its near side is at 1.8 > 1.75: not gated. On a bypass plan passing
+    at y 1.5 (ω_tight 0.9), a 1.8 m wide car on the lane centre reaches 0.9 m from the path
+    (1.5 − 0.9 = 0.6 ≤ 0.9): still gated, the bodies would touch; a 0.4 m wide post
+    (1.5 − 0.2 = 1.3 > 0.9) is passed."""
+    wide = {"x_m": 20.0, "class": "vehicle", "confidence": 0.9, "length_m": 4.0, "width_m": 1.8}
+    assert bound(guard, scene(5.0, detections=[dict(wide, y_m=2.5)]), "R1") < 1.0
+    assert bound(guard, scene(5.0, detections=[dict(wide, y_m=2.7)]), "R1") == 1.0
+    swerve = [[4.0, 0.5], [10.0, 1.5], [15.0, 1.5], [20.0, 1.5], [25.0, 1.5], [32.0, 0.5]]
+    car = scene(5.0, detections=[dict(wide, y_m=0.0)], waypoints=swerve)
+    post = scene(5.0, detections=[dict(wide, y_m=0.0, width_m=0.4, length_m=0.4)], waypoints=swerve)
+    assert guard.reason(car)[0]["R1"].details["bypass"] is True
+    assert bound(guard, car, "R1") < 1.0
+    assert bound(guard, post, "R1") == 1.0

@@ -113,13 +113,16 @@ class R1Collision:
         x_m: float,
         y_m: float,
         half_length_m: float,
+        half_width_m: float,
         v_obs_mps: float,
     ) -> Obstacle | None:
         p = ctx.params
         bypass = _bypass(ctx, x_m, half_length_m)
         corridor = p.omega_tight_m if bypass else p.omega_nominal_m
         proj = ctx.path.project(x_m, y_m)
-        if proj.distance_m > corridor or proj.arc_m <= 0.0:
+        # The gate measures to the obstacle's near side: its centre may sit outside the corridor
+        # while its body reaches into it.
+        if proj.distance_m - half_width_m > corridor or proj.arc_m <= 0.0:
             return None  # off the corridor, or behind the ego's reference point
         gap = proj.arc_m - p.front_overhang_m - half_length_m - p.margin_m
         return self._bound(ctx, channel, what, x_m, y_m, gap, v_obs_mps, bypass)
@@ -165,12 +168,14 @@ class R1Collision:
                 else _obstacle_speed(ctx, fused.x_m, fused.y_m, fused.radial_velocity_mps)
             )
             src = "radar-fused" if fused is not None else "no radar, taken as static"
-            ob = self._assess(ctx, "A", f"{det.cls} ({src})", det.x_m, det.y_m, det.length_m / 2.0, v_obs)
+            ob = self._assess(
+                ctx, "A", f"{det.cls} ({src})", det.x_m, det.y_m, det.length_m / 2.0, det.width_m / 2.0, v_obs
+            )
             if ob is not None:
                 out.append(ob)
         for r in scene.radar:  # channel B: class-agnostic radar
             v_obs = _obstacle_speed(ctx, r.x_m, r.y_m, r.radial_velocity_mps)
-            ob = self._assess(ctx, "B", "radar return", r.x_m, r.y_m, 0.0, v_obs)
+            ob = self._assess(ctx, "B", "radar return", r.x_m, r.y_m, 0.0, 0.0, v_obs)
             if ob is not None:
                 out.append(ob)
         return out
@@ -190,7 +195,7 @@ class R1Collision:
             worst = self._bound(
                 ctx,
                 "coast",
-                f"{track.what}, not seen for {track.missing_steps + 1} step(s)",
+                track.what,
                 math.nan,
                 math.nan,
                 gap,
@@ -227,7 +232,11 @@ class R1Collision:
             why = f"v_allow {worst.v_allow_mps:.1f} m/s"
             if worst.throttle_blocked and worst.bound == 0.0:
                 why += ", throttle blocked (not pulling away)"
-        where = "coasted" if coasting else f"on path (channel {worst.channel})"
+        where = (
+            f"coasted (not seen for {track.missing_steps + 1} step(s))"
+            if coasting and track is not None
+            else f"on path (channel {worst.channel})"
+        )
         reason = f"R1: {worst.what} at {worst.gap_m:.1f} m {where}, {why}"
         return RuleOutput(
             self.name,
