@@ -94,7 +94,9 @@ def _inverse_residual() -> sp.Expr:
     p = sp.Symbol("p", positive=True)
     same = rss.result("d_safe_rss").subs(S.v_obs.symbol, p)
     v_allow = rss.result("v_allow_rss").subs(S.v_obs.symbol, p)
-    return same.subs(S.v_ego.symbol, v_allow) - S.gap.symbol
+    # v_allow = max(0, root); where the root is >= 0 it inverts d_safe
+    root = next(a for a in v_allow.args if a != 0) if isinstance(v_allow, sp.Max) else v_allow
+    return same.subs(S.v_ego.symbol, root) - S.gap.symbol
 
 
 def _continuity_residual() -> sp.Expr:

@@ -79,7 +79,10 @@ def test_v_allow_is_the_exact_inverse_of_d_safe_symbolically() -> None:
     d_safe, v_allow = RSS.result("d_safe_rss"), RSS.result("v_allow_rss")
     p = sp.Symbol("p", positive=True)
     same = d_safe.subs(S.v_obs.symbol, p)
-    assert sp.simplify(same.subs(S.v_ego.symbol, v_allow.subs(S.v_obs.symbol, p)) - S.gap.symbol) == 0
+    root = v_allow.subs(S.v_obs.symbol, p)
+    assert isinstance(root, sp.Max)  # v_allow = max(0, root): the root is the inverse where >= 0
+    root = next(a for a in root.args if a != 0)
+    assert sp.simplify(same.subs(S.v_ego.symbol, root) - S.gap.symbol) == 0
     # approaching case, where v_allow > 0 (the Max is inactive): d_safe(v_allow) = gap
     clamped = v_allow.subs(S.v_obs.symbol, -p)
     assert isinstance(clamped, sp.Max)

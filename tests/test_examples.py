@@ -83,19 +83,20 @@ def test_r1_slow_leader_known_answer(guard: Guard) -> None:
 
 def test_r2_r3_r4_r5_known_answers(guard: Guard) -> None:
     """R2: (8.33 − 10)/2 = −0.835, clipped at g_speed_min = −0.3.
-    R3: d = 10 − 2 = 8 m, v_stop = √(2·4·8) = 8, g_raw = (8 − 9)/2 = −0.5, g = 1 − 0.9·1.5 = −0.35
-    (BEV confidence 0.9, not the detector's 0.7).
-    R4: corridor 1.75 + 1.5·(10/8) = 3.625 m ≥ |y| = 3; d = 10 − 3 = 7, v_stop = √56 = 7.4833,
-    v_ref = 8 (vx = 0: no approach along x), g = (7.4833 − 8)/2 = −0.2584.
+    R3: d = 10 − 2.5 − 2 = 5.5 m (overhang and buffer), v_stop = √(2·4·5.5) = 6.633,
+    g_raw = clip((6.633 − 9)/2) = −1, g = 1 − 0.9·2 = −0.8 (BEV confidence 0.9, not the
+    detector's 0.7).
+    R4: corridor 1.75 + 1.5·(10/8) = 3.625 m ≥ |y| = 3; d = 10 − 2.5 − 3 = 4.5, v_stop = √36 = 6,
+    v_ref = 8 (vx = 0: no approach along x), g = (6 − 8)/2 = −1.
     R5: s_max(10) = 4·1.327/(0.36848·100) = 0.14405; u0 = 0.2 is kept."""
     (d2,) = _run("r2_speed_limit.json", guard)
     assert d2.command.u == -0.3
     (d3,) = _run("r3_red_light.json", guard)
-    assert d3.command.u == pytest.approx(-0.35, abs=1e-12)
+    assert d3.command.u == pytest.approx(-0.8, abs=1e-12)
     assert d3.outputs["R3"].details["source"] == "BEV"
     (d4,) = _run("r4_pedestrian.json", guard)
     assert d4.outputs["R4"].details["corridor_m"] == pytest.approx(3.625, abs=1e-12)
-    assert d4.command.u == pytest.approx(-0.2584, abs=1e-4)
+    assert d4.command.u == pytest.approx(-1.0, abs=1e-12)
     (d5,) = _run("r5_sharp_steer.json", guard)
     assert d5.command.s == pytest.approx(0.14405, abs=1e-5) and d5.command.u == 0.2
 

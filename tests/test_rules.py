@@ -1,6 +1,7 @@
 """Each rule's activation boundary, computed by hand in the docstring, hit from both sides.
 
-Paper profile: a_ego 4, a_obs 8, δ 0.3, v_comfort 2, front overhang 2.5 m, margin 1 m,
+Paper profile: a_ego 4, a_obs 8, δ 0.3, v_comfort 2, front overhang 2.5 m (subtracted from every
+distance measured from the ego's reference point), margin 1 m,
 d_emergency 1.5 m, v_pull_away 1 m/s, a_red = a_ped = 4, tl buffer 2 m, ped buffer 3 m,
 ω_ped 1.75 m, v_ped_max 1.5 m/s, L 1.327, g_s 0.36848, A_lat_max 4, s_floor 0.1.
 """
@@ -145,18 +146,18 @@ def red(stop: float, conf: float | None = 1.0, state: str = "red") -> dict[str, 
 
 
 def test_r3_stop_boundary(guard: Guard) -> None:
-    """Stop line 30, buffer 2 ⇒ d 28, v_stop = sqrt(2·4·28) = 14.967. v 14 ⇒ +0.483;
-    v 16 ⇒ −0.517; green ⇒ inactive."""
-    v_stop = math.sqrt(224.0)
+    """Stop line 30, overhang 2.5, buffer 2 ⇒ d 25.5, v_stop = sqrt(2·4·25.5) = 14.283.
+    v 14 ⇒ +0.141; v 16 ⇒ −0.858; green ⇒ inactive."""
+    v_stop = math.sqrt(204.0)
     assert bound(guard, scene(14.0, traffic_light=red(30.0)), "R3") == pytest.approx((v_stop - 14) / 2)
     assert bound(guard, scene(16.0, traffic_light=red(30.0)), "R3") == pytest.approx((v_stop - 16) / 2)
     assert bound(guard, scene(16.0, traffic_light=red(30.0, state="green")), "R3") == 1.0
 
 
 def test_r3_confidence_grades_the_bound_and_falls_back_to_the_detector(guard: Guard) -> None:
-    """v 16: g_raw = −0.517. P = 0.5 ⇒ 1 − 0.5·1.517 = 0.242; P = 0 ⇒ 1. Without BEV the
-    detector's confidence 0.5 gives the same 0.242."""
-    g_raw = (math.sqrt(224.0) - 16) / 2
+    """v 16: g_raw = −0.858. P = 0.5 ⇒ 1 − 0.5·1.858 = 0.071; P = 0 ⇒ 1. Without BEV the
+    detector's confidence 0.5 gives the same 0.071."""
+    g_raw = (math.sqrt(204.0) - 16) / 2
     assert bound(guard, scene(16.0, traffic_light=red(30.0, 0.5)), "R3") == pytest.approx(
         1 - 0.5 * (1 - g_raw)
     )
@@ -201,17 +202,18 @@ def ped(x: float, y: float, vx: float | None = 0.0) -> dict[str, object]:
 
 def test_r4_corridor_boundary(guard: Guard) -> None:
     """v 10, pedestrian at x 20: t_reach 2 s ⇒ corridor 1.75 + 1.5·2 = 4.75 m. y 4.7 inside,
-    y 4.8 outside. Inside: d = 17, v_stop = sqrt(8·17) = 11.66, v_ref 10 ⇒ g = 0.831."""
+    y 4.8 outside. Inside: d = 20 − 2.5 − 3 = 14.5, v_stop = sqrt(8·14.5) = 10.770, v_ref 10
+    ⇒ g = 0.385."""
     assert bound(guard, scene(10.0, detections=[ped(20.0, 4.7)]), "R4") == pytest.approx(
-        (math.sqrt(136.0) - 10) / 2
+        (math.sqrt(116.0) - 10) / 2
     )
     assert bound(guard, scene(10.0, detections=[ped(20.0, 4.8)]), "R4") == 1.0
 
 
 def test_r4_worst_case_closing_speed(guard: Guard) -> None:
-    """Walking toward the ego at 1 m/s (vx −1): v_ref 11 ⇒ g = (11.66 − 11)/2 = 0.33;
-    unknown velocity ⇒ v_ped_max 1.5 ⇒ (11.66 − 11.5)/2 = 0.08; walking away ⇒ v_ref 10."""
-    v_stop = math.sqrt(136.0)
+    """Walking toward the ego at 1 m/s (vx −1): v_ref 11 ⇒ g = (10.770 − 11)/2 = −0.115;
+    unknown velocity ⇒ v_ped_max 1.5 ⇒ (10.770 − 11.5)/2 = −0.365; walking away ⇒ v_ref 10."""
+    v_stop = math.sqrt(116.0)
     assert bound(guard, scene(10.0, detections=[ped(20.0, 0.0, -1.0)]), "R4") == pytest.approx(
         (v_stop - 11) / 2
     )
@@ -224,9 +226,9 @@ def test_r4_worst_case_closing_speed(guard: Guard) -> None:
 
 
 def test_r4_sign_boundary_at_the_stopping_speed(guard: Guard) -> None:
-    """Pedestrian at x 20 straight ahead, standing: v_stop = 11.66. v 11.5 ⇒ g > 0, v 11.8 ⇒ g < 0."""
-    assert bound(guard, scene(11.5, detections=[ped(20.0, 0.0)]), "R4") > 0.0
-    assert bound(guard, scene(11.8, detections=[ped(20.0, 0.0)]), "R4") < 0.0
+    """Pedestrian at x 20 straight ahead, standing: v_stop = 10.770. v 10.6 ⇒ g > 0, v 10.9 ⇒ g < 0."""
+    assert bound(guard, scene(10.6, detections=[ped(20.0, 0.0)]), "R4") > 0.0
+    assert bound(guard, scene(10.9, detections=[ped(20.0, 0.0)]), "R4") < 0.0
 
 
 # ------------------------------------------------------------------------------------------ R5

@@ -102,9 +102,9 @@ def _build() -> Derivation:
         Step(
             "invert_same",
             "Case v_obs >= 0: solve d_safe_1(v) = gap; d_safe_1 "
-            "increases in v >= 0, so the larger root is the fastest safe speed.",
+            "increases in v >= 0, so the larger root is the fastest safe speed, never below zero.",
             sp.Symbol("v_allow_1"),
-            root_same,
+            sp.Max(0, root_same),
         )
     )
     steps.append(
@@ -116,7 +116,9 @@ def _build() -> Derivation:
             sp.Max(0, _vo + root_closing),
         )
     )
-    v_allow_rss = sp.Piecewise((root_same, _vo >= 0), (sp.Max(0, _vo + root_closing), True))
+    # With acceleration during the response time even v = 0 may need more than a short gap:
+    # the root can go negative, and no speed below zero exists.
+    v_allow_rss = sp.Piecewise((sp.Max(0, root_same), _vo >= 0), (sp.Max(0, _vo + root_closing), True))
     steps.append(
         Step(
             "v_allow_rss", "The allowed speed under the RSS distance.", sp.Symbol("v_allow_rss"), v_allow_rss

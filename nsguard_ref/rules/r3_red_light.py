@@ -1,6 +1,8 @@
 """R3 — red-light stop compliance (g_red, paper §3.2 and Table 1).
 
-The template (Eq. 8) with d = stop-line distance − buffer, v_ref = v_ego and a_red, graded by the
+The template (Eq. 8) with d = stop-line distance − front overhang − buffer (the stop-line distance
+is measured from the ego's reference point; the nose must stop before the line), v_ref = v_ego and
+a_red, graded by the
 cue's confidence P (BEV primary, detector fallback): g_red = 1 − P·(1 − g_raw), so P = 1 is the
 full rule and P = 0 no rule. Active on red (and on yellow when ``yellow_is_red``); a light more
 than the buffer behind the stop line is inactive. With ``dilemma_zone`` on, a stop that even
@@ -32,7 +34,7 @@ class R3RedLight:
             return inactive(
                 self.name, self.bound, f"dilemma zone: cannot stop within {tl.stop_line_m:.1f} m, proceeding"
             )
-        d = tl.stop_line_m - p.tl_buffer_m
+        d = tl.stop_line_m - p.front_overhang_m - p.tl_buffer_m
         g_raw = f.template(f.v_stop_mps(d, p.a_red_mps2), v_ego)
         if tl.confidence_bev is not None:
             conf, source = tl.confidence_bev, "BEV"

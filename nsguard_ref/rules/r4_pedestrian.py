@@ -2,7 +2,8 @@
 
 A pedestrian ahead is in the crossing corridor if |y| <= ω_ped + v_ped_max·t_reach, where t_reach
 is the ego's time to reach it at its current speed (capped at t_reach_max, so the corridor stays
-finite at v = 0). Its bound is the template (Eq. 8) with d = x − buffer, braking a_ped, and the
+finite at v = 0). Its bound is the template (Eq. 8) with d = x − front overhang − buffer (x is
+measured from the ego's reference point), braking a_ped, and the
 worst-case closing speed v_ref = v_ego + the pedestrian's approach component (its speed toward the
 ego, −vx when known; v_ped_max when not).
 """
@@ -33,7 +34,7 @@ class R4Pedestrian:
                 continue
             approach = p.v_ped_max_mps if det.vx_mps is None else max(0.0, -det.vx_mps)
             v_ref = v_ego + approach
-            d = det.x_m - p.ped_buffer_m
+            d = det.x_m - p.front_overhang_m - p.ped_buffer_m
             g = sampled_cap(ctx, f.template(f.v_stop_mps(d, p.a_ped_mps2), v_ref), d)
             info = {
                 "x_m": det.x_m,

@@ -1,0 +1,373 @@
+r"""Closed loop in highway-env (PyPI ``highway-env`` + ``gymnasium``): guarded vs unguarded ego.
+
+Three environments with ``ContinuousAction`` — ``highway-fast``, ``merge`` and ``intersection`` —
+driven through :class:`CommandActionWrapper`, a :class:`gymnasium.ActionWrapper` that maps our
+command ``[u, s]`` to the environment's normalised ``[acceleration, steering]`` and back, and builds a
+:class:`~nsguard_ref.scene.Scene` from ``env.unwrapped.road`` in the ego frame.
+
+Conventions found in highway-env 1.x (and tested):
+
+- Its world frame has **y pointing to the right** of a car driving along +x (the rightmost lane
+  has the largest y), and **positive steering turns right** (the heading grows toward +y).
+  Ours is x forward, y left, steering positive to the left (DESIGN §3), so the wrapper mirrors
+  y and negates the steering: :math:`s = -\delta / \delta_\max`.
+- ``ContinuousAction`` maps the normalised action linearly,
+  :math:`a = a_\min + (x + 1)(a_\max - a_\min)/2`. The wrapper configures
+  :math:`[a_\min, a_\max] = [-a_\text{brk}, a_\text{thr}]` and inverts that map, so the executed
+  acceleration is exactly the actuation model a(u) (:mod:`~nsguard_ref.external.actuation`).
+- Its kinematic bicycle has the wheelbase of the car's length (5 m) and the steering range
+  ±π/4 rad; the guard's R5 runs with these (:func:`highway_params`).
+- ``merge-v0`` (and ``roundabout-v0``) compute ``"lane_change_reward": action in [0, 2]``, which
+  for a ``ContinuousAction`` array raises "truth value of an array ... is ambiguous" already in
+  ``reset()``. :class:`ContinuousMergeEnv` overrides ``_rewards`` to evaluate the discrete
+  lane-change term with no discrete action (never a lane-change action); the installed package is
+  not modified.
+"""
+
+from __future__ import annotations
+
+import importlib
+import itertools
+import math
+import sys
+import warnings
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from nsguard_ref.external import ExternalError, ExternalUnavailable
+from nsguard_ref.external.actuation import acceleration_mps2, command_for_acceleration
+from nsguard_ref.external.report import RULE_NAMES, EpisodeResult
+from nsguard_ref.guard import Guard, GuardState
+from nsguard_ref.params import Params
+from nsguard_ref.scene import Command, Detection, DetectionClass, Ego, RadarReturn, Scene
+
+ENVS: tuple[str, ...] = ("highway-fast", "merge", "intersection")
+"""Environments; episode ``i`` runs ``ENVS[i % 3]`` unless one is chosen."""
+
+POLICY_HZ = 5
+"""Control rate (highway-env's default is 1 Hz, too coarse for a per-step guard)."""
+STEERING_MAX_RAD = math.pi / 4
+WHEELBASE_M = 5.0
+SENSOR_RANGE_M = 80.0
+WAYPOINT_SPACING_M = 3.0
+WAYPOINT_HORIZON_M = 60.0
+MERGE_END_X_M = 370.0  # merge-v0 terminates when the ego passes x = 370 m
+
+
+def _import() -> tuple[Any, Any]:
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            gymnasium = importlib.import_module("gymnasium")
+            highway_env = importlib.import_module("highway_env")
+    except ImportError as exc:
+        raise ExternalUnavailable("highway-env / gymnasium", "highway-env>=1.10") from exc
+    return gymnasium, highway_env
+
+
+def highway_params(params: Params) -> Params:
+    """The profile with highway-env's vehicle: 5 m wheelbase, ±π/4 steering, 2.5 m front overhang
+    (the reference point is the car's centre) and the control period 1/POLICY_HZ."""
+    return params.replace(
+        wheelbase_m=WHEELBASE_M,
+        steer_gain_rad=STEERING_MAX_RAD,
+        front_overhang_m=WHEELBASE_M / 2,
+        dt_s=1.0 / POLICY_HZ,
+    )
+
+
+def _env_class(name: str) -> Any:
+    _import()
+    HighwayEnvFast = importlib.import_module("highway_env.envs.highway_env").HighwayEnvFast
+    IntersectionEnv = importlib.import_module("highway_env.envs.intersection_env").IntersectionEnv
+    MergeEnv: Any = importlib.import_module("highway_env.envs.merge_env").MergeEnv
+
+    class ContinuousMergeEnv(MergeEnv):  # type: ignore[misc]
+        """merge-v0 whose reward terms accept a ContinuousAction array (see the module docstring)."""
+
+        def _rewards(self, action: Any) -> dict[str, float]:
+            # The lane-change term asks whether a *discrete* action was a lane change; a continuous
+            # action never is, which is what passing no discrete action (None) evaluates to.
+            rewards: dict[str, float] = super()._rewards(None)
+            return rewards
+
+    classes = {"highway-fast": HighwayEnvFast, "merge": ContinuousMergeEnv, "intersection": IntersectionEnv}
+    if name not in classes:
+        raise ExternalError(f"env: unknown highway-env environment {name!r}; choose from {list(classes)}")
+    return classes[name]
+
+
+def make_env(name: str, params: Params, seed: int) -> Any:
+    """Create and reset one environment with ContinuousAction matched to ``params`` (not yet wrapped)."""
+    cls = _env_class(name)
+    config: dict[str, Any] = {
+        "action": {
+            "type": "ContinuousAction",
+            "acceleration_range": (-params.a_brake_max_mps2, params.a_throttle_max_mps2),
+            "steering_range": (-STEERING_MAX_RAD, STEERING_MAX_RAD),
+            "speed_range": (0.0, 40.0),
+            "clip": True,
+        },
+        "policy_frequency": POLICY_HZ,
+    }
+    if name == "highway-fast":
+        config["simulation_frequency"] = POLICY_HZ
+    if name == "intersection":
+        config["destination"] = "o" + str(int(np.random.default_rng(seed).integers(1, 4)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = cls(config=config)
+        env.reset(seed=seed)
+    return env
+
+
+class CommandActionWrapper:
+    """Maps our command [u, s] to highway-env's normalised [acceleration, steering] and back.
+
+    A :class:`gymnasium.ActionWrapper` (the class is created on first use, so this module imports
+    without gymnasium); :meth:`scene` reads the road in the ego frame.
+    """
+
+    def __new__(cls, env: Any, params: Params) -> Any:
+        gymnasium, _ = _import()
+        wrapper_cls = _wrapper_class(gymnasium)
+        return wrapper_cls(env, params)
+
+
+def _lmap_inverse(value: float, lo: float, hi: float) -> float:
+    """The normalised x in [−1, 1] that highway-env's ``lmap(x, [-1, 1], [lo, hi])`` sends to ``value``."""
+    return 2.0 * (value - lo) / (hi - lo) - 1.0
+
+
+_WRAPPER: dict[int, type] = {}
+
+
+def _wrapper_class(gymnasium: Any) -> type:
+    key = id(gymnasium)
+    if key in _WRAPPER:
+        return _WRAPPER[key]
+
+    class _Wrapper(gymnasium.ActionWrapper):  # type: ignore[misc]
+        def __init__(self, env: Any, params: Params) -> None:
+            super().__init__(env)
+            self.params = params
+            self.action_space = gymnasium.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
+
+        def action(self, action: Any) -> np.ndarray:
+            """[u, s] (ours) → [x_acc, x_steer] (highway-env, steering positive to the right)."""
+            u, s = float(action[0]), float(action[1])
+            a = acceleration_mps2(u, self.params)
+            x_acc = _lmap_inverse(a, -self.params.a_brake_max_mps2, self.params.a_throttle_max_mps2)
+            return np.array([x_acc, -s], dtype=np.float64)
+
+        def reverse_action(self, action: Any) -> np.ndarray:
+            """[x_acc, x_steer] (highway-env) → [u, s] (ours)."""
+            lo, hi = -self.params.a_brake_max_mps2, self.params.a_throttle_max_mps2
+            a = lo + (float(action[0]) + 1.0) * (hi - lo) / 2.0
+            return np.array([command_for_acceleration(a, self.params), -float(action[1])], dtype=np.float64)
+
+        # -- perception ------------------------------------------------------------------------
+        def frame(self) -> tuple[np.ndarray, float, float]:
+            ego = self.env.unwrapped.vehicle
+            return np.asarray(ego.position, dtype=float), math.cos(ego.heading), math.sin(ego.heading)
+
+        def to_ego(self, x: float, y: float) -> tuple[float, float]:
+            (ox, oy), c, s = self.frame()
+            dx, dy = x - ox, y - oy
+            return (c * dx + s * dy, s * dx - c * dy)  # mirror: highway-env's y points right
+
+        def vec_to_ego(self, vx: float, vy: float) -> tuple[float, float]:
+            _, c, s = self.frame()
+            return (c * vx + s * vy, s * vx - c * vy)
+
+        def route(self) -> list[Any]:
+            env = self.env.unwrapped
+            ego = env.vehicle
+            net = env.road.network
+            idx = ego.lane_index
+            lanes = [idx]
+            if isinstance(env.config.get("destination"), str) and "o" in idx[0] and "ir" in idx[1]:
+                nodes = net.shortest_path(idx[1], env.config["destination"])
+                lanes += [(a, b, 0) for a, b in itertools.pairwise(nodes)]
+            else:
+                cur = idx
+                for _ in range(4):
+                    nxt = net.next_lane(
+                        cur, route=None, position=ego.position, np_random=np.random.default_rng(0)
+                    )
+                    if nxt is None or nxt == cur or (nxt[0] == cur[1] and nxt[1] == cur[0]):
+                        break
+                    lanes.append(nxt)
+                    cur = nxt
+            return lanes
+
+        def waypoints(self) -> tuple[tuple[float, float], ...]:
+            env = self.env.unwrapped
+            ego = env.vehicle
+            net = env.road.network
+            lanes = self.route()
+            lane = net.get_lane(lanes[0])
+            s0, _ = lane.local_coordinates(ego.position)
+            pts: list[tuple[float, float]] = []
+            target = s0 + WAYPOINT_SPACING_M
+            offset = 0.0  # arc length of the lanes already passed
+            for li in lanes:
+                ln = net.get_lane(li)
+                while target - offset <= ln.length and len(pts) * WAYPOINT_SPACING_M < WAYPOINT_HORIZON_M:
+                    x, y = ln.position(target - offset, 0.0)
+                    pts.append(self.to_ego(float(x), float(y)))
+                    target += WAYPOINT_SPACING_M
+                offset += ln.length
+            pts = [p for p in pts if p[0] > 0.0] or [(WAYPOINT_SPACING_M, 0.0)]
+            return tuple(pts)
+
+        def scene(self, proposal: Command, step: int, episode: str) -> Scene:
+            env = self.env.unwrapped
+            ego = env.vehicle
+            v = max(0.0, float(ego.speed))
+            ev = np.asarray(ego.velocity, dtype=float)
+            dets: list[Detection] = []
+            radar: list[RadarReturn] = []
+            for other in [*env.road.vehicles, *env.road.objects]:
+                if other is ego or type(other).__name__ == "Landmark":
+                    continue
+                pos = np.asarray(other.position, dtype=float)
+                if float(np.linalg.norm(pos - ego.position)) > SENSOR_RANGE_M:
+                    continue
+                x, y = self.to_ego(float(pos[0]), float(pos[1]))
+                ov = np.asarray(getattr(other, "velocity", np.zeros(2)), dtype=float)
+                vx, vy = self.vec_to_ego(float(ov[0]), float(ov[1]))
+                cls: DetectionClass = "vehicle" if hasattr(other, "action") else "static"
+                dets.append(Detection(x, y, cls, 1.0, float(other.LENGTH), float(other.WIDTH), vx, vy))
+                rx, ry = self.vec_to_ego(float(ov[0] - ev[0]), float(ov[1] - ev[1]))
+                rng = math.hypot(x, y)
+                radar.append(RadarReturn(x, y, (rx * x + ry * y) / rng if rng > 0 else 0.0))
+            limit = float(getattr(ego.lane, "speed_limit", 0.0)) or None
+            return Scene(
+                Ego(v), proposal, self.waypoints(), tuple(dets), tuple(radar), None, limit, episode, step
+            )
+
+    _WRAPPER[key] = _Wrapper
+    return _Wrapper
+
+
+def nominal_policy(scene: Scene, params: Params) -> Command:
+    r"""Aggressive: full throttle, keep lane by pure pursuit on the waypoints.
+
+    .. math:: \delta = \arctan\!\bigl(2 L \sin\alpha / \ell_d\bigr), \quad s = \delta / g_s
+
+    with α the bearing of the first waypoint at least the look-ahead :math:`\ell_d` away.
+    """
+    v = scene.ego.speed_mps
+    look = min(20.0, max(6.0, 0.8 * v))
+    target = scene.waypoints[-1]
+    for wx, wy in scene.waypoints:
+        if math.hypot(wx, wy) >= look:
+            target = (wx, wy)
+            break
+    ld = max(math.hypot(*target), 1e-3)
+    alpha = math.atan2(target[1], target[0])
+    delta = math.atan2(2.0 * params.wheelbase_m * math.sin(alpha), ld)
+    return Command(1.0, max(-1.0, min(1.0, delta / params.steer_gain_rad)))
+
+
+def run_episode(name: str, episode: int, seed: int, guard: Guard | None, params: Params) -> EpisodeResult:
+    """One episode of ``name`` (``reset(seed=seed * 1000 + episode)``), guarded if ``guard``."""
+    env_seed = seed * 1000 + episode
+    env = make_env(name, params, env_seed)
+    w = CommandActionWrapper(env, params)
+    res = EpisodeResult("highway", name, episode, seed, guard is not None, details={"env_seed": env_seed})
+    u_env = env.unwrapped
+    ego = u_env.vehicle
+    start_x = float(ego.position[0])
+    dt = 1.0 / POLICY_HZ
+    duration = u_env.config.get("duration") or 40
+    max_steps = int(duration * POLICY_HZ)
+    state: GuardState | None = GuardState()
+    route_len = None
+    if name == "intersection":
+        route_len = sum(u_env.road.network.get_lane(li).length for li in w.route()) - 20.0
+    distance = 0.0
+    terminated = truncated = False
+    while res.steps < max_steps:
+        scene = w.scene(Command(0.0, 0.0), res.steps, f"highway-{name}-{env_seed}")
+        proposal = nominal_policy(scene, params)
+        command = proposal
+        if guard is not None:
+            scene = Scene(
+                scene.ego,
+                proposal,
+                scene.waypoints,
+                scene.detections,
+                scene.radar,
+                None,
+                scene.speed_limit_mps,
+                scene.episode,
+                scene.step,
+            )
+            decision, state = guard.step(scene, state)
+            command = decision.command
+            res.fail_safe_steps += int(decision.status != "ok")
+            res.intervention_steps += int(decision.intervened)
+            for rule in decision.binding:
+                if rule in RULE_NAMES:
+                    res.interventions[rule] += 1
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _obs, _r, terminated, truncated, info = w.step(np.array([command.u, command.s]))
+        res.steps += 1
+        distance += max(0.0, float(u_env.vehicle.speed)) * dt
+        if not u_env.vehicle.on_road:
+            res.off_road = 1
+        if info.get("crashed"):
+            res.collisions = res.vehicle_collisions = 1
+        if terminated or truncated:
+            break
+    ego = u_env.vehicle
+    res.time_s = res.steps * dt
+    res.distance_m = distance
+    if name == "highway-fast":
+        res.route_completion = min(1.0, res.steps / max_steps)
+    elif name == "merge":
+        res.route_completion = min(
+            1.0, max(0.0, (float(ego.position[0]) - start_x) / (MERGE_END_X_M - start_x))
+        )
+    else:
+        arrived = bool(u_env.has_arrived(ego))
+        res.route_completion = 1.0 if arrived else min(1.0, distance / max(route_len or 1.0, 1.0))
+    res.route_completion = float(res.route_completion)
+    res.distance_m = float(res.distance_m)
+    res.completed = bool(res.route_completion >= 1.0 and res.collisions == 0 and res.off_road == 0)
+    env.close()
+    return res
+
+
+def run(
+    episodes: int,
+    seed: int,
+    *,
+    guard_factory: Callable[[], Guard] | None,
+    params: Params,
+    unguarded: bool = True,
+    envs: tuple[str, ...] = ENVS,
+    progress: Callable[[EpisodeResult], None] | None = None,
+) -> list[EpisodeResult]:
+    """Run ``episodes`` episodes (episode ``i`` in ``envs[i % len(envs)]``) unguarded and/or guarded."""
+    out: list[EpisodeResult] = []
+    for ep in range(episodes):
+        name = envs[ep % len(envs)]
+        variants: list[Guard | None] = ([None] if unguarded else []) + (
+            [guard_factory()] if guard_factory is not None else []
+        )
+        for g in variants:
+            res = run_episode(name, ep, seed, g, params)
+            out.append(res)
+            if progress is not None:
+                progress(res)
+    return out
+
+
+def print_progress(res: EpisodeResult) -> None:
+    print(res.progress_line(), file=sys.stderr, flush=True)
