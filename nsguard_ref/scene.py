@@ -81,6 +81,10 @@ _MISSING: Final = _Missing()
 
 
 def _number(value: object, field: str) -> float:
+    if type(value) is float:  # the common case first: a parsed JSON number
+        if value - value == 0.0:  # finite (NaN and ±inf give NaN here)
+            return value
+        raise SceneError(field, value, "must be a finite number (NaN and ±inf are not allowed)")
     # bool is a numbers.Integral in Python, but true/false is not a number in the JSON layout.
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise SceneError(field, value, f"expected a number, not {type(value).__name__}")
@@ -553,12 +557,31 @@ class Scene:
         return _parse_scene(_loads(text))
 
 
+def _is_float_pair(p: object) -> bool:
+    return (
+        type(p) is tuple
+        and len(p) == 2
+        and type(p[0]) is float
+        and type(p[1]) is float
+        and p[0] - p[0] == 0.0
+        and p[1] - p[1] == 0.0
+    )
+
+
 def _waypoints(value: object) -> tuple[tuple[float, float], ...]:
+    # Already normalised (a Scene being re-validated): nothing to convert.
+    if type(value) is tuple and value and all(_is_float_pair(p) for p in value):
+        return value
     items = _as_array(value, "waypoints", "[x_m, y_m] pairs")
     if len(items) == 0:
         raise SceneError("waypoints", value, "must hold at least one waypoint (T >= 1)")
     points: list[tuple[float, float]] = []
     for i, point in enumerate(items):
+        if type(point) is list and len(point) == 2:
+            x, y = point
+            if type(x) is float and type(y) is float and x - x == 0.0 and y - y == 0.0:
+                points.append((x, y))
+                continue
         field = f"waypoints[{i}]"
         if not _is_array(point) or len(point) != 2:
             raise SceneError(field, point, "expected an [x_m, y_m] pair")
