@@ -51,8 +51,41 @@ class Lowered:
         return self.scalar(*values)
 
 
+def _is_root(f: sp.Basic, exponent: sp.Rational) -> bool:
+    return isinstance(f, sp.Pow) and f.exp == exponent
+
+
+def merge_roots(expr: sp.Expr) -> sp.Expr:
+    """Rewrite ``sqrt(a)·sqrt(b)`` as ``sqrt(a·b)`` (and likewise for ``1/sqrt``), unevaluated.
+
+    sympy splits the square root of a product of positive symbols into a product of roots; the
+    generated code then rounds once per factor (``sqrt(2)*sqrt(a)*sqrt(d)`` can land one ulp
+    away from ``sqrt(2*a*d)``). Merging back gives the code a port would write, rounded once.
+    Valid because every radicand of the derivations is nonnegative on its domain.
+    """
+    half = sp.S.Half
+
+    def is_product_of_roots(e: sp.Basic) -> bool:
+        return isinstance(e, sp.Mul) and (
+            sum(_is_root(f, half) for f in e.args) >= 2 or sum(_is_root(f, -half) for f in e.args) >= 2
+        )
+
+    def merge(m: sp.Mul) -> sp.Expr:
+        rest = [f for f in m.args if not (_is_root(f, half) or _is_root(f, -half))]
+        for exponent in (half, -half):
+            bases = [f.base for f in m.args if _is_root(f, exponent)]
+            if len(bases) >= 2:
+                rest.append(sp.Pow(sp.Mul(*bases), exponent, evaluate=False))
+            else:
+                rest.extend(sp.Pow(b, exponent) for b in bases)
+        return sp.Mul(*rest, evaluate=False)
+
+    out: sp.Expr = expr.replace(is_product_of_roots, merge)
+    return out
+
+
 def _vector(expr: sp.Expr, args: Sequence[sp.Symbol]) -> Callable[..., Any]:
-    fn = sp.lambdify(args, expr, modules="numpy", cse=True)
+    fn = sp.lambdify(args, expr, modules="numpy")
 
     def call(*values: Any) -> Any:
         # np.select evaluates every Piecewise branch; the unselected one may divide by zero
@@ -72,13 +105,14 @@ def lower_expr(name: str, expr: sp.Expr, args: tuple[sp.Symbol, ...]) -> Lowered
     missing = expr.free_symbols - set(args)
     if missing:
         raise ValueError(f"{name}: free symbols {sorted(map(str, missing))} are not arguments")
-    raw = sp.lambdify(args, expr, modules="math", cse=True)
+    code = merge_roots(expr)  # no cse: it would re-split the merged roots
+    raw = sp.lambdify(args, code, modules="math")
 
     def scalar(*values: float) -> float:
         return float(raw(*values))  # Min(1, .) may return the int 1
 
-    source = sp.pycode(expr, fully_qualified_modules=False)
-    return Lowered(name, expr, args, scalar, _vector(expr, args), source)
+    source = sp.pycode(code, fully_qualified_modules=False)
+    return Lowered(name, expr, args, scalar, _vector(code, args), source)
 
 
 def lower(derivation: str, result: str, args: Sequence[Quantity]) -> Lowered:
