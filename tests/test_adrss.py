@@ -113,7 +113,13 @@ def test_d_safe_equals_ad_rss_on_10000_seeded_situations(lib: AdRss, profile: st
 @settings(max_examples=500, deadline=None)
 @given(
     v_ego=st.floats(SPEED_PRECISION_MPS, MAX_SPEED_MPS, allow_subnormal=False),
-    v_obs=st.floats(-MAX_SPEED_MPS, MAX_SPEED_MPS, allow_subnormal=False),
+    # ad-rss squares speeds in its own range-checked type: |v| below its precision underflows
+    # there (1e-154² is refused), and it treats such speeds as standing anyway.
+    v_obs=st.one_of(
+        st.just(0.0),
+        st.floats(SPEED_PRECISION_MPS, MAX_SPEED_MPS),
+        st.floats(-MAX_SPEED_MPS, -SPEED_PRECISION_MPS),
+    ),
     a_ego=st.floats(0.5, 12.0),
     a_obs=st.floats(0.5, 12.0),
     rho=st.floats(0.01, 3.0),
