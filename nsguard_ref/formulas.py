@@ -63,9 +63,14 @@ class Formulas:
         r"""The normalised bound :math:`g_\bullet` of paper Eq. 8, clipped to [u_min, 1]."""
         return G_TEMPLATE.scalar(v_stop_mps, v_ref_mps, self.params.v_comfort_mps, u_min)
 
-    def s_max(self, v_ego_mps: float) -> float:
-        r"""R5 steering cap :math:`s_\text{max}(v)` in (0, 1]; exactly 1 at v = 0."""
-        return S_MAX.scalar(v_ego_mps, *self._bike)
+    def s_max(self, v_ego_mps: float, wheelbase_m: float | None = None) -> float:
+        r"""R5 steering cap :math:`s_\text{max}(v)` in (0, 1]; exactly 1 at v = 0.
+
+        ``wheelbase_m`` overrides the profile's L (a scene's own wheelbase).
+        """
+        if wheelbase_m is None:
+            return S_MAX.scalar(v_ego_mps, *self._bike)
+        return S_MAX.scalar(v_ego_mps, wheelbase_m, *self._bike[1:])
 
     def a_lat_mps2(self, v_ego_mps: float, s: float) -> float:
         """Small-angle lateral acceleration of the kinematic bicycle at command s, m/s²."""

@@ -198,13 +198,17 @@ class Guard:
         return self.projector.project((proposal.u, proposal.s), self.table.g(bounds))
 
     def _binding(self, proposal: Command, bounds: Mapping[str, float], cert: Projection) -> tuple[str, ...]:
-        """Rules with a row tight at x* (exactly) that x0 violated or that the certificate uses."""
+        """Rules with a row tight at x* (exactly) that x0 violated or whose multiplier is positive.
+
+        Independent of how the solver breaks ties between rows that are tight at x*.
+        """
         x0 = (Fraction(proposal.u), Fraction(proposal.s))
         xs = cert.x_exact
         if xs == x0:
             return ()
         g = self.table.g(bounds)
-        active = set(cert.active)
+        # rows the certificate uses with a positive multiplier (a zero one moved nothing)
+        active = {i for i, lam in zip(cert.active, cert.multipliers, strict=True) if lam > 0}
         names: list[str] = []
         for i, row in enumerate(self.table.rows):
             if row.rule in names:

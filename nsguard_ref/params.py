@@ -10,7 +10,9 @@ allowed.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import math
 import tomllib
 from collections.abc import Mapping
@@ -134,14 +136,27 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise ParamError(f"{path}: not valid TOML: {exc}") from exc
 
 
-def spec_document() -> dict[str, Any]:
-    """The parsed ``spec/params.toml`` shipped with the package."""
+@functools.cache
+def _spec_document_cached() -> dict[str, Any]:
     return _read_toml(spec_path("params.toml"))
+
+
+def spec_document() -> dict[str, Any]:
+    """The parsed ``spec/params.toml`` shipped with the package (a fresh copy: callers may edit it)."""
+    return copy.deepcopy(_spec_document_cached())
+
+
+@functools.cache
+def _parameter_info_cached() -> dict[str, ParamInfo]:
+    return _parameter_info(_spec_document_cached())
 
 
 def parameter_info() -> dict[str, ParamInfo]:
     """Metadata of every parameter declared in ``spec/params.toml``."""
-    doc = spec_document()
+    return dict(_parameter_info_cached())
+
+
+def _parameter_info(doc: Mapping[str, Any]) -> dict[str, ParamInfo]:
     out: dict[str, ParamInfo] = {}
     for name, meta in doc["parameter"].items():
         kind = meta.get("type", "float")

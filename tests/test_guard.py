@@ -234,3 +234,14 @@ def test_a_projection_that_cannot_be_certified_fails_safe(monkeypatch: pytest.Mo
     d, state = g.step(scene(5.0, u=0.4))
     assert d.status == "projection_failed" and d.command == FULL_BRAKE
     assert "certificate" in (d.reason or "") and state.steps == 1
+
+
+def test_binding_ignores_rows_with_zero_multiplier(guard: Guard) -> None:
+    """14 m/s, static radar return 4.5 m ahead: gap 1 m ≤ d_emergency ⇒ g_coll = −1. A proposal
+    already at full brake is not moved in u, so R1 is tight with multiplier 0: only R5 (which
+    straightens s from 1 and from 0.5 to s_max(14)) binds, whatever row the solver picked."""
+    for s0 in (1.0, 0.5):
+        d, _ = guard.step(
+            scene(14.0, u=-1.0, s=s0, radar=[{"x_m": 4.5, "y_m": 0.0, "radial_velocity_mps": -14.0}])
+        )
+        assert d.binding == ("R5",), (s0, d.binding)

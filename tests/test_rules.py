@@ -262,3 +262,10 @@ def test_r1_gate_measures_to_the_obstacles_near_side(guard: Guard) -> None:
     assert guard.reason(car)[0]["R1"].details["bypass"] is True
     assert bound(guard, car, "R1") < 1.0
     assert bound(guard, post, "R1") == 1.0
+
+
+def test_r5_accepts_any_positive_scene_wheelbase(guard: Guard) -> None:
+    """L = 0.3 m (outside the profile's parameter range, valid for a scene): the cap at v 10 is
+    4·0.3/(0.36848·100) = 0.03257 → floored at s_floor 0.1; the step does not raise."""
+    d, _ = guard.step(scene(10.0, ego={"speed_mps": 10.0, "wheelbase_m": 0.3}))
+    assert d.status == "ok" and d.bounds["lat"] == 0.1
