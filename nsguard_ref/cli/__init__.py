@@ -16,7 +16,16 @@ from types import ModuleType
 from nsguard_ref import __version__
 from nsguard_ref.errors import NsguardError
 
-COMMANDS: tuple[str, ...] = ("selfcheck", "guard", "plot", "docs", "sim")
+COMMANDS: tuple[str, ...] = (
+    "selfcheck",
+    "guard",
+    "plot",
+    "check",
+    "vectors",
+    "bench",
+    "docs",
+    "sim",
+)
 """Subcommand modules under :mod:`nsguard_ref.cli`, in the order ``--help`` lists them."""
 
 

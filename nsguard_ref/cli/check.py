@@ -1,0 +1,127 @@
+"""``nsguard-ref check TRACE``: classify every record of a candidate guard's trace.
+
+Prints the counts per class and per rule and the worst cases; writes each worst case as a
+replayable scene file; exit code 1 on any ``unsafe`` or ``invalid`` record, 0 otherwise (2 on a
+usage or file error). See :mod:`nsguard_ref.oracle` for the classes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import resource
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from nsguard_ref.cli.common import add_profile_arguments, print_json
+from nsguard_ref.errors import NsguardError
+from nsguard_ref.oracle import DEFAULT_TOL, ENGINES, check_trace, write_worst_cases
+
+NAME = "check"
+HELP = "check a candidate guard's trace (JSON Lines or Parquet) against the reference"
+
+
+def _tolerance(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--tol: not a number: {text!r}") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"--tol: must be a finite number >= 0, got {text!r}")
+    return value
+
+
+def _positive(option: str) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{option}: not an integer: {text!r}") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{option}: must be >= 1, got {value}")
+        return value
+
+    return parse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "trace", type=Path, help="trace file: .jsonl (.jsonl.gz) or .parquet (spec/trace.schema.json)"
+    )
+    add_profile_arguments(parser)
+    parser.add_argument(
+        "--tol",
+        type=_tolerance,
+        default=DEFAULT_TOL,
+        metavar="X",
+        help=f"agreement tolerance on commands and bounds (default {DEFAULT_TOL:g})",
+    )
+    parser.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
+    parser.add_argument(
+        "--report", type=Path, default=None, metavar="FILE.md", help="write a Markdown report"
+    )
+    parser.add_argument(
+        "--jobs",
+        type=_positive("--jobs"),
+        default=1,
+        metavar="N",
+        help="worker processes; whole episodes per worker (default 1)",
+    )
+    parser.add_argument(
+        "--worst-dir",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="where to write the worst cases as replayable scenes (default: check-worst/ next to the "
+        "report, else ./check-worst/)",
+    )
+    parser.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="reference",
+        help="reference: the reference guard for every record; fast: the certified fast guard, "
+        "falling back to the reference wherever it is not certified (default reference)",
+    )
+    parser.add_argument(
+        "--top",
+        type=_positive("--top"),
+        default=5,
+        metavar="K",
+        help="worst cases kept per class (default 5)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.trace.exists():
+        raise NsguardError(f"trace file not found: {args.trace}")
+    report = check_trace(
+        args.trace,
+        profile=args.profile,
+        override=args.params,
+        tol=args.tol,
+        jobs=args.jobs,
+        engine=args.engine,
+        top=args.top,
+        progress=sys.stderr,
+    )
+    worst_dir = args.worst_dir
+    if worst_dir is None:
+        worst_dir = (args.report.parent if args.report is not None else Path.cwd()) / "check-worst"
+    write_worst_cases(report, worst_dir)
+    peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
+    worker_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    if args.report is not None:
+        args.report.write_text(report.to_markdown(), encoding="utf-8")
+    if args.json:
+        out = report.to_dict()
+        out["peak_rss_mib"] = {"main": peak_mib, "largest_worker": worker_mib if args.jobs > 1 else None}
+        print_json(out)
+    else:
+        print(report.to_text())
+        workers = f", largest worker {worker_mib:.0f} MiB" if args.jobs > 1 else ""
+        print(f"peak memory: {peak_mib:.0f} MiB{workers}")
+        if args.report is not None:
+            print(f"report: {args.report}")
+    sys.stdout.flush()
+    return report.exit_code
