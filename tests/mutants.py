@@ -73,8 +73,9 @@ class R5NoSquareFormulas(Formulas):
 
     S_MAX = _mutated("bicycle", "s_max", _SMAX_ARGS, {S.v_ego.symbol**2: S.v_ego.symbol})
 
-    def s_max(self, v_ego_mps: float) -> float:
-        return self.S_MAX.scalar(v_ego_mps, *self._bike)
+    def s_max(self, v_ego_mps: float, wheelbase_m: float | None = None) -> float:
+        bike = self._bike if wheelbase_m is None else (wheelbase_m, *self._bike[1:])
+        return self.S_MAX.scalar(v_ego_mps, *bike)
 
 
 def _f32(fn: Lowered, *args: float) -> float:
@@ -112,8 +113,9 @@ class Float32Formulas(Formulas):
     def template(self, v_stop_mps: float, v_ref_mps: float, u_min: float = -1.0) -> float:
         return _f32(_LOWERED["template"], v_stop_mps, v_ref_mps, self.params.v_comfort_mps, u_min)
 
-    def s_max(self, v_ego_mps: float) -> float:
-        return _f32(_LOWERED["s_max"], v_ego_mps, *self._bike)
+    def s_max(self, v_ego_mps: float, wheelbase_m: float | None = None) -> float:
+        bike = self._bike if wheelbase_m is None else (wheelbase_m, *self._bike[1:])
+        return _f32(_LOWERED["s_max"], v_ego_mps, *bike)
 
     def u_cap(self, v_mps: float, d_m: float) -> float:
         p = self.params
