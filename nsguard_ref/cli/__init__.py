@@ -17,6 +17,7 @@ from nsguard_ref import __version__
 from nsguard_ref.errors import NsguardError
 
 COMMANDS: tuple[str, ...] = (
+    "verify",
     "selfcheck",
     "guard",
     "plot",
