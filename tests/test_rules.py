@@ -269,3 +269,15 @@ def test_r5_accepts_any_positive_scene_wheelbase(guard: Guard) -> None:
     4·0.3/(0.36848·100) = 0.03257 → floored at s_floor 0.1; the step does not raise."""
     d, _ = guard.step(scene(10.0, ego={"speed_mps": 10.0, "wheelbase_m": 0.3}))
     assert d.status == "ok" and d.bounds["lat"] == 0.1
+
+
+def test_r3_zero_confidence_is_no_rule_under_sampled_too() -> None:
+    """Red light P = 0 at v 10, stop line 12 m: paper gives 1 (no rule); sampled must too — the
+    one-period cap applies to the full rule before the confidence grades it. With P = 1 the
+    sampled bound is at most the paper bound."""
+    sampled, paper = Guard("sampled"), Guard("paper")
+    for g in (sampled, paper):
+        assert bound(g, scene(10.0, traffic_light=red(12.0, 0.0)), "R3") == 1.0
+    assert bound(sampled, scene(10.0, traffic_light=red(12.0)), "R3") <= bound(
+        paper, scene(10.0, traffic_light=red(12.0)), "R3"
+    )

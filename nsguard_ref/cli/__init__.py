@@ -21,6 +21,7 @@ COMMANDS: tuple[str, ...] = (
     "selfcheck",
     "guard",
     "plot",
+    "prove",
     "check",
     "vectors",
     "bench",

@@ -35,14 +35,15 @@ class R3RedLight:
                 self.name, self.bound, f"dilemma zone: cannot stop within {tl.stop_line_m:.1f} m, proceeding"
             )
         d = tl.stop_line_m - p.front_overhang_m - p.tl_buffer_m
-        g_raw = f.template(f.v_stop_mps(d, p.a_red_mps2), v_ego)
+        # the sampled-data cap belongs to the full rule; the confidence then grades it (P = 0: no rule)
+        g_raw = sampled_cap(ctx, f.template(f.v_stop_mps(d, p.a_red_mps2), v_ego), d)
         if tl.confidence_bev is not None:
             conf, source = tl.confidence_bev, "BEV"
         elif tl.confidence_detector is not None:
             conf, source = tl.confidence_detector, "detector"
         else:
             conf, source = 1.0, "no confidence given, taken as certain"
-        g = sampled_cap(ctx, 1.0 - conf * (1.0 - g_raw), d)
+        g = 1.0 - conf * (1.0 - g_raw)
         reason = f"R3: {tl.state} light, stop line at {tl.stop_line_m:.1f} m, P={conf:.2f} ({source})"
         return RuleOutput(
             self.name,

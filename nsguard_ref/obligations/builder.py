@@ -1,0 +1,303 @@
+"""Turning one obligation's symbolic terms into z3 assumptions and a goal.
+
+A :class:`Builder` is handed to an obligation's ``build`` function. It owns the environment of
+the z3 lowering (:mod:`nsguard_ref.lower.z3`):
+
+- a derivation symbol whose :class:`~nsguard_ref.derivations.base.Quantity` names a parameter is
+  bound on first use, either to a z3 variable ranging over the parameter's valid range in
+  ``spec/params.toml`` (``parameters="free"``) or to the profile's value (``"fixed"``);
+- scene inputs are declared with :meth:`Builder.scene`, with the bounds the obligation states;
+- every square root's side conditions (``r >= 0``, ``r*r == X``) become assumptions, and each
+  radicand ``X`` is remembered so the discharge can check the side condition excludes no input.
+
+:meth:`Builder.define` names an intermediate term with a fresh variable. A definition marked
+``abstractable`` may be dropped by the discharge: removing assumptions can only make a proof
+harder, so an obligation proved without the definition is proved (the counterexample search
+always keeps it).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Literal
+
+import sympy as sp
+import z3
+
+from nsguard_ref.derivations import symbols as S
+from nsguard_ref.derivations.base import Quantity
+from nsguard_ref.errors import NsguardError
+from nsguard_ref.lower.z3 import to_z3
+from nsguard_ref.obligations.sources import Sources
+from nsguard_ref.params import Params, parameter_info
+
+ParameterMode = Literal["free", "fixed"]
+
+QUANTITIES: dict[sp.Symbol, Quantity] = {q.symbol: q for q in vars(S).values() if isinstance(q, Quantity)}
+
+
+class ObligationError(NsguardError):
+    """An obligation cannot be built (unknown parameter, undeclared symbol, ...)."""
+
+
+def exact(value: float | int | Fraction) -> z3.ArithRef:
+    """``value`` as an exact z3 rational (a float is a dyadic rational)."""
+    f = Fraction(value)
+    return z3.Q(f.numerator, f.denominator)
+
+
+@dataclass
+class Definition:
+    """A named intermediate term: ``var == term`` plus the side conditions of ``term``."""
+
+    name: str
+    var: z3.ArithRef
+    constraints: list[z3.BoolRef]
+    abstractable: bool
+
+
+@dataclass
+class Radicand:
+    """A square root introduced by the lowering: its variable, radicand and side conditions."""
+
+    root: z3.ArithRef
+    radicand: z3.ArithRef
+    side: tuple[z3.BoolRef, z3.BoolRef]
+
+
+@dataclass
+class Query:
+    """The z3 form of one obligation for one profile.
+
+    Attributes
+    ----------
+    core
+        Assumptions that are always kept: ranges, the obligation's hypotheses, side conditions of
+        terms outside abstractable definitions, and the non-abstractable definitions.
+    definitions
+        Every :class:`Definition`; the abstractable ones may be dropped.
+    goal
+        The statement to prove.
+    inputs
+        The free variables a counterexample assigns (scene inputs and free parameters), by name.
+    radicands
+        Every square root, for the domain check.
+    fixed
+        The parameter values fixed at the profile, by name (fixed mode only).
+    witness
+        Extra conditions used only when a counterexample is turned into a replayable scene
+        (margins, and that no other rule binds first); never part of a proof.
+    uses
+        Obligations (lemmas) an instance of which is assumed; a proof counts only when each of
+        them is proved under the same profile.
+    """
+
+    core: list[z3.BoolRef]
+    definitions: list[Definition]
+    goal: z3.BoolRef
+    inputs: dict[str, z3.ArithRef]
+    radicands: list[Radicand]
+    fixed: dict[str, float] = field(default_factory=dict)
+    witness: list[z3.BoolRef] = field(default_factory=list)
+    uses: tuple[str, ...] = ()
+
+    def assumptions(self, abstract: bool = False) -> list[z3.BoolRef]:
+        """All assumptions; with ``abstract`` the abstractable definitions are left out."""
+        out = list(self.core)
+        for d in self.definitions:
+            if not (abstract and d.abstractable):
+                out.extend(d.constraints)
+        return out
+
+    @property
+    def abstractable(self) -> bool:
+        return any(d.abstractable for d in self.definitions)
+
+
+class Builder:
+    """Collects the z3 terms of one obligation under one profile.
+
+    Parameters
+    ----------
+    params
+        The profile's parameters (values for fixed mode, choices such as ``r1_distance``).
+    sources
+        The symbolic expressions to build from (the derivations' results by default).
+    parameters
+        ``"free"``: numeric parameters range over their valid ranges; ``"fixed"``: they take the
+        profile's values.
+    """
+
+    def __init__(self, params: Params, sources: Sources, parameters: ParameterMode) -> None:
+        self.params = params
+        self.sources = sources
+        self.parameters: ParameterMode = parameters
+        self.inputs: dict[str, z3.ArithRef] = {}
+        self.fixed: dict[str, float] = {}
+        self._core: list[z3.BoolRef] = []
+        self._definitions: list[Definition] = []
+        self._radicands: list[Radicand] = []
+        self._witness: list[z3.BoolRef] = []
+        self._uses: list[str] = []
+        self._env: dict[sp.Symbol, z3.ArithRef] = {}
+        self._param_terms: dict[str, z3.ArithRef] = {}
+        self._info = parameter_info()
+        self._lowerings = 0
+
+    # -- variables ------------------------------------------------------------------------------
+    def param(self, name: str) -> sp.Symbol:
+        """A sympy symbol standing for the numeric parameter ``name`` (a Params field)."""
+        sym = sp.Symbol(name, real=True)
+        self._env.setdefault(sym, self.param_term(name))
+        return sym
+
+    def param_term(self, name: str) -> z3.ArithRef:
+        """The z3 term of parameter ``name``: a ranged variable (free) or its value (fixed)."""
+        if name in self._param_terms:
+            return self._param_terms[name]
+        info = self._info.get(name)
+        if info is None or info.low is None or info.high is None:
+            raise ObligationError(f"parameter {name!r} is not a numeric parameter of spec/params.toml")
+        value = getattr(self.params, name)
+        if self.parameters == "fixed":
+            term = exact(value)
+            self.fixed[name] = float(value)
+        else:
+            term = z3.Real(name)
+            self.inputs[name] = term
+            self._core.extend([term >= exact(info.low), term <= exact(info.high)])
+        self._param_terms[name] = term
+        return term
+
+    def bind(self, symbol: sp.Symbol, term: z3.ArithRef | sp.Symbol | float | int) -> None:
+        """Give ``symbol`` a fixed z3 term, another symbol's term, or a number."""
+        if isinstance(term, sp.Symbol):
+            self._env[symbol] = self._term_of(term)
+        elif isinstance(term, z3.ArithRef):
+            self._env[symbol] = term
+        else:
+            self._env[symbol] = exact(term)
+
+    def bind_param(self, symbol: sp.Symbol, name: str) -> None:
+        """Bind a derivation symbol without a parameter of its own (e.g. ``a_brake``) to ``name``."""
+        self._env[symbol] = self.param_term(name)
+
+    def scene(
+        self,
+        name: str,
+        low: float | None = None,
+        high: float | None = None,
+        *,
+        strict_low: bool = False,
+    ) -> sp.Symbol:
+        """Declare a free scene input ``name`` with optional bounds; returns its sympy symbol."""
+        sym = sp.Symbol(name, real=True)
+        var = z3.Real(name)
+        if name in self.inputs:
+            raise ObligationError(f"input {name!r} declared twice")
+        self.inputs[name] = var
+        self._env[sym] = var
+        if low is not None:
+            self._core.append(var > exact(low) if strict_low else var >= exact(low))
+        if high is not None:
+            self._core.append(var <= exact(high))
+        return sym
+
+    def var(self, symbol: sp.Symbol) -> z3.ArithRef:
+        """The z3 term currently bound to ``symbol`` (binding a parameter symbol on first use)."""
+        return self._term_of(symbol)
+
+    # -- terms ----------------------------------------------------------------------------------
+    def _term_of(self, symbol: sp.Symbol) -> z3.ArithRef:
+        if symbol not in self._env:
+            q = QUANTITIES.get(symbol)
+            if q is None or q.param is None:
+                raise ObligationError(f"symbol {symbol} is not declared in this obligation")
+            self._env[symbol] = self.param_term(q.param)
+        return self._env[symbol]
+
+    def _lower(self, expr: sp.Basic, sink: list[z3.BoolRef], record: bool = True) -> z3.ArithRef:
+        for symbol in sorted(sp.sympify(expr).free_symbols, key=str):
+            self._term_of(symbol)  # bind parameters on first use; undeclared inputs fail here
+        self._lowerings += 1
+        term, side = to_z3(expr, self._env, prefix=f"sqrt{self._lowerings}")
+        if record:
+            for i in range(0, len(side), 2):
+                ge, eq = side[i], side[i + 1]
+                self._radicands.append(Radicand(ge.arg(0), eq.arg(1), (ge, eq)))
+        sink.extend(side)
+        return term
+
+    def lower(self, expr: sp.Basic) -> z3.ArithRef:
+        """The z3 term of ``expr``; its side conditions join the core assumptions."""
+        return self._lower(expr, self._core)
+
+    def define(self, name: str, expr: sp.Basic, *, abstractable: bool = False) -> sp.Symbol:
+        """Name ``expr`` by a fresh variable; returns a symbol usable in later expressions."""
+        sym = sp.Symbol(name, real=True)
+        var = z3.Real(name)
+        if sym in self._env:
+            raise ObligationError(f"definition {name!r} declared twice")
+        constraints: list[z3.BoolRef] = []
+        term = self._lower(expr, constraints)
+        constraints.append(var == term)
+        self._env[sym] = var
+        self._definitions.append(Definition(name, var, constraints, abstractable))
+        return sym
+
+    def assume(self, condition: z3.BoolRef) -> None:
+        """An explicit hypothesis of the obligation."""
+        self._core.append(condition)
+
+    def lemma(self, name: str, instance: z3.BoolRef) -> None:
+        """Assume ``instance``, an instance of the obligation ``name`` (which must be proved)."""
+        self._core.append(instance)
+        if name not in self._uses:
+            self._uses.append(name)
+
+    def witness_term(self, expr: sp.Basic) -> z3.ArithRef:
+        """Lower ``expr`` for a witness condition only (its side conditions stay out of proofs)."""
+        return self._lower(expr, self._witness, record=False)
+
+    def witness(self, condition: z3.BoolRef) -> None:
+        """A condition for the replayable witness of a counterexample (never a proof hypothesis)."""
+        self._witness.append(condition)
+
+    def query(self, goal: z3.BoolRef) -> Query:
+        """Freeze the collected assumptions with ``goal``."""
+        return Query(
+            list(self._core),
+            list(self._definitions),
+            goal,
+            dict(self.inputs),
+            list(self._radicands),
+            dict(self.fixed),
+            list(self._witness),
+            tuple(self._uses),
+        )
+
+
+def model_values(model: z3.ModelRef, inputs: Mapping[str, z3.ArithRef]) -> dict[str, str]:
+    """The model's value of every input, as an exact rational or a 20-digit algebraic approximation."""
+    out: dict[str, str] = {}
+    for name, var in sorted(inputs.items()):
+        val = model.eval(var, model_completion=True)
+        if z3.is_rational_value(val):
+            out[name] = str(Fraction(val.numerator_as_long(), val.denominator_as_long()))
+        elif z3.is_algebraic_value(val):
+            out[name] = val.as_decimal(20)
+        else:  # pragma: no cover - inputs are real arithmetic
+            out[name] = str(val)
+    return out
+
+
+def as_float(text: str) -> float:
+    """A model value written by :func:`model_values` as a float (``"3/2"``, ``"1.54?"``)."""
+    text = text.rstrip("?")
+    value = float(Fraction(text))
+    if not math.isfinite(value):  # pragma: no cover - rationals are finite
+        raise ObligationError(f"model value {text!r} is not finite")
+    return value

@@ -1,0 +1,75 @@
+"""The catalogue can fail: weaken one bound in a test-only copy of the sources and watch.
+
+Each mutation replaces one derivation result in a :class:`~nsguard_ref.obligations.Sources` copy
+(the shipped derivations are untouched), finds the obligations whose queries read it under one
+profile, discharges them, and compares the failures with what the mutation must break.
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from nsguard_ref.derivations import symbols as S
+from nsguard_ref.obligations import CATALOGUE, Result, Sources, run, select
+from nsguard_ref.obligations.discharge import readers
+
+SRC = Sources.default()
+
+
+def _mutated(key: str, expr: sp.Expr, profile: str) -> tuple[list[Result], dict[tuple[str, str], str]]:
+    weak = SRC.replace(key, expr)
+    pairs = readers(select(CATALOGUE, [profile]), key, weak)
+    results = run(pairs, sources=weak)
+    failing = {(r.name, r.profile): r.status for r in results if not r.ok}
+    print(f"\n{key} weakened under {profile}: {len(results)} readers, failing {sorted(failing)}")
+    return results, failing
+
+
+def test_dropping_the_reaction_term_from_v_allow_breaks_its_soundness() -> None:
+    """v_allow without δ·v solves v²/(2 a_ego) − v_obs²/(2 a_obs) = gap, a larger speed than Eq. 7
+    allows: at a_ego = a_obs = 1, δ = 1, gap = 1/2, v_obs = 0 it gives v = 1, and
+    d_safe(1) = 1·1 + 1/2 = 3/2 > 1/2. Tightness still holds (the weak v_allow is above the true
+    one), and sampled.brake_feasible.r1 stays the documented finding it already is under paper."""
+    v_allow = SRC["rss.v_allow_rss"].subs(S.delta_brake.symbol, 0)
+    at = {S.a_ego.symbol: 1, S.a_obs.symbol: 1, S.delta_brake.symbol: 1, S.a_accel.symbol: 0}
+    weak_v = v_allow.subs({**at, S.gap.symbol: sp.Rational(1, 2), S.v_obs.symbol: 0})
+    assert weak_v == 1
+    assert SRC["rss.d_safe_rss"].subs({**at, S.v_ego.symbol: weak_v, S.v_obs.symbol: 0}) == sp.Rational(3, 2)
+    results, failing = _mutated("rss.v_allow_rss", v_allow, "paper")
+    assert failing == {("r1.v_allow_sound", "paper"): "counterexample"}
+    assert {r.name for r in results} >= {"r1.v_allow_sound", "r1.v_allow_tight", "range.coll"}
+    status = {r.name: r.status for r in results}
+    assert status["r1.v_allow_tight"] == "proved" and status["sampled.brake_feasible.r1"] == "finding"
+
+
+def test_dropping_the_square_from_s_max_breaks_the_lateral_acceleration_bound() -> None:
+    """With A L/(g_s v) the cap at v = 2 (A = L = g_s = 1, s_floor = 1/4) is 1/2, and the lateral
+    acceleration g_s s v²/L = 1/2 · 4 = 2 > A = 1; the cap still lies in [s_floor, 1]."""
+    v = S.v_ego.symbol
+    s_max = SRC["bicycle.s_max"].subs(v**2, v)
+    at = {
+        S.a_lat_max.symbol: 1,
+        S.wheelbase.symbol: 1,
+        S.steer_gain.symbol: 1,
+        S.s_floor.symbol: sp.Rational(1, 4),
+    }
+    cap = s_max.subs({**at, v: 2})
+    assert cap == sp.Rational(1, 2)
+    assert SRC["bicycle.a_lat"].subs({**at, v: 2, S.s.symbol: cap}) == 2
+    results, failing = _mutated("bicycle.s_max", s_max, "paper")
+    assert failing == {("r5.lateral_accel_at_cap", "paper"): "counterexample"}
+    assert {r.name: r.status for r in results}["r5.cap_range"] == "proved"
+
+
+def test_a_sampled_cap_without_the_delay_loses_brake_feasibility() -> None:
+    """u_cap with δ = 0 keeps the car safe only for a brake acting at once, while h charges δ·v:
+    every rule's one-period obligation, and the cap's own, fail under sampled; cap_sound's
+    documented finding stays a finding."""
+    cap = SRC["sampled.u_cap"].subs(S.delta_brake.symbol, 0)
+    _, failing = _mutated("sampled.u_cap", cap, "sampled")
+    assert failing == {
+        ("sampled.brake_feasible.r1", "sampled"): "counterexample",
+        ("sampled.brake_feasible.r3", "sampled"): "counterexample",
+        ("sampled.brake_feasible.r4", "sampled"): "counterexample",
+        ("sampled.cap_sound_half_period_delay", "sampled"): "counterexample",
+    }
