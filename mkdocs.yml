@@ -15,7 +15,9 @@ nav:
   - Architecture: architecture.md
   - Derivations: derivations.md
   - Parameters: parameters.md
+  - Proofs: proofs.md
   - Paper fidelity: fidelity.md
+  - Checking your guard (Python): crosscheck-python.md
   - Examples: examples.md
   - Evaluation: evaluation.md
 

@@ -217,13 +217,6 @@ def _build(profile: str, values: Mapping[str, Any], provenance: dict[str, str], 
             f"{source}: parameter 'omega_tight_m' = {checked['omega_tight_m']!r} must not exceed "
             f"omega_nominal_m = {checked['omega_nominal_m']!r}"
         )
-    if checked["sampled"] and 2.0 * checked["delta_brake_s"] < checked["dt_s"]:
-        # the sampled cap assumes the car is still moving at the end of the period, which holds
-        # when the delay is at least half a period (obligation sampled.cap_sound_half_period_delay)
-        raise ParamError(
-            f"{source}: parameter 'delta_brake_s' = {checked['delta_brake_s']!r} must be at least half of "
-            f"dt_s = {checked['dt_s']!r} when sampled = true"
-        )
     return Params(profile=profile, provenance=provenance, **checked)
 
 

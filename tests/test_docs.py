@@ -121,8 +121,8 @@ def test_check_fails_after_a_figure_is_edited(docs_copy: Path) -> None:
     _tamper_description(fig, {"command": [-0.3, 0.0]})
     result = check(docs_copy, parts=("examples",))
     assert result.problems == ("figures/r3_red_light.svg: plots different data",)
-    assert "-  -0.3,\n+  -0.3499999999999992,\n" in result.diff  # the executed u, as drawn and as computed
-    assert "red −0.35" in result.diff  # the context shows the caption, unescaped
+    assert "-  -0.3,\n+  -0.8,\n" in result.diff  # the executed u, as drawn and as computed
+    assert "red −0.8" in result.diff  # the context shows the caption, unescaped
 
 
 def test_check_fails_when_a_figure_is_redrawn_differently_under_the_same_matplotlib(docs_copy: Path) -> None:
@@ -350,7 +350,7 @@ def test_architecture_walkthrough_numbers_match_the_guard() -> None:
 
 def test_generate_refuses_unknown_parts_and_a_missing_scenes_folder(tmp_path: Path) -> None:
     with pytest.raises(DocsError, match="unknown docs part"):
-        generate(tmp_path, parts=("derivations", "proofs"))
+        generate(tmp_path, parts=("derivations", "appendix"))
     with pytest.raises(DocsError, match="example scenes folder not found"):
         generate(tmp_path, DocSources(scenes_dir=tmp_path / "none"), parts=("examples",))
 

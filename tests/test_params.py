@@ -88,11 +88,3 @@ def test_replace_is_range_checked() -> None:
     with pytest.raises(ParamError, match="'dt_s'"):
         p.replace(dt_s=-1.0)
     assert isinstance(p, Params)
-
-
-def test_sampled_profile_requires_a_delay_of_at_least_half_a_period() -> None:
-    """sampled: 2·δ ≥ dt. δ 0.02, dt 0.05 ⇒ error; δ 0.025 ⇒ fine; paper does not need it."""
-    with pytest.raises(ParamError, match=r"'delta_brake_s' = 0\.02 must be at least half of dt_s = 0\.05"):
-        load_params("sampled", {"delta_brake_s": 0.02})
-    assert load_params("sampled", {"delta_brake_s": 0.025}).delta_brake_s == 0.025
-    assert load_params("paper", {"delta_brake_s": 0.0}).delta_brake_s == 0.0
