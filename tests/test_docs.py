@@ -380,3 +380,34 @@ def test_mkdocs_builds_the_site_strictly(tmp_path: Path) -> None:
     page = (tmp_path / "site" / "derivations" / "index.html").read_text()
     assert '<div class="arithmatex">' in page and "\\tag{Eq. 7}" in page
     assert (tmp_path / "site" / "figures" / "r1_slow_leader.svg").is_file()
+
+
+def test_check_fails_after_a_change_to_an_obligation(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Rewording one obligation's assumptions changes docs/proofs.md: --check must notice."""
+    import dataclasses
+
+    import nsguard_ref.obligations as obligations
+
+    changed = tuple(
+        dataclasses.replace(ob, assumptions=ob.assumptions + " (reworded)")
+        if ob.name == "qp.feasible"
+        else ob
+        for ob in obligations.CATALOGUE
+    )
+    monkeypatch.setattr(obligations, "CATALOGUE", changed)
+    result = check(default_docs_dir(), parts=("proofs",))
+    assert not result.ok
+    assert result.problems == ("proofs.md: differs",)
+    assert "(reworded)" in result.diff
+
+
+def test_proofs_page_lists_every_obligation_and_every_findings_counterexample() -> None:
+    from nsguard_ref.obligations import CATALOGUE
+
+    text = (default_docs_dir() / "proofs.md").read_text()
+    for ob in CATALOGUE:
+        assert f"| `{ob.name}` |" in text, ob.name
+    for ob in CATALOGUE:
+        for profile in ob.findings:
+            assert f"### `{ob.name}@{profile}`" in text
+            assert f"proofs/counterexamples/{ob.name}@{profile}.scene.json" in text
