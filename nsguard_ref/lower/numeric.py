@@ -59,8 +59,8 @@ def merge_roots(expr: sp.Expr) -> sp.Expr:
     """Rewrite ``sqrt(a)·sqrt(b)`` as ``sqrt(a·b)`` (and likewise for ``1/sqrt``), unevaluated.
 
     sympy splits the square root of a product of positive symbols into a product of roots; the
-    generated code then rounds once per factor (``sqrt(2)*sqrt(a)*sqrt(d)`` can land one ulp
-    away from ``sqrt(2*a*d)``). Merging back gives the code a port would write, rounded once.
+    generated code then rounds once per factor (three roots of the factors can land one ulp away
+    from the root of their product). Merging back gives the code a port would write, rounded once.
     Valid because every radicand of the derivations is nonnegative on its domain.
     """
     half = sp.S.Half
