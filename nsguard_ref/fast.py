@@ -1563,11 +1563,11 @@ class FastGuard:
         lanes, line, v = lanes[keep], line[keep], v[keep]
         d = line - p.front_overhang_m - p.tl_buffer_m  # the stop line is measured from the reference point
         g_raw = f.template_vec(f.v_stop_vec(d, p.a_red_mps2), v)
+        if p.sampled:  # the cap belongs to the full rule; the confidence then grades it
+            g_raw = _py_min(g_raw, self._u_cap(v, d))
         bev, det = bt.light_confidence_bev[lanes], bt.light_confidence_detector[lanes]
         conf = np.where(~np.isnan(bev), bev, np.where(~np.isnan(det), det, 1.0))
         g = 1.0 - conf * (1.0 - g_raw)
-        if p.sampled:
-            g = _py_min(g, self._u_cap(v, d))
         out[lanes] = g
         return out
 
