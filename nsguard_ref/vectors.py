@@ -48,6 +48,7 @@ from nsguard_ref.oracle import candidate_output
 from nsguard_ref.params import PROFILES, Params, load_params
 from nsguard_ref.projection import Projector
 from nsguard_ref.scene import Scene
+from nsguard_ref.testing.builders import light, pedestrian, radar, scene_dict, vehicle
 
 __all__ = [
     "FORMAT",
@@ -74,7 +75,6 @@ GENERATED: Final = (
 CONFORMANCE_TOL: Final = 1e-12
 """Absolute tolerance suggested for commands, bounds and formula values (README)."""
 
-STRAIGHT: Final = [[5.0, 0.0], [10.0, 0.0], [20.0, 0.0], [30.0, 0.0], [40.0, 0.0]]
 """The straight 40 m planned path most scene vectors use (ego frame, m)."""
 
 _NONFINITE: Final = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
@@ -82,51 +82,6 @@ _NONFINITE: Final = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
 
 # --------------------------------------------------------------------------------------------
 # Scene builders (JSON dicts; the reference reads them with Scene.from_dict).
-
-
-def _scene(speed: float, u: float = 1.0, s: float = 0.0, **extra: Any) -> dict[str, Any]:
-    d: dict[str, Any] = {
-        "ego": {"speed_mps": speed},
-        "proposal": {"u": u, "s": s},
-        "waypoints": extra.pop("waypoints", STRAIGHT),
-    }
-    d.update(extra)
-    return d
-
-
-def _vehicle(
-    x: float, y: float = 0.0, length: float = 4.0, conf: float = 0.9, cls: str = "vehicle"
-) -> dict[str, Any]:
-    return {"x_m": x, "y_m": y, "class": cls, "confidence": conf, "length_m": length, "width_m": 1.8}
-
-
-def _radar(x: float, y: float = 0.0, radial: float = 0.0) -> dict[str, Any]:
-    return {"x_m": x, "y_m": y, "radial_velocity_mps": radial}
-
-
-def _light(
-    stop: float, conf: float | None = 1.0, state: str = "red", detector: float | None = None
-) -> dict[str, Any]:
-    d: dict[str, Any] = {"state": state, "stop_line_m": stop}
-    if conf is not None:
-        d["confidence_bev"] = conf
-    if detector is not None:
-        d["confidence_detector"] = detector
-    return d
-
-
-def _ped(x: float, y: float, vx: float | None = 0.0) -> dict[str, Any]:
-    d: dict[str, Any] = {
-        "x_m": x,
-        "y_m": y,
-        "class": "pedestrian",
-        "confidence": 0.9,
-        "length_m": 0.5,
-        "width_m": 0.5,
-    }
-    if vx is not None:
-        d.update(vx_mps=vx, vy_mps=0.0)
-    return d
 
 
 def _up(x: float) -> float:
@@ -296,7 +251,7 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
         "Vehicle (length 4) ahead of a standing ego, x moving away: the emergency "
         "cap (-1) releases to the throttle block (0) once the gap exceeds d_emergency",
         "x_m",
-        lambda x: _scene(0.0, detections=[_vehicle(x)]),
+        lambda x: scene_dict(0.0, detections=[vehicle(x)]),
         lambda d: coll(d) > -1.0,
         4.0,
         12.0,
@@ -307,7 +262,7 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
         "v_ego 10, leader pulling away at 12 m/s (radar radial +2), x moving away: "
         "g_coll turns positive where v_allow reaches v_ego (d_safe(10, 12) = gap)",
         "x_m",
-        lambda x: _scene(10.0, detections=[_vehicle(x)], radar=[_radar(x, 0.0, 2.0)]),
+        lambda x: scene_dict(10.0, detections=[vehicle(x)], radar=[radar(x, 0.0, 2.0)]),
         lambda d: coll(d) > 0.0,
         8.0,
         20.0,
@@ -318,7 +273,7 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
         "v_ego 5, far leader (x 35, template 1), radial velocity r rising: the "
         "throttle block holds while v_obs - v_ego = r <= v_pull_away",
         "radial_velocity_mps",
-        lambda r: _scene(5.0, detections=[_vehicle(35.0)], radar=[_radar(35.0, 0.0, r)]),
+        lambda r: scene_dict(5.0, detections=[vehicle(35.0)], radar=[radar(35.0, 0.0, r)]),
         lambda d: coll(d) == 1.0,
         0.5,
         2.0,
@@ -329,7 +284,7 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
         "Radar return (no width) 20 m ahead, moving sideways: gated while its "
         "distance to the path is <= omega",
         "y_m",
-        lambda y: _scene(5.0, radar=[_radar(20.0, y, -5.0)]),
+        lambda y: scene_dict(5.0, radar=[radar(20.0, y, -5.0)]),
         lambda d: coll(d) == 1.0,
         0.5,
         4.0,
@@ -340,7 +295,7 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
         "A 1.8 m wide car 20 m ahead, moving sideways: gated while its near side "
         "(centre distance - half width) is <= omega",
         "y_m",
-        lambda y: _scene(5.0, detections=[_vehicle(20.0, y)]),
+        lambda y: scene_dict(5.0, detections=[vehicle(20.0, y)]),
         lambda d: coll(d) == 1.0,
         0.5,
         5.0,
@@ -350,7 +305,7 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
         "r1_confidence",
         "Vehicle at 15 m (no radar): channel A counts it from confidence c_min",
         "confidence",
-        lambda p: _scene(5.0, detections=[_vehicle(15.0, conf=p)]),
+        lambda p: scene_dict(5.0, detections=[vehicle(15.0, conf=p)]),
         lambda d: coll(d) < 1.0,
         0.05,
         0.95,
@@ -360,7 +315,7 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r1_channel_a_static_without_radar",
             "v_ego 10, vehicle at 30 m, no radar: v_obs taken as 0 (static).",
-            _scene(10.0, detections=[_vehicle(30.0)]),
+            scene_dict(10.0, detections=[vehicle(30.0)]),
         )
     )
     c.append(
@@ -369,7 +324,7 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
             "r1_channel_a_fused_radar",
             "The same vehicle with a radar return 1 m away (within r_assoc 2 m), radial -15: "
             "v_obs = 10 - 15 = -5 (approaching).",
-            _scene(10.0, detections=[_vehicle(30.0)], radar=[_radar(31.0, 0.0, -15.0)]),
+            scene_dict(10.0, detections=[vehicle(30.0)], radar=[radar(31.0, 0.0, -15.0)]),
         )
     )
     c.append(
@@ -377,7 +332,7 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r1_channel_b_on_path",
             "No detection; a static radar return (radial = -v_ego) 10 m ahead on the path: braking.",
-            _scene(10.0, radar=[_radar(10.0, 0.0, -10.0)]),
+            scene_dict(10.0, radar=[radar(10.0, 0.0, -10.0)]),
         )
     )
     c.append(
@@ -385,7 +340,7 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r1_channel_b_off_path",
             "The same return 5 m to the side: outside the corridor, nothing.",
-            _scene(10.0, radar=[_radar(10.0, 5.0, -10.0)]),
+            scene_dict(10.0, radar=[radar(10.0, 5.0, -10.0)]),
         )
     )
     c.append(
@@ -393,7 +348,7 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r1_ignores_pedestrians",
             "A pedestrian is R4's, not R1's.",
-            _scene(5.0, detections=[_vehicle(15.0, cls="pedestrian")]),
+            scene_dict(5.0, detections=[vehicle(15.0, cls="pedestrian")]),
         )
     )
     c.append(
@@ -401,7 +356,7 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r1_ignores_objects_behind",
             "A vehicle behind the ego (x -1) is ignored.",
-            _scene(5.0, detections=[_vehicle(-1.0)]),
+            scene_dict(5.0, detections=[vehicle(-1.0)]),
         )
     )
     c.append(
@@ -409,7 +364,7 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r1_nearest_of_two",
             "Two vehicles on the path (20 m and 40 m): the nearer binds.",
-            _scene(10.0, detections=[_vehicle(40.0), _vehicle(20.0)]),
+            scene_dict(10.0, detections=[vehicle(40.0), vehicle(20.0)]),
         )
     )
     return c
@@ -451,7 +406,7 @@ def _d_safe(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "d_safe_scene_moving_away",
             "v_ego 10, leader at 30 m moving away at 12 m/s (radial +2): case v_obs >= 0.",
-            _scene(10.0, detections=[_vehicle(30.0)], radar=[_radar(30.0, 0.0, 2.0)]),
+            scene_dict(10.0, detections=[vehicle(30.0)], radar=[radar(30.0, 0.0, 2.0)]),
         )
     )
     c.append(
@@ -459,7 +414,7 @@ def _d_safe(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "d_safe_scene_approaching",
             "v_ego 10, vehicle at 30 m approaching at 5 m/s (radial -15): case v_obs < 0.",
-            _scene(10.0, detections=[_vehicle(30.0)], radar=[_radar(30.0, 0.0, -15.0)]),
+            scene_dict(10.0, detections=[vehicle(30.0)], radar=[radar(30.0, 0.0, -15.0)]),
         )
     )
     c.append(
@@ -467,7 +422,7 @@ def _d_safe(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "d_safe_scene_static",
             "v_ego 10, static vehicle at 30 m (radial -10): v_obs = 0, where both cases meet.",
-            _scene(10.0, detections=[_vehicle(30.0)], radar=[_radar(30.0, 0.0, -10.0)]),
+            scene_dict(10.0, detections=[vehicle(30.0)], radar=[radar(30.0, 0.0, -10.0)]),
         )
     )
     return c
@@ -479,13 +434,13 @@ def _bypass(ref: _Reference) -> list[dict[str, Any]]:
     right = [[x, -y] for x, y in swerve]
     mixed = [[4.0, 0.5], [8.0, 2.0], [11.0, -2.0], [14.0, 2.0], [17.0, 2.0], [22.0, 0.5]]
     close = [[4.0, 0.5], [10.0, 1.5], [15.0, 1.5], [20.0, 1.5], [25.0, 1.5], [32.0, 0.5]]
-    car = [_vehicle(15.0)]
+    car = [vehicle(15.0)]
     return [
         _step_case(
             ref,
             "bypass_none_straight",
             "Parked car (1.8 m wide) at (15, 0), straight plan: gated.",
-            _scene(5.0, detections=car),
+            scene_dict(5.0, detections=car),
         ),
         _step_case(
             ref,
@@ -493,39 +448,39 @@ def _bypass(ref: _Reference) -> list[dict[str, Any]]:
             "The plan swerves to y = 2.0 for three waypoints before the car (>= y_bypass 1.2, "
             "n_bypass 3) and passes 2.0 m from its centre, 1.1 m from its side: outside the tight "
             "corridor 0.9 m, the car is not gated.",
-            _scene(5.0, detections=car, waypoints=swerve),
+            scene_dict(5.0, detections=car, waypoints=swerve),
         ),
         _step_case(
             ref,
             "bypass_intent_right",
             "The mirror image (swerve to y = -2.0).",
-            _scene(5.0, detections=car, waypoints=right),
+            scene_dict(5.0, detections=car, waypoints=right),
         ),
         _step_case(
             ref,
             "bypass_too_short",
             "Only two waypoints at y = 2.0: no bypass intent, gated.",
-            _scene(5.0, detections=car, waypoints=short),
+            scene_dict(5.0, detections=car, waypoints=short),
         ),
         _step_case(
             ref,
             "bypass_sides_alternate",
             "Three excursions but not three in a row on one side: no bypass intent, gated.",
-            _scene(5.0, detections=car, waypoints=mixed),
+            scene_dict(5.0, detections=car, waypoints=mixed),
         ),
         _step_case(
             ref,
             "bypass_too_close_still_gated",
             "Bypass intent (y = 1.5), but the 1.8 m wide car's side is 0.6 m from the plan "
             "(<= 0.9): still gated.",
-            _scene(5.0, detections=[_vehicle(20.0)], waypoints=close),
+            scene_dict(5.0, detections=[vehicle(20.0)], waypoints=close),
         ),
     ]
 
 
 def _coast(ref: _Reference) -> list[dict[str, Any]]:
-    seen = _scene(5.0, detections=[_vehicle(20.0)])
-    gone = _scene(5.0)
+    seen = scene_dict(5.0, detections=[vehicle(20.0)])
+    gone = scene_dict(5.0)
     return [
         _sequence_case(
             ref,
@@ -551,7 +506,7 @@ def _coast(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "coast_radar_only",
             "A radar-only static return seen 3 steps then gone: channel B obstacles coast too.",
-            [_scene(5.0, radar=[_radar(20.0, 0.0, -5.0)])] * 3 + [gone] * 3,
+            [scene_dict(5.0, radar=[radar(20.0, 0.0, -5.0)])] * 3 + [gone] * 3,
         ),
     ]
 
@@ -561,7 +516,7 @@ def _r2(ref: _Reference) -> list[dict[str, Any]]:
     p = ref.params("paper", None)
 
     def limited(v: float) -> dict[str, Any]:
-        return _scene(v, speed_limit_mps=10.0)
+        return scene_dict(v, speed_limit_mps=10.0)
 
     c = _boundary(
         ref,
@@ -598,7 +553,7 @@ def _r2(ref: _Reference) -> list[dict[str, Any]]:
         "r2_urban_ceiling",
         "No posted limit: the urban ceiling applies; g_speed turns negative",
         "speed_mps",
-        lambda v: _scene(v),
+        lambda v: scene_dict(v),
         lambda d: speed(d) < 0.0,
         5.0,
         30.0,
@@ -623,7 +578,7 @@ def _r3(ref: _Reference) -> list[dict[str, Any]]:
         "Red light, stop line 30 m, speed rising: g_red turns negative where v "
         "exceeds the stopping speed of the buffered distance",
         "speed_mps",
-        lambda v: _scene(v, traffic_light=_light(30.0)),
+        lambda v: scene_dict(v, traffic_light=light(30.0)),
         lambda d: red(d) < 0.0,
         1.0,
         30.0,
@@ -634,7 +589,7 @@ def _r3(ref: _Reference) -> list[dict[str, Any]]:
         "Red light, v 5, stop line coming closer and passing: the rule "
         "stays active until the line is more than the buffer behind",
         "stop_line_m",
-        lambda x: _scene(5.0, traffic_light=_light(x)),
+        lambda x: scene_dict(5.0, traffic_light=light(x)),
         lambda d: red(d) < 1.0,
         -10.0,
         0.0,
@@ -645,7 +600,7 @@ def _r3(ref: _Reference) -> list[dict[str, Any]]:
         "dilemma_zone = true, stop line 10 m, speed rising: once full braking "
         "cannot stop before the line the stop is not forced",
         "speed_mps",
-        lambda v: _scene(v, traffic_light=_light(10.0)),
+        lambda v: scene_dict(v, traffic_light=light(10.0)),
         lambda d: red(d) == 1.0,
         8.0,
         20.0,
@@ -654,7 +609,7 @@ def _r3(ref: _Reference) -> list[dict[str, Any]]:
     for v in (14.0, 16.0):
         c.append(
             _step_case(
-                ref, f"r3_stop_v_{v:g}", "Red light at 30 m, P = 1.", _scene(v, traffic_light=_light(30.0))
+                ref, f"r3_stop_v_{v:g}", "Red light at 30 m, P = 1.", scene_dict(v, traffic_light=light(30.0))
             )
         )
     c.append(
@@ -662,7 +617,7 @@ def _r3(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r3_green_inactive",
             "Green light: inactive.",
-            _scene(16.0, traffic_light=_light(30.0, state="green")),
+            scene_dict(16.0, traffic_light=light(30.0, state="green")),
         )
     )
     c.append(
@@ -670,7 +625,7 @@ def _r3(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r3_none_state_inactive",
             "A light without a usable state: inactive.",
-            _scene(16.0, traffic_light=_light(30.0, state="none")),
+            scene_dict(16.0, traffic_light=light(30.0, state="none")),
         )
     )
     c.append(
@@ -678,7 +633,7 @@ def _r3(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r3_yellow_paper",
             "Yellow is not red in the paper profile.",
-            _scene(16.0, traffic_light=_light(30.0, state="yellow")),
+            scene_dict(16.0, traffic_light=light(30.0, state="yellow")),
         )
     )
     c.append(
@@ -686,7 +641,7 @@ def _r3(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r3_yellow_is_red_option",
             "yellow_is_red = true: yellow brakes like red.",
-            _scene(16.0, traffic_light=_light(30.0, state="yellow")),
+            scene_dict(16.0, traffic_light=light(30.0, state="yellow")),
             override={"yellow_is_red": True},
         )
     )
@@ -697,7 +652,7 @@ def _r3(ref: _Reference) -> list[dict[str, Any]]:
                 f"r3_confidence_bev_{conf:g}".replace(".", "p"),
                 f"v 16, stop line 30: graded g_red = 1 - P (1 - g_raw) with P = {conf} (BEV); "
                 "g_raw is in details.",
-                _scene(16.0, traffic_light=_light(30.0, conf)),
+                scene_dict(16.0, traffic_light=light(30.0, conf)),
             )
         )
     c.append(
@@ -705,7 +660,7 @@ def _r3(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r3_confidence_detector_fallback",
             "No BEV confidence: the detector's 0.5 grades the bound.",
-            _scene(16.0, traffic_light=_light(30.0, None, detector=0.5)),
+            scene_dict(16.0, traffic_light=light(30.0, None, detector=0.5)),
         )
     )
     c.append(
@@ -713,7 +668,7 @@ def _r3(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r3_confidence_bev_wins",
             "Both given: BEV (0.25) is used, not the detector (0.9).",
-            _scene(16.0, traffic_light=_light(30.0, 0.25, detector=0.9)),
+            scene_dict(16.0, traffic_light=light(30.0, 0.25, detector=0.9)),
         )
     )
     c.append(
@@ -721,7 +676,7 @@ def _r3(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r3_confidence_absent",
             "No confidence at all: taken as certain (P = 1).",
-            _scene(16.0, traffic_light=_light(30.0, None)),
+            scene_dict(16.0, traffic_light=light(30.0, None)),
         )
     )
     c.append(
@@ -729,7 +684,7 @@ def _r3(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r3_dilemma_zone_off_paper",
             "Paper profile (option off): 13 m/s at 10 m still brakes.",
-            _scene(13.0, traffic_light=_light(10.0)),
+            scene_dict(13.0, traffic_light=light(10.0)),
         )
     )
     return c
@@ -743,7 +698,7 @@ def _r4(ref: _Reference) -> list[dict[str, Any]]:
         "v 10, standing pedestrian 20 m ahead moving sideways: in the crossing "
         "corridor while |y| <= omega_ped + v_ped_max t_reach",
         "y_m",
-        lambda y: _scene(10.0, detections=[_ped(20.0, y)]),
+        lambda y: scene_dict(10.0, detections=[pedestrian(20.0, y)]),
         lambda d: ped(d) == 1.0,
         0.0,
         8.0,
@@ -754,7 +709,7 @@ def _r4(ref: _Reference) -> list[dict[str, Any]]:
         "Standing pedestrian 20 m ahead on the path, speed rising: g_ped turns "
         "negative above the stopping speed",
         "speed_mps",
-        lambda v: _scene(v, detections=[_ped(20.0, 0.0)]),
+        lambda v: scene_dict(v, detections=[pedestrian(20.0, 0.0)]),
         lambda d: ped(d) < 0.0,
         1.0,
         25.0,
@@ -766,7 +721,7 @@ def _r4(ref: _Reference) -> list[dict[str, Any]]:
                 f"r4_closing_speed_{name}",
                 "v_ref = v_ego + approach: walking toward at 1 m/s, unknown velocity (v_ped_max), "
                 "walking away (0).",
-                _scene(10.0, detections=[_ped(20.0, 0.0, vx)]),
+                scene_dict(10.0, detections=[pedestrian(20.0, 0.0, vx)]),
             )
         )
     c.append(
@@ -774,7 +729,7 @@ def _r4(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r4_behind_ignored",
             "A pedestrian behind the ego is ignored.",
-            _scene(10.0, detections=[_ped(-3.0, 0.0)]),
+            scene_dict(10.0, detections=[pedestrian(-3.0, 0.0)]),
         )
     )
     c.append(
@@ -782,7 +737,7 @@ def _r4(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r4_standing_ego",
             "v 0: t_reach is capped, the corridor stays finite.",
-            _scene(0.0, detections=[_ped(10.0, 2.0)]),
+            scene_dict(0.0, detections=[pedestrian(10.0, 2.0)]),
         )
     )
     return c
@@ -818,7 +773,7 @@ def _r5(ref: _Reference) -> list[dict[str, Any]]:
         "r5_cap",
         "Proposal s = 0.9, speed rising: the steering cap leaves 1 where g_s v^2 = A_lat_max L",
         "speed_mps",
-        lambda v: _scene(v, u=0.0, s=0.9),
+        lambda v: scene_dict(v, u=0.0, s=0.9),
         lambda d: d.bounds["lat"] < 1.0,
         1.0,
         10.0,
@@ -829,7 +784,7 @@ def _r5(ref: _Reference) -> list[dict[str, Any]]:
             "r5_cap_symbolic_v_star",
             f"v* = sqrt(A_lat_max L / g_s) = {v_star!r} m/s, solved from the bicycle derivation "
             "(s_cap(v) = 1) and rounded to the nearest double.",
-            _scene(v_star, u=0.0, s=0.9),
+            scene_dict(v_star, u=0.0, s=0.9),
         )
     )
     for v, side in (
@@ -838,13 +793,13 @@ def _r5(ref: _Reference) -> list[dict[str, Any]]:
         (10.0, "10"),
         (30.0, "30"),
     ):
-        c.append(_step_case(ref, f"r5_cap_{side}", "Proposal s = 0.9 (left).", _scene(v, u=0.0, s=0.9)))
+        c.append(_step_case(ref, f"r5_cap_{side}", "Proposal s = 0.9 (left).", scene_dict(v, u=0.0, s=0.9)))
     c.append(
         _step_case(
             ref,
             "r5_right_steer",
             "Right steer -0.9 at 10 m/s: the row -s <= s_max binds.",
-            _scene(10.0, u=0.0, s=-0.9),
+            scene_dict(10.0, u=0.0, s=-0.9),
         )
     )
     c.append(
@@ -852,7 +807,7 @@ def _r5(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r5_floor",
             "60 m/s: the quotient is below s_floor 0.1; the cap is the floor.",
-            _scene(60.0, u=0.0, s=0.5),
+            scene_dict(60.0, u=0.0, s=0.5),
         )
     )
     c.append(
@@ -860,7 +815,7 @@ def _r5(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "r5_wheelbase_override",
             "Scene wheelbase 2.654 m (twice the profile's): the cap at 10 m/s doubles.",
-            _scene(10.0, u=0.0, s=0.9, ego={"speed_mps": 10.0, "wheelbase_m": 2.654}),
+            scene_dict(10.0, u=0.0, s=0.9, ego={"speed_mps": 10.0, "wheelbase_m": 2.654}),
         )
     )
     return c
@@ -869,9 +824,9 @@ def _r5(ref: _Reference) -> list[dict[str, Any]]:
 def _singular(ref: _Reference) -> list[dict[str, Any]]:
     v_star = r5_boundary_speed_mps(ref.params("paper", None))
     busy = {
-        "detections": [_vehicle(12.0), _ped(15.0, 1.0)],
-        "radar": [_radar(12.0, 0.0, 0.0), _radar(25.0, 0.5, -3.0)],
-        "traffic_light": _light(20.0),
+        "detections": [vehicle(12.0), pedestrian(15.0, 1.0)],
+        "radar": [radar(12.0, 0.0, 0.0), radar(25.0, 0.5, -3.0)],
+        "traffic_light": light(20.0),
         "speed_limit_mps": 10.0,
     }
     c = []
@@ -889,7 +844,7 @@ def _singular(ref: _Reference) -> list[dict[str, Any]]:
                 f"singular_speed_{what}",
                 f"Ego speed {v!r} m/s with every rule present (obstacle, pedestrian, red light, limit, "
                 "large steer): no division by zero, no NaN; at v -> 0 the R5 cap is exactly 1.",
-                _scene(v, u=1.0, s=0.9, **busy),
+                scene_dict(v, u=1.0, s=0.9, **busy),
             )
         )
     for v, what in ((0.0, "zero"), (5e-324, "smallest_subnormal")):
@@ -898,7 +853,7 @@ def _singular(ref: _Reference) -> list[dict[str, Any]]:
                 ref,
                 f"singular_speed_{what}_empty",
                 "The same speed on an empty road.",
-                _scene(v, u=1.0, s=-1.0),
+                scene_dict(v, u=1.0, s=-1.0),
             )
         )
     c.append(
@@ -906,7 +861,7 @@ def _singular(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "singular_obstacle_at_origin",
             "A radar return at the ego's reference point (range 0): no line of sight, taken as static.",
-            _scene(5.0, radar=[_radar(0.0, 0.0, -5.0)]),
+            scene_dict(5.0, radar=[radar(0.0, 0.0, -5.0)]),
         )
     )
     c.append(
@@ -914,7 +869,7 @@ def _singular(ref: _Reference) -> list[dict[str, Any]]:
             ref,
             "singular_single_waypoint_at_origin",
             "One waypoint at the origin: a degenerate path of zero length.",
-            _scene(5.0, waypoints=[[0.0, 0.0]], detections=[_vehicle(10.0)]),
+            scene_dict(5.0, waypoints=[[0.0, 0.0]], detections=[vehicle(10.0)]),
         )
     )
     return c
@@ -922,9 +877,9 @@ def _singular(ref: _Reference) -> list[dict[str, Any]]:
 
 def _profiles(ref: _Reference) -> list[dict[str, Any]]:
     scenes = {
-        "leader": _scene(12.0, detections=[_vehicle(30.0)], radar=[_radar(30.0, 0.0, -4.0)]),
-        "red_light": _scene(12.0, traffic_light=_light(25.0)),
-        "pedestrian": _scene(12.0, detections=[_ped(25.0, 0.5)]),
+        "leader": scene_dict(12.0, detections=[vehicle(30.0)], radar=[radar(30.0, 0.0, -4.0)]),
+        "red_light": scene_dict(12.0, traffic_light=light(25.0)),
+        "pedestrian": scene_dict(12.0, detections=[pedestrian(25.0, 0.5)]),
     }
     return [
         _step_case(
@@ -1033,7 +988,7 @@ def _projection(ref: _Reference) -> list[dict[str, Any]]:
 
 
 def _invalid(ref: _Reference) -> list[dict[str, Any]]:
-    base = _scene(5.0)
+    base = scene_dict(5.0)
     bad: list[tuple[str, str, Callable[[dict[str, Any]], None], list[tuple[list[Any], str]]]] = [
         ("speed_nan", "Ego speed NaN.", lambda d: None, [(["ego", "speed_mps"], "nan")]),
         ("speed_inf", "Ego speed +inf.", lambda d: None, [(["ego", "speed_mps"], "inf")]),
@@ -1051,19 +1006,19 @@ def _invalid(ref: _Reference) -> list[dict[str, Any]]:
         (
             "confidence_above_one",
             "Detection confidence 1.2.",
-            lambda d: d.update(detections=[{**_vehicle(5.0), "confidence": 1.2}]),
+            lambda d: d.update(detections=[{**vehicle(5.0), "confidence": 1.2}]),
             [],
         ),
         (
             "class_unknown",
             "Unknown detection class.",
-            lambda d: d.update(detections=[{**_vehicle(5.0), "class": "dragon"}]),
+            lambda d: d.update(detections=[{**vehicle(5.0), "class": "dragon"}]),
             [],
         ),
         (
             "velocity_half_given",
             "vx without vy.",
-            lambda d: d.update(detections=[{**_vehicle(5.0), "vx_mps": 1.0}]),
+            lambda d: d.update(detections=[{**vehicle(5.0), "vx_mps": 1.0}]),
             [],
         ),
         (

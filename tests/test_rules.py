@@ -13,6 +13,8 @@ import math
 import pytest
 
 from nsguard_ref.guard import Guard
+from nsguard_ref.testing.builders import light as red
+from nsguard_ref.testing.builders import pedestrian as ped
 from tests.conftest import radar, scene, vehicle
 
 
@@ -141,10 +143,6 @@ def test_r2_uses_the_urban_ceiling_without_a_limit(guard: Guard) -> None:
 
 
 # ------------------------------------------------------------------------------------------ R3
-def red(stop: float, conf: float | None = 1.0, state: str = "red") -> dict[str, object]:
-    return {"state": state, "stop_line_m": stop, "confidence_bev": conf, "confidence_detector": None}
-
-
 def test_r3_stop_boundary(guard: Guard) -> None:
     """Stop line 30, overhang 2.5, buffer 2 ⇒ d 25.5, v_stop = sqrt(2·4·25.5) = 14.283.
     v 14 ⇒ +0.141; v 16 ⇒ −0.858; green ⇒ inactive."""
@@ -186,20 +184,6 @@ def test_r3_dilemma_zone_option(guard: Guard) -> None:
 
 
 # ------------------------------------------------------------------------------------------ R4
-def ped(x: float, y: float, vx: float | None = 0.0) -> dict[str, object]:
-    d: dict[str, object] = {
-        "x_m": x,
-        "y_m": y,
-        "class": "pedestrian",
-        "confidence": 0.9,
-        "length_m": 0.5,
-        "width_m": 0.5,
-    }
-    if vx is not None:
-        d.update(vx_mps=vx, vy_mps=0.0)
-    return d
-
-
 def test_r4_corridor_boundary(guard: Guard) -> None:
     """v 10, pedestrian at x 20: t_reach 2 s ⇒ corridor 1.75 + 1.5·2 = 4.75 m. y 4.7 inside,
     y 4.8 outside. Inside: d = 20 − 2.5 − 3 = 14.5, v_stop = sqrt(8·14.5) = 10.770, v_ref 10
