@@ -586,10 +586,23 @@ FIDELITY: tuple[FidelityRow, ...] = (
     FidelityRow(
         "R1 steps",
         "channel A (step 3)",
-        "class-aware detections, radar-fused velocity",
-        (_R1 + "R1Collision.obstacles", _R1 + "_obstacle_speed", _R1 + "SOLID_CLASSES"),
+        "class-aware detections; v_obs from the radar return nearest the detection's box (within "
+        "r_assoc), else its reported velocity along the path, else 0: the paper's static "
+        "assumption (the sampled-data proofs take R1's obstacle as static; not conservative for "
+        "an oncoming car seen without radar or velocity)",
+        (
+            _R1 + "R1Collision.obstacles",
+            _R1 + "_detection_speed",
+            _R1 + "_box_distance_m",
+            _R1 + "_path_tangent",
+            _R1 + "_obstacle_speed",
+            _R1 + "SOLID_CLASSES",
+        ),
         (
             _TR + "test_r1_detection_without_radar_is_static_and_radar_supplies_velocity",
+            _TR + "test_r1_oncoming_car_without_radar_brakes_on_its_reported_velocity",
+            _TR + "test_r1_reported_velocity_is_its_component_along_the_path",
+            _TR + "test_r1_radar_at_the_rear_bumper_fuses_and_far_from_the_box_does_not",
             _TR + "test_r1_ignores_pedestrians_low_confidence_and_objects_behind",
         ),
         ("R1 channel A", "R1 step 3"),
@@ -971,7 +984,56 @@ def render_derivations(src: DocSources) -> str:
             keys += [f"derivation {d.name}", *DERIVATION_COVERS.get(d.name, ())]
             obs = _obligations_for(index, keys)
             lines += [f"Obligations: {', '.join(f'`{o}`' for o in obs) if obs else 'none'}", ""]
+    lines += _render_compositions(index)
     return "\n".join(lines).rstrip() + "\n"
+
+
+_RULE_CODE: dict[str, tuple[str, str]] = {
+    "R1": ("nsguard_ref.rules.r1_collision:R1Collision._bound", "nsguard_ref.fast:FastGuard._obstacle_bound"),
+    "R2": ("nsguard_ref.rules.r2_speed:R2SpeedLimit.evaluate", "nsguard_ref.fast:FastGuard._r2"),
+    "R3": ("nsguard_ref.rules.r3_red_light:R3RedLight.evaluate", "nsguard_ref.fast:FastGuard._r3"),
+    "R4": ("nsguard_ref.rules.r4_pedestrian:R4Pedestrian.evaluate", "nsguard_ref.fast:FastGuard._r4"),
+    "R5": ("nsguard_ref.rules.r5_steering:R5Steering.evaluate", "nsguard_ref.fast:FastGuard._r5"),
+}
+"""Where each rule's composition is evaluated: the reference rule and the fast guard."""
+
+
+def _render_compositions(index: Mapping[str, tuple[str, ...]] | None) -> list[str]:
+    """The rules' compositions, stage by stage, with every option switched on."""
+    from nsguard_ref.derivations.compositions import BUILDERS, Choices, composition
+
+    every = Choices(sampled=True, r1_distance="paper", dilemma_zone=True)
+    plain = Choices()
+    lines = [
+        '<a id="compositions"></a>',
+        "",
+        "## The rules' compositions",
+        "",
+        "Each rule's bound as a function of the numbers its procedure measures, written once in "
+        "`nsguard_ref/derivations/compositions.py` and lowered from there: the reference rule "
+        "evaluates its `math` lowering, the fast guard its numpy lowering, and the obligations "
+        "define the same stages in z3 (`Builder.compose`). Shown with every option on; a stage "
+        "marked *sampled* or *dilemma_zone* exists only under that option.",
+        "",
+    ]
+    for rule in BUILDERS:
+        comp, base = composition(rule, every), composition(rule, plain)
+        names = {st.name for st in base.stages}
+        inputs = ", ".join(f"${to_latex(q.symbol)}$ ({_cell(q.description)}, {q.unit})" for q in comp.inputs)
+        lines += [f"### {rule} — $g_\\mathrm{{{comp.bound}}}$", "", f"Inputs: {inputs}.", ""]
+        for k, st in enumerate(comp.stages, start=1):
+            option = ""
+            if st.name not in names:
+                option = " *(sampled)*" if st.name in ("u_cap", "g_capped") else " *(dilemma_zone)*"
+            lhs = to_latex(st.symbol)
+            lines += [f"**{rule}.{k} `{st.name}`**{option} — {_cell(st.text)}", ""]
+            lines += [*_display(f"{lhs} := {to_latex(st.expr)}", f"{rule}.{k}"), ""]
+        ref, fast = _RULE_CODE[rule]
+        lines += [f"Evaluated by `{ref}` (reference) and `{fast}` (fast guard).", ""]
+        if index is not None:
+            obs = _obligations_for(index, (rule,))
+            lines += [f"Obligations: {', '.join(f'`{o}`' for o in obs) if obs else 'none'}", ""]
+    return lines
 
 
 # ---------------------------------------------------------------------------------------------

@@ -5,7 +5,8 @@ once, what :meth:`nsguard_ref.guard.Guard.step` computes for one: the five bound
 Eq. 4) from R1–R5 and the executed command x* (paper Eq. 11), with the binding rules and the R1
 coast/recovery state. It mirrors the reference procedures branch for branch — the path gate to
 the obstacle's near side with the bypass-intent corridor (Eq. 6), channels A and B with radar
-fusion, the gap, v_allow (Eq. 7),
+fusion to the detection's box and, without a fused return, its reported velocity along the path,
+the gap, v_allow (Eq. 7),
 the template (Eq. 8), the emergency cap, the throttle block, the sampled-data cap, R2, R3 with
 confidence grading, the dilemma zone and the yellow option, R4's corridor and worst-case closing
 speed, R5 with the scene's wheelbase — and evaluates every formula through the ``vector`` twins
@@ -64,7 +65,7 @@ import numpy.typing as npt
 
 from nsguard_ref.constraints import BOUND_NAMES, TABLE, RulesTable, is_axis_aligned
 from nsguard_ref.errors import NsguardError, SceneError
-from nsguard_ref.formulas import S_MAX, U_CAP, Formulas
+from nsguard_ref.formulas import Formulas
 from nsguard_ref.guard import GuardState
 from nsguard_ref.params import Params, load_params
 from nsguard_ref.rules import RULES, Track
@@ -1175,7 +1176,7 @@ class FastGuard:
             ci = np.array([c[0] for c in coast], dtype=np.int64)
             v = chunk.v[ci]
             coll[ci] = self._obstacle_bound(
-                np.array([c[1] for c in coast]), np.array([c[2] for c in coast]), v, v
+                np.array([c[1] for c in coast]), np.array([c[2] for c in coast]), v
             )
             coasting[ci] = True
         nxt = FastState(
@@ -1252,36 +1253,13 @@ class FastGuard:
             np.ascontiguousarray(batch.radar_mask.T),
         )
 
-    def _obstacle_bound(
-        self, gap: FloatArray, v_obs: FloatArray, v_ego: FloatArray, v_cap: FloatArray
-    ) -> FloatArray:
-        r"""R1's bound for obstacles at ``gap`` moving at ``v_obs`` (the reference's ``_bound``).
+    def _obstacle_bound(self, gap: FloatArray, v_obs: FloatArray, v_ego: FloatArray) -> FloatArray:
+        """R1's bound for obstacles at ``gap`` moving at ``v_obs``: R1's composition, vector twin.
 
-        .. math::
-
-            g = \operatorname{clip}\Big(\frac{v_\text{allow}(\text{gap}^+, v_\text{obs}) - v_\text{ego}}
-            {v_\text{comfort}}, -1, 1\Big) \qquad \text{(paper Eqs. 7–8)}
-
-        then ``min(g, u_cap)`` under ``sampled``, ``min(g, 0)`` when not pulling away
-        (:math:`v_\text{obs} - v_\text{ego} \le v_\text{pull}`) and −1 when
-        :math:`\text{gap} \le d_\text{emerg}`.
+        The same :func:`nsguard_ref.derivations.compositions.r1` the reference rule evaluates
+        (v_allow, the template, the sampled cap, the throttle block, the emergency cap).
         """
-        p, f = self.params, self.formulas
-        v_allow = f.v_allow_vec(np.where(gap < 0.0, 0.0, gap), v_obs)
-        g = f.template_vec(v_allow, v_ego)
-        if p.sampled:
-            g = _py_min(g, self._u_cap(v_cap, gap))
-        blocked = v_obs - v_ego <= p.v_pull_away_mps
-        g = np.where(blocked & (g > 0.0), 0.0, g)
-        out: FloatArray = np.where(gap <= p.d_emergency_m, -1.0, g)
-        return out
-
-    def _u_cap(self, v_mps: FloatArray, d_m: FloatArray) -> FloatArray:
-        """The sampled-data cap (:data:`nsguard_ref.formulas.U_CAP`, vector twin)."""
-        p = self.params
-        out: FloatArray = U_CAP.vector(
-            v_mps, d_m, p.delta_brake_s, p.dt_s, p.a_brake_max_mps2, p.a_throttle_max_mps2
-        )
+        out: FloatArray = self.formulas.evaluate_vec("R1", gap, v_obs, v_ego)["g_coll"]
         return out
 
     def _stateless(self, chunk: _Chunk) -> _LaneRules:
@@ -1383,7 +1361,7 @@ class FastGuard:
             return none
         gi = np.nonzero(gated)[0]
         lane, slot, ox, oy, seg, along = lane[gi], slot[gi], ox[gi], oy[gi], seg[gi], along[gi]
-        is_det, half = is_det[gi], half[gi]
+        is_det, half, half_w = is_det[gi], half[gi], half_w[gi]
         first = np.empty(len(lane), dtype=bool)  # gated obstacles stay sorted by lane
         first[0] = True
         np.not_equal(lane[1:], lane[:-1], out=first[1:])
@@ -1393,25 +1371,29 @@ class FastGuard:
         # Arc length at the closest point: the exact lengths of the segments before it.
         arc = self._arc(c, lanes_u, np.maximum.reduceat(seg, starts), lane, seg) + along
         det_i = np.nonzero(is_det)[0]
-        # Obstacle speed along the path; channel A from the nearest radar return within r_assoc.
+        # Obstacle speed along the path (the reference's _detection_speed for channel A): the
+        # nearest radar return within r_assoc of the detection's box, else its reported velocity
+        # along the path tangent, else 0 (static).
         v_obs = np.zeros(len(gi))
-        if bt.radar_mask.shape[1]:
-            radar_idx = np.where(is_det, -1, slot - k)
-            if len(det_i):
-                la = lane[det_i]
-                rm = c.radar_m[:, la]
-                ex_r = c.radar_x[:, la] - ox[det_i]
-                ey_r = c.radar_y[:, la] - oy[det_i]
-                d2r = ex_r * ex_r + ey_r * ey_r
-                within = rm & _hypot_le(ex_r, ey_r, d2r, p.r_assoc_m)
-                best = _first_min_hypot(ex_r, ey_r, within)
+        radar_idx = np.where(is_det, -1, slot - k)
+        if len(det_i):
+            la, sa = lane[det_i], slot[det_i]
+            tx, ty = self._tangent(c, la, seg[det_i])
+            if bt.radar_mask.shape[1]:
+                ex_r, ey_r = c.radar_x[:, la] - ox[det_i], c.radar_y[:, la] - oy[det_i]
+                along_r, across_r = self._box_offsets(ex_r, ey_r, tx, ty, half[det_i], half_w[det_i])
+                d2r = along_r * along_r + across_r * across_r
+                within = c.radar_m[:, la] & _hypot_le(along_r, across_r, d2r, p.r_assoc_m)
+                best = _first_min_hypot(along_r, across_r, within)
                 radar_idx[det_i] = np.where(within.any(axis=0), best, -1)
-            fi = np.nonzero(radar_idx >= 0)[0]
-            if len(fi):
-                v_obs[fi] = self._radar_speed(bt, lane[fi], radar_idx[fi])
+            vx, vy = bt.det_vx_mps[la, sa], bt.det_vy_mps[la, sa]
+            v_obs[det_i] = np.where(np.isnan(vx), 0.0, vx * tx + vy * ty)
+        fi = np.nonzero(radar_idx >= 0)[0]
+        if len(fi):
+            v_obs[fi] = self._radar_speed(bt, lane[fi], radar_idx[fi])
         gap = arc - p.front_overhang_m - half - p.margin_m
         v = c.v[lane]
-        bound = self._obstacle_bound(gap, v_obs, v, v)
+        bound = self._obstacle_bound(gap, v_obs, v)
         # Per lane, the first obstacle minimising (bound, gap): the reference's min(key=...).
         min_b = np.minimum.reduceat(bound, starts)
         on_b = bound == min_b[group]
@@ -1449,6 +1431,35 @@ class FastGuard:
             np.add(cum[i - 1], lengths[i - 1], out=cum[i])
         out: FloatArray = cum[seg, lane]
         return out
+
+    @staticmethod
+    def _tangent(c: _Chunk, lane: IntArray, seg: IntArray) -> tuple[FloatArray, FloatArray]:
+        """Unit direction of segment ``seg`` of ``lane`` (the reference's ``_path_tangent``).
+
+        The length is :func:`math_hypot` of the segment's extent, as the reference computes it; a
+        zero-length segment takes the ego's heading (1, 0).
+        """
+        dx, dy = c.dx[seg, lane], c.dy[seg, lane]
+        length = math_hypot(dx, dy)
+        zero = length == 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tx: FloatArray = np.where(zero, 1.0, dx / length)
+            ty: FloatArray = np.where(zero, 0.0, dy / length)
+        return tx, ty
+
+    @staticmethod
+    def _box_offsets(
+        ex: FloatArray, ey: FloatArray, tx: FloatArray, ty: FloatArray, half_l: FloatArray, half_w: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Per axis, how far points lie outside a box (the reference's ``_box_distance_m`` before hypot).
+
+        ``ex, ey`` (R, M) are the points' offsets from the box centres; the box of column m has its
+        half length ``half_l[m]`` along ``(tx[m], ty[m])`` and half width ``half_w[m]`` across.
+        Returns ``max(0, |e·t| − l/2)`` and ``max(0, |e×t| − w/2)``, with Python's ``max`` semantics.
+        """
+        along = _py_max0(np.abs(ex * tx + ey * ty) - half_l)
+        across = _py_max0(np.abs(ey * tx - ex * ty) - half_w)
+        return along, across
 
     def _radar_speed(self, bt: SceneBatch, lane: IntArray, idx: IntArray) -> FloatArray:
         """Speed along the path from a radar return's radial velocity (the reference's ``_obstacle_speed``).
@@ -1506,7 +1517,7 @@ class FastGuard:
             ci = np.nonzero(can_coast)[0]
             gap = gap.copy()
             gap[ci] = state.gap_m[ci] - c.v[ci] * p.dt_s
-            coll[ci] = self._obstacle_bound(gap[ci], state.v_obs_mps[ci], c.v[ci], c.v[ci])
+            coll[ci] = self._obstacle_bound(gap[ci], state.v_obs_mps[ci], c.v[ci])
         seen = np.where(
             found, np.where(has & (state.missing_steps == 0), state.seen_steps + 1, 1), state.seen_steps
         )
@@ -1534,20 +1545,19 @@ class FastGuard:
 
     # -- R2 .. R5 -----------------------------------------------------------------------------------
     def _r2(self, bt: SceneBatch) -> FloatArray:
-        """R2: the template with v_stop := the limit (or urban ceiling), clipped below at g_speed_min."""
+        """R2's composition with v_limit := the scene's limit (or the urban ceiling)."""
         p = self.params
         lim = bt.speed_limit_mps
         v_limit = np.where(np.isnan(lim), p.urban_ceiling_mps, lim)
-        out: FloatArray = self.formulas.template_vec(v_limit, bt.ego_speed_mps, p.g_speed_min)
+        out: FloatArray = self.formulas.evaluate_vec("R2", bt.ego_speed_mps, v_limit)["g_speed"]
         return out
 
     def _r3(self, bt: SceneBatch) -> FloatArray:
-        r"""R3: :math:`g = 1 - P\,(1 - g_\text{raw})` with the template at d = stop line − buffer.
+        """R3's composition on the lanes whose light counts (red, or yellow with ``yellow_is_red``).
 
-        Active on red (and yellow with ``yellow_is_red``) unless the line is more than the buffer
-        behind, or (``dilemma_zone``) even a_brake_max cannot stop before it.
+        The confidence is the BEV's, else the detector's, else 1 (the reference's procedure).
         """
-        p, f = self.params, self.formulas
+        p = self.params
         st = bt.light_state
         active = st == _RED
         if p.yellow_is_red:
@@ -1556,44 +1566,29 @@ class FastGuard:
         lanes = np.nonzero(active)[0]
         if len(lanes) == 0:
             return out
-        line, v = bt.light_stop_line_m[lanes], bt.ego_speed_mps[lanes]
-        keep = ~(line < -p.tl_buffer_m)
-        if p.dilemma_zone:
-            keep &= ~(v > f.v_stop_vec(line, p.a_brake_max_mps2))
-        lanes, line, v = lanes[keep], line[keep], v[keep]
-        d = line - p.front_overhang_m - p.tl_buffer_m  # the stop line is measured from the reference point
-        g_raw = f.template_vec(f.v_stop_vec(d, p.a_red_mps2), v)
-        if p.sampled:  # the cap belongs to the full rule; the confidence then grades it
-            g_raw = _py_min(g_raw, self._u_cap(v, d))
         bev, det = bt.light_confidence_bev[lanes], bt.light_confidence_detector[lanes]
         conf = np.where(~np.isnan(bev), bev, np.where(~np.isnan(det), det, 1.0))
-        g = 1.0 - conf * (1.0 - g_raw)
-        out[lanes] = g
+        r3 = self.formulas.evaluate_vec("R3", bt.ego_speed_mps[lanes], bt.light_stop_line_m[lanes], conf)
+        out[lanes] = r3["g_red"]
         return out
 
     def _r4(self, bt: SceneBatch) -> FloatArray:
-        """R4: pedestrians ahead inside the widening corridor; the template at the closing speed."""
-        p, f = self.params, self.formulas
+        """R4's composition for every pedestrian ahead; the smallest bound inside the corridor per lane."""
+        p = self.params
         m = bt.det_mask & (bt.det_class == _PEDESTRIAN) & (bt.det_confidence >= p.c_min) & (bt.det_x_m > 0.0)
         out = np.ones(bt.size)
         if not np.any(m):
             return out
         lane, k = np.nonzero(m)
-        x, y, vx = bt.det_x_m[lane, k], bt.det_y_m[lane, k], bt.det_vx_mps[lane, k]
-        v = bt.ego_speed_mps[lane]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            reach = np.where(v > 0.0, _py_min(x / v, p.ped_t_reach_max_s), p.ped_t_reach_max_s)
-        corridor = p.omega_ped_m + p.v_ped_max_mps * reach
-        inside = ~(np.abs(y) > corridor)
-        lane, x, vx, v = lane[inside], x[inside], vx[inside], v[inside]
+        vx = bt.det_vx_mps[lane, k]
+        toward = np.where(np.isnan(vx), p.v_ped_max_mps, -vx)
+        r4 = self.formulas.evaluate_vec(
+            "R4", bt.ego_speed_mps[lane], bt.det_x_m[lane, k], bt.det_y_m[lane, k], toward
+        )
+        inside = r4["inside"]
+        lane, g = lane[inside], r4["g_ped"][inside]
         if len(lane) == 0:
             return out
-        approach = np.where(np.isnan(vx), p.v_ped_max_mps, _py_max0(-vx))
-        v_ref = v + approach
-        d = x - p.front_overhang_m - p.ped_buffer_m  # x is measured from the reference point
-        g = f.template_vec(f.v_stop_vec(d, p.a_ped_mps2), v_ref)
-        if p.sampled:
-            g = _py_min(g, self._u_cap(v, d))
         first = np.empty(len(lane), dtype=bool)  # candidates are sorted by lane
         first[0] = True
         np.not_equal(lane[1:], lane[:-1], out=first[1:])
@@ -1602,10 +1597,9 @@ class FastGuard:
         return out
 
     def _r5(self, bt: SceneBatch) -> FloatArray:
-        """R5: s_max(v_ego) of the bicycle model, with the scene's wheelbase where given."""
-        p = self.params
-        wb = np.where(np.isnan(bt.wheelbase_m), p.wheelbase_m, bt.wheelbase_m)
-        out: FloatArray = S_MAX.vector(bt.ego_speed_mps, wb, p.steer_gain_rad, p.a_lat_max_mps2, p.s_floor)
+        """R5's composition, s_max(v_ego), with the scene's wheelbase where given."""
+        wb = np.where(np.isnan(bt.wheelbase_m), self.params.wheelbase_m, bt.wheelbase_m)
+        out: FloatArray = self.formulas.evaluate_vec("R5", bt.ego_speed_mps, wb)["g_lat"]
         return out
 
     # -- restrict -----------------------------------------------------------------------------------

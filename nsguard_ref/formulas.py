@@ -1,7 +1,10 @@
-"""The derivations' results as numeric functions bound to one parameter set.
+"""The derivations' results and the rules' compositions as numeric functions of one profile.
 
-This is the only numeric face of the formulas: every rule calls these, the fast guard calls their
-``vector`` twins, and both are generated from the sympy source by :mod:`nsguard_ref.lower.numeric`.
+This is the only numeric face of the formulas: every rule evaluates its composition
+(:mod:`nsguard_ref.derivations.compositions`) through :meth:`Formulas.evaluate`, the fast guard
+through :meth:`Formulas.evaluate_vec`, and both are generated from the sympy source by
+:mod:`nsguard_ref.lower.numeric`. The single-formula helpers (``d_safe_m``, ``v_allow_mps``, ...)
+serve the docs, the conformance vectors and the external cross-checks.
 """
 
 from __future__ import annotations
@@ -9,7 +12,8 @@ from __future__ import annotations
 from typing import Any
 
 from nsguard_ref.derivations import symbols as S
-from nsguard_ref.lower.numeric import Lowered, lower
+from nsguard_ref.derivations.compositions import BUILDERS, Choices, Result, composition, derivation_result
+from nsguard_ref.lower.numeric import BoundComposition, Lowered, lower, lower_composition
 from nsguard_ref.params import Params
 
 # Argument orders: scene quantities first, then parameters.
@@ -38,13 +42,41 @@ class Formulas:
     params
         The resolved profile. ``params.r1_distance`` selects paper Eq. 7 (``a_accel = 0``) or
         the full RSS distance (``a_accel = rss_accel_max_mps2``); ρ is ``delta_brake_s`` in both.
+    result
+        Where the compositions read the derivations' results: the shipped derivations by default;
+        a test passes a transformed source to build a deliberately wrong guard.
     """
 
-    def __init__(self, params: Params) -> None:
+    def __init__(self, params: Params, result: Result = derivation_result) -> None:
         self.params = params
+        self.choices = Choices.of(params)
+        self.compositions: dict[str, BoundComposition] = {
+            rule: self._bind(
+                composition(rule, self.choices)
+                if result is derivation_result
+                else BUILDERS[rule](self.choices, result)
+            )
+            for rule in BUILDERS
+        }
         self.a_accel_mps2 = params.rss_accel_max_mps2 if params.r1_distance == "rss" else 0.0
         self._r1 = (params.a_ego_mps2, params.a_obs_mps2, params.delta_brake_s, self.a_accel_mps2)
         self._bike = (params.wheelbase_m, params.steer_gain_rad, params.a_lat_max_mps2, params.s_floor)
+
+    def _bind(self, comp: Any) -> BoundComposition:
+        return lower_composition(comp).bind(self.params)
+
+    def evaluate(self, rule: str, *inputs: Any) -> dict[str, Any]:
+        """Every stage of ``rule``'s composition for one set of measured inputs (floats).
+
+        The inputs are those of :attr:`Composition.inputs
+        <nsguard_ref.derivations.compositions.Composition.inputs>`, in order; the bound is the
+        last entry (``g_coll``, ``g_speed``, ``g_red``, ``g_ped``, ``g_lat``).
+        """
+        return self.compositions[rule].scalar(*inputs)
+
+    def evaluate_vec(self, rule: str, *inputs: Any) -> dict[str, Any]:
+        """:meth:`evaluate` over numpy arrays (the fast guard)."""
+        return self.compositions[rule].vector(*inputs)
 
     def d_safe_m(self, v_ego_mps: float, v_obs_mps: float) -> float:
         r""":math:`d_\text{safe}` of paper Eq. 7 (or its RSS form), metres."""
@@ -80,17 +112,3 @@ class Formulas:
         """Sampled-data cap: the largest command keeping (v, d) brake-safe after one period."""
         p = self.params
         return U_CAP.scalar(v_mps, d_m, p.delta_brake_s, p.dt_s, p.a_brake_max_mps2, p.a_throttle_max_mps2)
-
-    # Vectorised twins for the batched guard ---------------------------------------------------
-    def v_allow_vec(self, gap_m: Any, v_obs_mps: Any) -> Any:
-        return V_ALLOW_RSS.vector(gap_m, v_obs_mps, *self._r1)
-
-    def template_vec(self, v_stop_mps: Any, v_ref_mps: Any, u_min: Any = -1.0) -> Any:
-        return G_TEMPLATE.vector(v_stop_mps, v_ref_mps, self.params.v_comfort_mps, u_min)
-
-    def s_max_vec(self, v_ego_mps: Any) -> Any:
-        return S_MAX.vector(v_ego_mps, *self._bike)
-
-    @staticmethod
-    def v_stop_vec(d_m: Any, a_brake_mps2: Any) -> Any:
-        return V_STOP.vector(d_m, a_brake_mps2)

@@ -20,23 +20,14 @@ from typing import Any
 
 import numpy as np
 
-from nsguard_ref.derivations import DERIVATIONS
 from nsguard_ref.derivations import symbols as S
-from nsguard_ref.formulas import (
-    _ALAT_ARGS,
-    _CAP_ARGS,
-    _DSAFE_ARGS,
-    _G_ARGS,
-    _SMAX_ARGS,
-    _VALLOW_ARGS,
-    _VSTOP_ARGS,
-    Formulas,
-)
+from nsguard_ref.derivations.compositions import derivation_result
+from nsguard_ref.formulas import Formulas
 from nsguard_ref.guard import Decision, Guard, GuardState
-from nsguard_ref.lower.numeric import Lowered, lower_expr
+from nsguard_ref.lower.numeric import lower_composition
 from nsguard_ref.params import Params
 from nsguard_ref.rules import RULES
-from nsguard_ref.rules.base import RuleContext, RuleOutput, sampled_cap
+from nsguard_ref.rules.base import RuleContext, RuleOutput
 from nsguard_ref.rules.r1_collision import Obstacle, R1Collision
 from nsguard_ref.rules.r3_red_light import R3RedLight
 from nsguard_ref.scene import Command, Detection, Ego, RadarReturn, Scene, TrafficLight
@@ -54,74 +45,52 @@ def _syms(args: tuple[Any, ...]) -> tuple[Any, ...]:
 # ------------------------------------------------------------------------------ formula mutants
 
 
-def _mutated(derivation: str, result: str, args: tuple[Any, ...], subs: Mapping[Any, Any]) -> Lowered:
-    expr = DERIVATIONS[derivation].result(result).subs(subs)
-    return lower_expr(f"mutant.{derivation}.{result}", expr, _syms(args))
+def _source(key: str, subs: Mapping[Any, Any]) -> Callable[[str], Any]:
+    """The derivations' results with ``key`` transformed by ``subs`` (what a wrong port computes)."""
+
+    def result(name: str) -> Any:
+        expr = derivation_result(name)
+        return expr.subs(subs) if name == key else expr
+
+    return result
+
+
+_VOBS_FLIPPED = _source("rss.v_allow_rss", {S.v_obs.symbol: -S.v_obs.symbol})
+_R5_NO_SQUARE = _source("bicycle.s_max", {S.v_ego.symbol**2: S.v_ego.symbol})
 
 
 class VObsFlippedFormulas(Formulas):
     """Eq. 7 with the sign of v_obs flipped: d_safe(v_ego, −v_obs), hence v_allow(gap, −v_obs)."""
 
-    V_ALLOW = _mutated("rss", "v_allow_rss", _VALLOW_ARGS, {S.v_obs.symbol: -S.v_obs.symbol})
-
-    def v_allow_mps(self, gap_m: float, v_obs_mps: float) -> float:
-        return self.V_ALLOW.scalar(gap_m, v_obs_mps, *self._r1)
+    def __init__(self, params: Params) -> None:
+        super().__init__(params, _VOBS_FLIPPED)
 
 
 class R5NoSquareFormulas(Formulas):
     """R5's cap with v in place of v²: A_lat_max·L/(g_s·v)."""
 
-    S_MAX = _mutated("bicycle", "s_max", _SMAX_ARGS, {S.v_ego.symbol**2: S.v_ego.symbol})
-
-    def s_max(self, v_ego_mps: float, wheelbase_m: float | None = None) -> float:
-        bike = self._bike if wheelbase_m is None else (wheelbase_m, *self._bike[1:])
-        return self.S_MAX.scalar(v_ego_mps, *bike)
-
-
-def _f32(fn: Lowered, *args: float) -> float:
-    # The generated numpy function evaluated on float32 inputs computes in float32 throughout.
-    return float(fn.vector(*(np.float32(a) for a in args)))
-
-
-_LOWERED = {
-    name: lower_expr(f"f32.{name}", DERIVATIONS[d].result(r), _syms(a))
-    for name, d, r, a in (
-        ("d_safe", "rss", "d_safe_rss", _DSAFE_ARGS),
-        ("v_allow", "rss", "v_allow_rss", _VALLOW_ARGS),
-        ("v_stop", "template", "v_stop", _VSTOP_ARGS),
-        ("template", "template", "g_clipped", _G_ARGS),
-        ("s_max", "bicycle", "s_max", _SMAX_ARGS),
-        ("a_lat", "bicycle", "a_lat", _ALAT_ARGS),
-        ("u_cap", "sampled", "u_cap", _CAP_ARGS),
-    )
-}
+    def __init__(self, params: Params) -> None:
+        super().__init__(params, _R5_NO_SQUARE)
 
 
 class Float32Formulas(Formulas):
-    """Every formula evaluated in float32 arithmetic (inputs and parameters rounded to float32)."""
+    """Every composition evaluated in float32 arithmetic (inputs and parameters rounded to float32).
 
-    def d_safe_m(self, v_ego_mps: float, v_obs_mps: float) -> float:
-        return _f32(_LOWERED["d_safe"], v_ego_mps, v_obs_mps, *self._r1)
+    The generated numpy functions evaluated on float32 inputs compute in float32 throughout.
+    """
 
-    def v_allow_mps(self, gap_m: float, v_obs_mps: float) -> float:
-        return _f32(_LOWERED["v_allow"], gap_m, v_obs_mps, *self._r1)
+    def __init__(self, params: Params) -> None:
+        super().__init__(params)
+        self._f32 = {
+            rule: lower_composition(c.composition).bind(params, cast=np.float32)
+            for rule, c in self.compositions.items()
+        }
 
-    @staticmethod
-    def v_stop_mps(d_m: float, a_brake_mps2: float) -> float:
-        return _f32(_LOWERED["v_stop"], d_m, a_brake_mps2)
-
-    def template(self, v_stop_mps: float, v_ref_mps: float, u_min: float = -1.0) -> float:
-        return _f32(_LOWERED["template"], v_stop_mps, v_ref_mps, self.params.v_comfort_mps, u_min)
-
-    def s_max(self, v_ego_mps: float, wheelbase_m: float | None = None) -> float:
-        bike = self._bike if wheelbase_m is None else (wheelbase_m, *self._bike[1:])
-        return _f32(_LOWERED["s_max"], v_ego_mps, *bike)
-
-    def u_cap(self, v_mps: float, d_m: float) -> float:
-        p = self.params
-        return _f32(
-            _LOWERED["u_cap"], v_mps, d_m, p.delta_brake_s, p.dt_s, p.a_brake_max_mps2, p.a_throttle_max_mps2
-        )
+    def evaluate(self, rule: str, *inputs: Any) -> dict[str, Any]:
+        comp = self._f32[rule]
+        values = [None if v is None else np.float32(v) for v in inputs]
+        out = comp.vector(*values)
+        return {k: (bool(v) if comp.composition.stage(k).condition else float(v)) for k, v in out.items()}
 
 
 # ------------------------------------------------------------------------------ rule mutants
@@ -144,7 +113,8 @@ class R1NoThrottleBlock(R1Collision):
         ob = super()._bound(ctx, channel, what, x_m, y_m, gap_m, v_obs_mps, bypass)
         if ob.emergency or not ob.throttle_blocked:
             return ob
-        unblocked = sampled_cap(ctx, ctx.formulas.template(ob.v_allow_mps, ctx.scene.ego.speed_mps), gap_m)
+        out = ctx.formulas.evaluate("R1", gap_m, v_obs_mps, ctx.scene.ego.speed_mps)
+        unblocked = out["g_capped"] if "g_capped" in out else out["g_template"]
         return dataclasses.replace(ob, bound=unblocked, throttle_blocked=False)
 
 
@@ -290,12 +260,12 @@ def trigger_min_clip() -> list[Scene]:
 
 
 def trigger_float32() -> list[Scene]:
-    """v_ego 3, red light with its stop line at 6.2 m (P = 1): d = 6.2 − 2.5 (front overhang) − 2
-    (buffer) = 1.7, v_stop = sqrt(2·4·1.7) = sqrt(13.6) = 3.68782 ⇒ g_red = (3.68782 − 3)/2 =
-    0.34391, not a float32 value, so the float32 guard's R3 bound is off by ~1e-8 > tol: R3
-    mismatch. Every other bound is exactly 1 (R2: (13.9 − 3)/2 > 1; R5: 3 < 3.7955 m/s; no
-    obstacle, no pedestrian)."""
-    return [_scene(3.0, u=1.0, traffic_light=TrafficLight("red", 6.2, confidence_bev=1.0), episode="t-f32")]
+    """v_ego 3, red light with its stop line at 6.3 m (P = 1): d = 6.3 − 2.5 (front overhang) − 2
+    (buffer) = 1.8, v_stop = sqrt(2·4·1.8) = sqrt(14.4) = 3.79473 ⇒ g_red = (3.79473 − 3)/2 =
+    0.397367, not a float32 value: the float32 guard's R3 bound (and its u*) lands ~1e-7 above, far
+    beyond tol: R3 mismatch, and u* outside C (unsafe, R3) for the command alone. Every other
+    bound is exactly 1 (R2: (13.9 − 3)/2 > 1; R5: 3 < 3.7955 m/s; no obstacle, no pedestrian)."""
+    return [_scene(3.0, u=1.0, traffic_light=TrafficLight("red", 6.3, confidence_bev=1.0), episode="t-f32")]
 
 
 def trigger_coast() -> list[Scene]:

@@ -20,13 +20,13 @@ import z3
 
 from nsguard_ref.cli import main
 from nsguard_ref.derivations import DERIVATIONS
+from nsguard_ref.derivations import symbols as S
 from nsguard_ref.guard import Guard
 from nsguard_ref.obligations import CATALOGUE, Obligation, Sources, discharge, obligation, run, select
 from nsguard_ref.obligations import report as rep
-from nsguard_ref.obligations import rule_terms as rt
-from nsguard_ref.obligations.builder import QUANTITIES, Builder, ObligationError
+from nsguard_ref.obligations.builder import Builder, ObligationError, exact
 from nsguard_ref.obligations.replay import scene_for
-from nsguard_ref.params import PROFILES, Params, load_params
+from nsguard_ref.params import PROFILES, load_params
 
 # ---------------------------------------------------------------------------------------------
 # discharge semantics on obligations with hand-known verdicts
@@ -245,18 +245,35 @@ def test_the_default_sources_are_the_derivations_own_results() -> None:
 
 
 # ---------------------------------------------------------------------------------------------
-# the compositions in rule_terms agree with the rules
+# the obligations state the composition the guard runs
 
 
-def _value(expr: sp.Expr, params: Params, inputs: dict[str, float]) -> float:
-    values: dict[sp.Symbol, float] = {sp.Symbol(k, real=True): v for k, v in inputs.items()}
-    for sym in expr.free_symbols:
-        if sym in values:
-            continue
-        q = QUANTITIES.get(sym)
-        name = q.param if q is not None and q.param is not None else str(sym)
-        values[sym] = float(getattr(params, name))
-    return float(sp.N(expr.subs(values), 30))
+@pytest.mark.parametrize("profile", PROFILES)
+@pytest.mark.parametrize("rule", ["R1", "R2", "R3", "R4", "R5"])
+def test_the_obligations_state_the_very_composition_the_guard_evaluates(profile: str, rule: str) -> None:
+    """One object, not two equal ones: the builder and the running guard's formulas hold the same
+    cached composition (nsguard_ref.derivations.compositions), so nothing can drift between them."""
+    params = load_params(profile)
+    ran = Guard(params=params).formulas.compositions[rule].composition
+    assert Builder(params, Sources.default(), "fixed").composition(rule) is ran
+
+
+def _pinned(b: Builder, name: str, value: float) -> sp.Symbol:
+    """A scene input fixed to ``value`` by an assumption (sympy never sees the number)."""
+    sym = b.scene(name)
+    b.assume(b.var(sym) == exact(value))
+    return sym
+
+
+def _z3_value(b: Builder, sym: sp.Symbol) -> float:
+    q = b.query(z3.BoolVal(True))
+    solver = z3.Solver()
+    solver.add(*q.assumptions())
+    assert solver.check() == z3.sat
+    val = solver.model().eval(b.var(sym), model_completion=True)
+    if z3.is_algebraic_value(val):
+        val = val.approx(30)
+    return float(Fraction(val.numerator_as_long(), val.denominator_as_long()))
 
 
 @pytest.mark.parametrize("profile", PROFILES)
@@ -272,39 +289,41 @@ def _value(expr: sp.Expr, params: Params, inputs: dict[str, float]) -> float:
         ("r4", 0.0, 0.5),
     ],
 )
-def test_the_obligations_rule_bounds_equal_the_guards(
+def test_the_z3_lowering_of_each_composition_gives_the_guards_bound(
     profile: str, kind: str, v_mps: float, d_m: float
 ) -> None:
-    """The catalogue's composition of each rule equals the bound the guard computes on the scene
-    the replay builds. Known answer (r1, paper, v = 3, gap = 1.502): d_safe(v) = 0.3 v + v²/8,
-    so v_allow = 4(−0.3 + sqrt(0.09 + 0.751)) = 2.46824 and g = (2.46824 − 3)/2 = −0.26588."""
+    """The z3 definitions of a rule's stages, at the guard's own measured inputs, have exactly one
+    model whose bound is the guard's. Known answer (r1, paper, v = 3, gap = 1.502): d_safe(v) =
+    0.3 v + v²/8, so v_allow = 4(−0.3 + sqrt(0.09 + 0.751)) = 2.46824 and g = (2.46824 − 3)/2 =
+    −0.26588."""
     params = load_params(profile)
-    b = Builder(params, Sources.default(), "fixed")
-    v, d = b.scene("v", 0.0), b.scene("d")
-    zero = sp.Integer(0)
-    if kind == "r1":
-        expr = rt.r1_command(b, rt.r1_template(b, v, d, zero), v, d, zero)
-    elif kind == "r3":
-        expr = rt.sampled_cap(b, rt.r3_template(b, v, d), v, d)
-    else:
-        expr = rt.sampled_cap(b, rt.r4_template(b, v, d, zero), v, d)
     decision, _ = Guard(params=params).step(scene_for(kind, v_mps, d_m, params))
     rule = {"r1": "R1", "r3": "R3", "r4": "R4"}[kind]
     hazard = decision.outputs[rule].hazard
     assert hazard is not None
-    expected = _value(expr, params, {"v": v_mps, "d": hazard.distance_m})
+    b = Builder(params, Sources.default(), "fixed")
+    v, d = _pinned(b, "v_mps", v_mps), _pinned(b, "d_m", hazard.distance_m)
+    if kind == "r1":
+        stages = b.compose("R1", {S.gap_signed: d, S.v_obs: 0, S.v_ego: v})
+        g = stages["g_coll"]
+    elif kind == "r3":
+        line = d + S.front_overhang.symbol + S.tl_buffer.symbol
+        g = b.compose("R3", {S.v_ego: v, S.stop_line: line, S.confidence: 1})["g_red"]
+    else:
+        x = d + S.front_overhang.symbol + S.ped_buffer.symbol
+        g = b.compose("R4", {S.v_ego: v, S.ped_x: x, S.ped_y: 0, S.v_toward: 0})["g_ped"]
+    expected = _z3_value(b, g)
     assert math.isclose(decision.outputs[rule].value, expected, rel_tol=1e-12, abs_tol=1e-12)
     if (profile, kind, v_mps) == ("paper", "r1", 3.0):
         assert math.isclose(expected, -0.26588, abs_tol=5e-5)
 
 
 @pytest.mark.parametrize("v_mps", [0.0, 2.0, 9.0, 25.0])
-def test_the_obligations_steering_cap_equals_r5(v_mps: float) -> None:
+def test_the_z3_lowering_of_r5_gives_the_guards_steering_cap(v_mps: float) -> None:
     """At 9 m/s: A L/(g_s v²) = 4·1.327/(0.36848·81) = 0.17784 (above the floor 0.1)."""
     params = load_params("paper")
     b = Builder(params, Sources.default(), "fixed")
-    v = b.scene("v", 0.0)
-    expected = _value(rt.s_max(b, v), params, {"v": v_mps})
+    expected = _z3_value(b, b.compose("R5", {S.v_ego: _pinned(b, "v_mps", v_mps)})["g_lat"])
     decision, _ = Guard(params=params).step(scene_for("r3", v_mps, 50.0, params))
     assert math.isclose(decision.bounds["lat"], expected, rel_tol=1e-12)
     if v_mps == 9.0:
@@ -365,6 +384,7 @@ def test_prove_cli_writes_json_junit_and_smt2(tmp_path: Path, capsys: pytest.Cap
         "template.monotone_v_stop",
         "template.slack",
         "template.brake",
+        "template.full_brake",
     }
     assert all(r["status"] == "proved" and r["profile"] == "rss" and r["seconds"] >= 0 for r in out)
     assert sorted(p.name for p in (tmp_path / "smt2").iterdir()) == sorted(

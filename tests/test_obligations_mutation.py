@@ -7,11 +7,12 @@ profile, discharges them, and compares the failures with what the mutation must 
 
 from __future__ import annotations
 
+import pytest
 import sympy as sp
 
 from nsguard_ref.derivations import symbols as S
-from nsguard_ref.obligations import CATALOGUE, Result, Sources, run, select
-from nsguard_ref.obligations.discharge import readers
+from nsguard_ref.obligations import CATALOGUE, Result, Sources, obligation, run, select
+from nsguard_ref.obligations.discharge import readers, worst_measure
 
 SRC = Sources.default()
 
@@ -29,17 +30,20 @@ def test_dropping_the_reaction_term_from_v_allow_breaks_its_soundness() -> None:
     """v_allow without δ·v solves v²/(2 a_ego) − v_obs²/(2 a_obs) = gap, a larger speed than Eq. 7
     allows: at a_ego = a_obs = 1, δ = 1, gap = 1/2, v_obs = 0 it gives v = 1, and
     d_safe(1) = 1·1 + 1/2 = 3/2 > 1/2. Tightness still holds (the weak v_allow is above the true
-    one), and sampled.brake_feasible.r1 stays the documented finding it already is under paper."""
+    one); sampled.brake_feasible.r1, a documented finding under paper, now ends below its pin."""
     v_allow = SRC["rss.v_allow_rss"].subs(S.delta_brake.symbol, 0)
     at = {S.a_ego.symbol: 1, S.a_obs.symbol: 1, S.delta_brake.symbol: 1, S.a_accel.symbol: 0}
     weak_v = v_allow.subs({**at, S.gap.symbol: sp.Rational(1, 2), S.v_obs.symbol: 0})
     assert weak_v == 1
     assert SRC["rss.d_safe_rss"].subs({**at, S.v_ego.symbol: weak_v, S.v_obs.symbol: 0}) == sp.Rational(3, 2)
     results, failing = _mutated("rss.v_allow_rss", v_allow, "paper")
-    assert failing == {("r1.v_allow_sound", "paper"): "counterexample"}
+    # the paper's documented R1 finding gets worse than its pin: prove fails on it too
+    assert failing == {
+        ("r1.v_allow_sound", "paper"): "counterexample",
+        ("sampled.brake_feasible.r1", "paper"): "finding_worse",
+    }
     assert {r.name for r in results} >= {"r1.v_allow_sound", "r1.v_allow_tight", "range.coll"}
-    status = {r.name: r.status for r in results}
-    assert status["r1.v_allow_tight"] == "proved" and status["sampled.brake_feasible.r1"] == "finding"
+    assert {r.name: r.status for r in results}["r1.v_allow_tight"] == "proved"
 
 
 def test_dropping_the_square_from_s_max_breaks_the_lateral_acceleration_bound() -> None:
@@ -57,7 +61,10 @@ def test_dropping_the_square_from_s_max_breaks_the_lateral_acceleration_bound() 
     assert cap == sp.Rational(1, 2)
     assert SRC["bicycle.a_lat"].subs({**at, v: 2, S.s.symbol: cap}) == 2
     results, failing = _mutated("bicycle.s_max", s_max, "paper")
-    assert failing == {("r5.lateral_accel_at_cap", "paper"): "counterexample"}
+    assert failing == {
+        ("r5.lateral_accel_at_cap", "paper"): "counterexample",
+        ("step.lateral", "paper"): "counterexample",
+    }
     assert {r.name: r.status for r in results}["r5.cap_range"] == "proved"
 
 
@@ -73,3 +80,46 @@ def test_a_sampled_cap_without_the_delay_loses_brake_feasibility() -> None:
         ("sampled.brake_feasible.r4", "sampled"): "counterexample",
         ("sampled.cap_sound_half_period_delay", "sampled"): "counterexample",
     }
+
+
+def test_every_finding_is_pinned_by_a_figure_or_by_the_obligation_that_proves_the_rest() -> None:
+    """A finding without a pin could get worse unseen; a region pin must name a real obligation
+    stated for the same profile."""
+    names = {ob.name: ob for ob in CATALOGUE}
+    for ob in CATALOGUE:
+        assert set(ob.pins) == set(ob.findings), ob.name
+        for profile, pin in ob.pins.items():
+            if isinstance(pin, str):
+                assert pin in names and profile in names[pin].profiles, (ob.name, pin)
+            else:
+                assert pin < 0, (ob.name, profile, pin)
+
+
+def test_a_finding_that_gets_worse_fails_its_pin_not_only_one_that_goes_away() -> None:
+    """R3's finding under paper: at v = 0 and a tiny d the red-light bound still allows full
+    throttle, so one period ends at h' = −(a_thr dt²/2 + a_thr dt δ + (a_thr dt)²/(2 a_brk)) at
+    worst, pinned at −0.2405 m. A v_stop doubled (what a port that forgets the 2 under the root's
+    inverse computes) lets the car in faster: the finding is still a finding, but worse than its
+    pin, and prove must fail."""
+    ob = obligation("sampled.brake_feasible.r3")
+    shipped = run([(ob, "paper")])
+    assert [r.status for r in shipped] == ["finding"]
+    weak = SRC.replace("template.v_stop", 2 * SRC["template.v_stop"])
+    worse = run([(ob, "paper")], sources=weak)
+    assert [r.status for r in worse] == ["finding_worse"]
+    assert worse[0].reason is not None and "pin -0.2405" in worse[0].reason
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("name", "profile"),
+    [(ob.name, p) for ob in CATALOGUE for p, pin in ob.pins.items() if not isinstance(pin, str)],
+)
+def test_each_pinned_figure_is_the_measured_worst_within_a_millimetre(name: str, profile: str) -> None:
+    """Bisection on "h' < t" brackets the worst h'; the pin lies at most 1 mm below it, so the
+    pin documents the finding as it is (not a loose bound a worse guard would still meet)."""
+    ob = obligation(name)
+    pin = ob.pins[profile]
+    assert not isinstance(pin, str)
+    lo, hi = worst_measure(ob, profile, steps=24)
+    assert pin <= lo and hi - pin <= 1e-3, (pin, lo, hi)

@@ -41,6 +41,11 @@ a_accel = Quantity(
     "largest ego acceleration during the response time (RSS accel_max)",
     "rss_accel_max_mps2",
 )
+gap_signed = Quantity(
+    sp.Symbol("gap_path", real=True),
+    "m",
+    "free distance along the path to the obstacle after overhang and margins; negative once eaten into",
+)
 v = Quantity(sp.Symbol("v", nonnegative=True), "m/s", "a candidate ego speed (inversion variable)")
 
 d = Quantity(
@@ -89,3 +94,78 @@ a_brake_max = Quantity(
 a_throttle_max = Quantity(
     sp.Symbol("a_thr", positive=True), "m/s^2", "acceleration at full throttle (u = 1)", "a_throttle_max_mps2"
 )
+
+# -- the rules' compositions (nsguard_ref.derivations.compositions) --------------------------------
+# Scene inputs of the compositions (param=None: measured each step).
+v_limit = Quantity(
+    sp.Symbol("v_limit", nonnegative=True), "m/s", "speed limit in force (the scene's, or the urban ceiling)"
+)
+stop_line = Quantity(
+    sp.Symbol("stop_line", real=True),
+    "m",
+    "distance from the ego's reference point to the stop line along the path; negative once passed",
+)
+confidence = Quantity(
+    sp.Symbol("P", nonnegative=True), "1", "confidence of the red-light cue, P in [0, 1] (1 = certain)"
+)
+ped_x = Quantity(
+    sp.Symbol("x_ped", real=True), "m", "pedestrian position along ego x (forward), from the reference point"
+)
+ped_y = Quantity(sp.Symbol("y_ped", real=True), "m", "pedestrian position along ego y (left)")
+v_toward = Quantity(
+    sp.Symbol("v_toward", real=True),
+    "m/s",
+    "pedestrian speed toward the ego along x (−vx when reported, v_ped_max when not); negative = away",
+)
+
+# Parameters the compositions read (each names its spec/params.toml entry).
+v_pull_away = Quantity(
+    sp.Symbol("v_pull", real=True),
+    "m/s",
+    "an obstacle pulls away clearly when v_obs − v_ego > v_pull; otherwise throttle is blocked",
+    "v_pull_away_mps",
+)
+d_emergency = Quantity(
+    sp.Symbol("d_emerg", nonnegative=True), "m", "gap at or below which R1 brakes fully", "d_emergency_m"
+)
+front_overhang = Quantity(
+    sp.Symbol("l_front", nonnegative=True),
+    "m",
+    "distance from the ego's reference point to its front bumper",
+    "front_overhang_m",
+)
+tl_buffer = Quantity(
+    sp.Symbol("b_tl", nonnegative=True), "m", "stopping buffer before the stop line", "tl_buffer_m"
+)
+ped_buffer = Quantity(
+    sp.Symbol("b_ped", nonnegative=True), "m", "stopping buffer before a pedestrian", "ped_buffer_m"
+)
+a_red = Quantity(sp.Symbol("a_red", positive=True), "m/s^2", "R3's stopping deceleration", "a_red_mps2")
+a_ped = Quantity(sp.Symbol("a_ped", positive=True), "m/s^2", "R4's stopping deceleration", "a_ped_mps2")
+g_speed_min = Quantity(
+    sp.Symbol("g_speed_min", real=True), "1", "R2's lower clip (mild braking only)", "g_speed_min"
+)
+omega_ped = Quantity(
+    sp.Symbol("omega_ped", nonnegative=True),
+    "m",
+    "half-width of R4's crossing corridor at t = 0",
+    "omega_ped_m",
+)
+v_ped_max = Quantity(
+    sp.Symbol("v_ped_max", nonnegative=True),
+    "m/s",
+    "largest pedestrian speed assumed (corridor growth, unknown approach)",
+    "v_ped_max_mps",
+)
+t_reach_max = Quantity(
+    sp.Symbol("t_reach_max", positive=True),
+    "s",
+    "cap on the time to reach a pedestrian (keeps the corridor finite at v = 0)",
+    "ped_t_reach_max_s",
+)
+
+
+QUANTITIES: dict[sp.Symbol, Quantity] = {
+    q.symbol: q for q in list(globals().values()) if isinstance(q, Quantity)
+}
+"""Every quantity above, by its symbol: how a symbol finds the parameter that fills it."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import sympy as sp
 
 from nsguard_ref.derivations.base import Derivation, Step
@@ -42,12 +44,48 @@ _NAMES: dict[str, str] = {
     "s_cap": r"s_\text{cap}",
     "s_max": r"s_\text{max}",
     "e": r"e",
+    "gap_path": r"\text{gap}",
+    "v_pull": r"v_\text{pull}",
+    "d_emerg": r"d_\text{emerg}",
+    "l_front": r"l_\text{front}",
+    "b_tl": r"b_\text{tl}",
+    "b_ped": r"b_\text{ped}",
+    "a_red": r"a_\text{red}",
+    "a_ped": r"a_\text{ped}",
+    "a_brk": r"a_\text{brk}",
+    "a_thr": r"a_\text{thr}",
+    "g_speed_min": r"g_\text{speed,min}",
+    "omega_ped": r"\omega_\text{ped}",
+    "v_ped_max": r"v_\text{ped,max}",
+    "t_reach_max": r"t_\text{reach,max}",
+    "x_ped": r"x_\text{ped}",
+    "y_ped": r"y_\text{ped}",
+    "v_toward": r"v_\text{toward}",
+    "v_limit": r"v_\text{limit}",
+    "stop_line": r"x_\text{line}",
 }
+_STAGE = re.compile(r"^r([1-5])_(\w+)$")
+
+
+def _name(symbol: sp.Basic) -> str | None:
+    text = str(symbol)
+    if text in _NAMES:
+        return _NAMES[text]
+    stage = _STAGE.match(text)  # a rule composition's stage, e.g. r1_v_allow
+    if stage:
+        label = stage.group(2).replace("_", "\\_")
+        return rf"\mathit{{{label}}}^{{\mathrm{{R{stage.group(1)}}}}}"
+    return None
 
 
 def symbol_names(expr: sp.Basic) -> dict[sp.Basic, str]:
-    """The LaTeX name of every symbol in ``expr`` that has one."""
-    return {s: _NAMES[str(s)] for s in expr.free_symbols if str(s) in _NAMES}
+    """The LaTeX name of every symbol in ``expr`` that has one (a rule stage ``r1_x``: x^R1)."""
+    out: dict[sp.Basic, str] = {}
+    for s in expr.free_symbols:
+        name = _name(s)
+        if name is not None:
+            out[s] = name
+    return out
 
 
 def to_latex(expr: sp.Basic) -> str:

@@ -9,15 +9,19 @@ compiled function serves every profile.
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import sympy as sp
 
 from nsguard_ref.derivations import DERIVATIONS
 from nsguard_ref.derivations.base import Quantity
+from nsguard_ref.derivations.compositions import Composition, Stage
+
+if TYPE_CHECKING:
+    from nsguard_ref.params import Params
 
 
 @dataclass(frozen=True)
@@ -127,3 +131,118 @@ def lower(derivation: str, result: str, args: Sequence[Quantity]) -> Lowered:
     """
     expr = DERIVATIONS[derivation].result(result)
     return lower_expr(f"{derivation}.{result}", expr, tuple(q.symbol for q in args))
+
+
+@dataclass(frozen=True)
+class LoweredStage:
+    """One stage of a rule's composition as generated code.
+
+    Attributes
+    ----------
+    stage
+        The :class:`~nsguard_ref.derivations.compositions.Stage` it was generated from.
+    args
+        The symbols it reads (inputs, earlier stages, parameters), in call order.
+    scalar, vector
+        ``math`` and numpy functions of ``args``; a condition returns a bool (array).
+    source
+        The generated Python source of ``scalar``.
+    """
+
+    stage: Stage
+    args: tuple[sp.Symbol, ...]
+    scalar: Callable[..., Any]
+    vector: Callable[..., Any]
+    source: str
+
+
+def _lower_stage(stage: Stage) -> LoweredStage:
+    args = tuple(sorted(stage.expr.free_symbols, key=str))
+    if stage.condition:
+        code = merge_roots(stage.expr)  # one rounding per root, as in every numeric stage
+        raw = sp.lambdify(args, code, modules="math")
+        vec = sp.lambdify(args, code, modules="numpy")
+
+        def scalar_cond(*values: float) -> bool:
+            return bool(raw(*values))
+
+        def vector_cond(*values: Any) -> Any:
+            with np.errstate(all="ignore"):
+                out = vec(*values)
+            return np.asarray(out, dtype=np.bool_) & np.ones(
+                np.broadcast_shapes(*(np.shape(v) for v in values)), dtype=np.bool_
+            )
+
+        return LoweredStage(stage, args, scalar_cond, vector_cond, sp.pycode(code))
+    low = lower_expr(f"{stage.symbol}", stage.expr, args)
+    return LoweredStage(stage, args, low.scalar, low.vector, low.source)
+
+
+@functools.cache
+def lower_composition(comp: Composition) -> LoweredComposition:
+    """Lower every stage of ``comp`` (cached per composition)."""
+    return LoweredComposition(comp, tuple(_lower_stage(st) for st in comp.stages))
+
+
+@dataclass(frozen=True)
+class LoweredComposition:
+    """A rule's composition as generated code, stage by stage; :meth:`bind` fills the parameters."""
+
+    composition: Composition
+    stages: tuple[LoweredStage, ...]
+
+    def bind(self, params: Params, cast: Callable[[float], Any] = float) -> BoundComposition:
+        """Fill every parameter symbol from ``params`` (the quantity's ``param`` field names it).
+
+        ``cast`` converts each parameter value (e.g. ``numpy.float32`` for a reduced-precision
+        evaluation); inputs whose quantity names a parameter default to it (R5's wheelbase).
+        """
+        env = {q.symbol: cast(getattr(params, q.param)) for q in self.composition.parameters() if q.param}
+        defaults = tuple(
+            None if q.param is None else cast(getattr(params, q.param)) for q in self.composition.inputs
+        )
+        return BoundComposition(self, env, defaults)
+
+
+class BoundComposition:
+    """A lowered composition with one profile's parameter values: what a rule calls.
+
+    :meth:`scalar` evaluates every stage over floats (the reference rules), :meth:`vector` over
+    numpy arrays (the fast guard); both return the stage values by stage name, the bound last.
+    """
+
+    def __init__(
+        self, lowered: LoweredComposition, env: Mapping[sp.Symbol, Any], defaults: tuple[Any, ...]
+    ) -> None:
+        self.lowered = lowered
+        self.composition = lowered.composition
+        self._env = dict(env)
+        self._defaults = defaults
+        self._inputs = tuple(q.symbol for q in self.composition.inputs)
+
+    def _run(self, values: Sequence[Any], vector: bool) -> dict[str, Any]:
+        if len(values) != len(self._inputs):
+            names = ", ".join(q.name for q in self.composition.inputs)
+            raise ValueError(f"{self.composition.rule}: expected inputs ({names}), got {len(values)} values")
+        env = dict(self._env)
+        for sym, value, default in zip(self._inputs, values, self._defaults, strict=True):
+            if value is None:
+                if default is None:
+                    raise ValueError(f"{self.composition.rule}: input {sym} has no default")
+                value = default
+            env[sym] = value
+        out: dict[str, Any] = {}
+        for ls in self.lowered.stages:
+            fn = ls.vector if vector else ls.scalar
+            val = fn(*[env[s] for s in ls.args])
+            env[ls.stage.symbol] = val
+            out[ls.stage.name] = val
+        return out
+
+    def scalar(self, *values: Any) -> dict[str, Any]:
+        """Every stage's value for one set of inputs (floats; ``None`` takes an input's default)."""
+        return self._run(values, vector=False)
+
+    def vector(self, *values: Any) -> dict[str, Any]:
+        """Every stage's value over arrays of inputs (broadcast together)."""
+        return self._run(values, vector=True)

@@ -49,7 +49,7 @@ class Z3Lowering:
         assumption that uses the terms.
     """
 
-    def __init__(self, env: Mapping[sp.Symbol, z3.ArithRef], prefix: str = "sqrt") -> None:
+    def __init__(self, env: Mapping[sp.Symbol, z3.ExprRef], prefix: str = "sqrt") -> None:
         self.env = dict(env)
         self.prefix = prefix
         self.side: list[z3.BoolRef] = []
@@ -77,9 +77,10 @@ class Z3Lowering:
 
     def _t(self, e: sp.Expr) -> z3.ArithRef:
         if isinstance(e, sp.Symbol):
-            if e not in self.env:
-                raise LoweringError(f"symbol {e} has no z3 term in the environment")
-            return self.env[e]
+            term = self.env.get(e)
+            if not isinstance(term, z3.ArithRef):
+                raise LoweringError(f"symbol {e} has no z3 term in the environment (or is a condition)")
+            return term
         if isinstance(e, sp.Number):
             return _num(e)
         if isinstance(e, sp.Add):
@@ -152,6 +153,11 @@ class Z3Lowering:
         return z3.If(self._b(cond), self._t(value), self._piecewise(pieces[1:]))
 
     def _b(self, e: sp.Basic) -> z3.BoolRef:
+        if isinstance(e, sp.Symbol):  # a named condition (a composition's condition stage)
+            term = self.env.get(e)
+            if not isinstance(term, z3.BoolRef):
+                raise LoweringError(f"condition {e} has no z3 truth value in the environment")
+            return term
         if e == sp.true:
             return z3.BoolVal(True)
         if e == sp.false:
@@ -180,8 +186,16 @@ class Z3Lowering:
 
 
 def to_z3(
-    expr: sp.Basic, env: Mapping[sp.Symbol, z3.ArithRef], prefix: str = "sqrt"
+    expr: sp.Basic, env: Mapping[sp.Symbol, z3.ExprRef], prefix: str = "sqrt"
 ) -> tuple[z3.ArithRef, list[z3.BoolRef]]:
     """Lower ``expr``; return the term and the side conditions its square roots need."""
     low = Z3Lowering(env, prefix)
     return low.term(expr), low.side
+
+
+def to_z3_bool(
+    expr: sp.Basic, env: Mapping[sp.Symbol, z3.ExprRef], prefix: str = "sqrt"
+) -> tuple[z3.BoolRef, list[z3.BoolRef]]:
+    """Lower the condition ``expr``; return the formula and its square roots' side conditions."""
+    low = Z3Lowering(env, prefix)
+    return low.boolean(expr), low.side

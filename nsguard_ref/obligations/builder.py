@@ -19,7 +19,7 @@ always keeps it).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Literal
@@ -29,14 +29,14 @@ import z3
 
 from nsguard_ref.derivations import symbols as S
 from nsguard_ref.derivations.base import Quantity
+from nsguard_ref.derivations.compositions import BUILDERS, Choices, Composition, composition
 from nsguard_ref.errors import NsguardError
-from nsguard_ref.lower.z3 import to_z3
+from nsguard_ref.lower.z3 import to_z3, to_z3_bool
 from nsguard_ref.obligations.sources import Sources
 from nsguard_ref.params import Params, parameter_info
 
 ParameterMode = Literal["free", "fixed"]
 
-QUANTITIES: dict[sp.Symbol, Quantity] = {q.symbol: q for q in vars(S).values() if isinstance(q, Quantity)}
 
 
 class ObligationError(NsguardError):
@@ -93,6 +93,9 @@ class Query:
     uses
         Obligations (lemmas) an instance of which is assumed; a proof counts only when each of
         them is proved under the same profile.
+    measure
+        The quantity the goal bounds below (e.g. the margin h' after one period), when the
+        obligation names one: a documented finding pins how negative it may get.
     """
 
     core: list[z3.BoolRef]
@@ -103,6 +106,7 @@ class Query:
     fixed: dict[str, float] = field(default_factory=dict)
     witness: list[z3.BoolRef] = field(default_factory=list)
     uses: tuple[str, ...] = ()
+    measure: z3.ArithRef | None = None
 
     def assumptions(self, abstract: bool = False) -> list[z3.BoolRef]:
         """All assumptions; with ``abstract`` the abstractable definitions are left out."""
@@ -142,7 +146,8 @@ class Builder:
         self._radicands: list[Radicand] = []
         self._witness: list[z3.BoolRef] = []
         self._uses: list[str] = []
-        self._env: dict[sp.Symbol, z3.ArithRef] = {}
+        self._measure: z3.ArithRef | None = None
+        self._env: dict[sp.Symbol, z3.ExprRef] = {}
         self._param_terms: dict[str, z3.ArithRef] = {}
         self._info = parameter_info()
         self._lowerings = 0
@@ -213,15 +218,24 @@ class Builder:
     # -- terms ----------------------------------------------------------------------------------
     def _term_of(self, symbol: sp.Symbol) -> z3.ArithRef:
         if symbol not in self._env:
-            q = QUANTITIES.get(symbol)
+            q = S.QUANTITIES.get(symbol)
             if q is None or q.param is None:
                 raise ObligationError(f"symbol {symbol} is not declared in this obligation")
             self._env[symbol] = self.param_term(q.param)
-        return self._env[symbol]
+        term = self._env[symbol]
+        if not isinstance(term, z3.ArithRef):
+            raise ObligationError(f"symbol {symbol} is a condition, not a number")
+        return term
+
+    def truth(self, symbol: sp.Symbol) -> z3.BoolRef:
+        """The z3 truth value of a condition defined by :meth:`compose` (a condition stage)."""
+        term = self._env.get(symbol)
+        if not isinstance(term, z3.BoolRef):
+            raise ObligationError(f"symbol {symbol} is not a defined condition of this obligation")
+        return term
 
     def _lower(self, expr: sp.Basic, sink: list[z3.BoolRef], record: bool = True) -> z3.ArithRef:
-        for symbol in sorted(sp.sympify(expr).free_symbols, key=str):
-            self._term_of(symbol)  # bind parameters on first use; undeclared inputs fail here
+        self._bind_free(expr)
         self._lowerings += 1
         term, side = to_z3(expr, self._env, prefix=f"sqrt{self._lowerings}")
         if record:
@@ -230,6 +244,11 @@ class Builder:
                 self._radicands.append(Radicand(ge.arg(0), eq.arg(1), (ge, eq)))
         sink.extend(side)
         return term
+
+    def _bind_free(self, expr: sp.Basic) -> None:
+        for symbol in sorted(sp.sympify(expr).free_symbols, key=str):
+            if symbol not in self._env:
+                self._term_of(symbol)  # bind parameters on first use; undeclared inputs fail here
 
     def lower(self, expr: sp.Basic) -> z3.ArithRef:
         """The z3 term of ``expr``; its side conditions join the core assumptions."""
@@ -248,6 +267,81 @@ class Builder:
         self._definitions.append(Definition(name, var, constraints, abstractable))
         return sym
 
+    def define_condition(self, name: str, expr: sp.Basic) -> sp.Symbol:
+        """Name the condition ``expr`` by a fresh z3 Bool; returns a symbol usable in conditions."""
+        sym = sp.Symbol(name)
+        var = z3.Bool(name)
+        if sym in self._env:
+            raise ObligationError(f"definition {name!r} declared twice")
+        self._bind_free(expr)
+        self._lowerings += 1
+        formula, side = to_z3_bool(expr, self._env, prefix=f"sqrt{self._lowerings}")
+        for i in range(0, len(side), 2):
+            ge, eq = side[i], side[i + 1]
+            self._radicands.append(Radicand(ge.arg(0), eq.arg(1), (ge, eq)))
+        self._env[sym] = var
+        self._definitions.append(Definition(name, var, [*side, var == formula], False))
+        return sym
+
+    # -- the rules' compositions ------------------------------------------------------------------
+    def composition(self, rule: str) -> Composition:
+        """``rule``'s composition under this profile's choices, built from :attr:`sources`."""
+        choices = Choices.of(self.params)
+        if not self.sources.replaced:
+            return composition(rule, choices)
+        return BUILDERS[rule](choices, self.sources.__getitem__)
+
+    def compose(
+        self,
+        rule: str,
+        inputs: Mapping[Quantity, sp.Expr | float],
+        *,
+        suffix: str = "",
+        abstract: Iterable[str] = (),
+        until: str | None = None,
+    ) -> dict[str, sp.Symbol]:
+        """Define every stage of ``rule``'s composition over ``inputs``; returns stage symbols by name.
+
+        This is the same composition the running guard evaluates
+        (:mod:`nsguard_ref.derivations.compositions`): each numeric stage becomes a
+        :meth:`define` (``abstract`` names the stages that may be dropped), each condition stage a
+        :meth:`define_condition`. An input not given must name a parameter (R5's wheelbase),
+        which then fills it; ``suffix`` keeps two instances apart; ``until`` stops after that stage.
+        """
+        comp = self.composition(rule)
+        env: dict[sp.Symbol, sp.Basic] = {}
+        for q in comp.inputs:
+            if q in inputs:
+                env[q.symbol] = sp.sympify(inputs[q])
+            elif q.param is None:
+                raise ObligationError(f"{rule}: input {q.name} is not given")
+        unknown = set(inputs) - set(comp.inputs)
+        if unknown:
+            names = sorted(q.name for q in unknown)
+            raise ObligationError(f"{rule}: {names} are not inputs of the composition")
+        drop = set(abstract)
+        out: dict[str, sp.Symbol] = {}
+        for st in comp.stages:
+            expr = st.expr.xreplace(env)
+            name = f"{st.symbol!s}{suffix}"
+            sym = (
+                self.define_condition(name, expr)
+                if st.condition
+                else self.define(name, expr, abstractable=st.name in drop)
+            )
+            env[st.symbol] = sym
+            out[st.name] = sym
+            if st.name == until:
+                break
+        return out
+
+    def result(self, key: str, subs: Mapping[Quantity, sp.Expr | float] | None = None) -> sp.Expr:
+        """The derivation result ``key`` from :attr:`sources`, with quantities substituted."""
+        expr = self.sources[key]
+        if not subs:
+            return expr
+        return expr.subs({q.symbol: v for q, v in subs.items()}, simultaneous=True)
+
     def assume(self, condition: z3.BoolRef) -> None:
         """An explicit hypothesis of the obligation."""
         self._core.append(condition)
@@ -261,6 +355,11 @@ class Builder:
     def witness_term(self, expr: sp.Basic) -> z3.ArithRef:
         """Lower ``expr`` for a witness condition only (its side conditions stay out of proofs)."""
         return self._lower(expr, self._witness, record=False)
+
+    def measure(self, term: z3.ArithRef) -> z3.ArithRef:
+        """Declare ``term`` the obligation's measured quantity (see :attr:`Query.measure`)."""
+        self._measure = term
+        return term
 
     def witness(self, condition: z3.BoolRef) -> None:
         """A condition for the replayable witness of a counterexample (never a proof hypothesis)."""
@@ -277,6 +376,7 @@ class Builder:
             dict(self.fixed),
             list(self._witness),
             tuple(self._uses),
+            self._measure,
         )
 
 

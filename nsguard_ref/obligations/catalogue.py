@@ -2,7 +2,8 @@
 
 Each :class:`~nsguard_ref.obligations.model.Obligation` names what it covers, states its goal and
 hypotheses in words, and builds its z3 query from the derivations' results (through
-:mod:`~nsguard_ref.obligations.rule_terms` and :mod:`nsguard_ref.lower.z3`) or from the rules table
+:meth:`Builder.compose <nsguard_ref.obligations.builder.Builder.compose>`, which defines the very
+composition the running guard evaluates, and :mod:`nsguard_ref.lower.z3`) or from the rules table
 (:mod:`~nsguard_ref.obligations.qp_terms`). No formula is written here. ``proofs/README.md``
 lists the catalogue with its last results; ``nsguard-ref prove`` discharges it.
 
@@ -17,14 +18,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from types import MappingProxyType
+from typing import Any
 
 import sympy as sp
 import z3
 
+from nsguard_ref.constraints import BOUND_NAMES
 from nsguard_ref.derivations import symbols as S
+from nsguard_ref.derivations.compositions import Choices, r1_distance
 from nsguard_ref.obligations import plant
 from nsguard_ref.obligations import qp_terms as qp
-from nsguard_ref.obligations import rule_terms as rt
 from nsguard_ref.obligations.builder import Builder, exact
 from nsguard_ref.obligations.model import Obligation
 
@@ -32,6 +35,41 @@ WITNESS_PREMISE_M = 1e-3
 """A replayable counterexample starts with h >= this (inside the brake-safe set), m."""
 WITNESS_VIOLATION_M = 1e-2
 """A replayable counterexample ends the period with h' <= −this (clearly outside), m."""
+
+
+# ---------------------------------------------------------------------------------------------
+# the rules' compositions, as the guard runs them
+def _r1(b: Builder, v: sp.Expr, gap: sp.Expr, vo: sp.Expr, **kw: Any) -> dict[str, sp.Symbol]:
+    """R1's composition over (gap, v_obs, v_ego): the stages the running rule evaluates."""
+    return b.compose("R1", {S.gap_signed: gap, S.v_obs: vo, S.v_ego: v}, **kw)
+
+
+def _r3_at(b: Builder, v: sp.Expr, d: sp.Expr, conf: sp.Expr | float, **kw: Any) -> dict[str, sp.Symbol]:
+    """R3's composition for the stop line whose hazard distance (line − overhang − buffer) is ``d``."""
+    line = d + S.front_overhang.symbol + S.tl_buffer.symbol
+    return b.compose("R3", {S.v_ego: v, S.stop_line: line, S.confidence: conf}, **kw)
+
+
+def _r4_at(
+    b: Builder, v: sp.Expr, d: sp.Expr, y: sp.Expr | float, toward: sp.Expr | float, **kw: Any
+) -> dict[str, sp.Symbol]:
+    """R4's composition for a pedestrian whose hazard distance (x − overhang − buffer) is ``d``."""
+    x = d + S.front_overhang.symbol + S.ped_buffer.symbol
+    return b.compose("R4", {S.v_ego: v, S.ped_x: x, S.ped_y: y, S.v_toward: toward}, **kw)
+
+
+def _template(b: Builder, v_stop: sp.Expr, v_ref: sp.Expr) -> sp.Expr:
+    """Eq. 8 as derived (the specification the rules' stages are checked against)."""
+    return b.result("template.g_clipped", {S.v_stop: v_stop, S.v_ref: v_ref, S.u_min: -1})
+
+
+def _v_stop(b: Builder, d: sp.Expr, a_brake: Any) -> sp.Expr:
+    return b.result("template.v_stop", {S.d: d, S.a_brake: a_brake.symbol})
+
+
+def _d_safe(b: Builder, v: sp.Expr, vo: sp.Expr) -> sp.Expr:
+    """R1's stopping margin as derived (Eq. 7, or RSS under ``r1_distance = "rss"``)."""
+    return r1_distance(Choices.of(b.params), b.result("rss.d_safe_rss", {S.v_ego: v, S.v_obs: vo}))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -43,39 +81,37 @@ def _in_unit(b: Builder, expr: sp.Expr) -> z3.BoolRef:
 
 def _range_coll(b: Builder) -> z3.BoolRef:
     v, gap, vo = b.scene("v_ego_mps", 0.0), b.scene("gap_m"), b.scene("v_obs_mps")
-    g = b.define("g_template", rt.r1_template(b, v, gap, vo))
-    return _in_unit(b, rt.r1_command(b, g, v, gap, vo))
+    return _in_unit(b, _r1(b, v, gap, vo)["g_coll"])
 
 
 def _range_speed(b: Builder) -> z3.BoolRef:
     v, limit = b.scene("v_ego_mps", 0.0), b.scene("v_limit_mps", 0.0, strict_low=True)
-    return _in_unit(b, rt.r2_bound(b, v, limit))
+    return _in_unit(b, b.compose("R2", {S.v_ego: v, S.v_limit: limit})["g_speed"])
 
 
 def _range_red(b: Builder) -> z3.BoolRef:
-    v, d = b.scene("v_ego_mps", 0.0), b.scene("d_m")
-    return _in_unit(b, rt.sampled_cap(b, rt.r3_template(b, v, d), v, d))
+    v, line, conf = b.scene("v_ego_mps", 0.0), b.scene("stop_line_m"), b.scene("confidence", 0.0, 1.0)
+    return _in_unit(b, b.compose("R3", {S.v_ego: v, S.stop_line: line, S.confidence: conf})["g_red"])
 
 
 def _range_ped(b: Builder) -> z3.BoolRef:
-    v, d, approach = b.scene("v_ego_mps", 0.0), b.scene("d_m"), b.scene("approach_mps", 0.0)
-    return _in_unit(b, rt.sampled_cap(b, rt.r4_template(b, v, d, approach), v, d))
+    v, x, y, toward = b.scene("v_ego_mps", 0.0), b.scene("x_m"), b.scene("y_m"), b.scene("v_toward_mps")
+    return _in_unit(b, b.compose("R4", {S.v_ego: v, S.ped_x: x, S.ped_y: y, S.v_toward: toward})["g_ped"])
+
+
+_RANGE_LEMMA = {"coll": "range.coll", "speed": "range.speed", "red": "range.red", "ped": "range.ped"}
 
 
 def _brake_admissible(b: Builder) -> z3.BoolRef:
-    v = b.scene("v_ego_mps", 0.0)
-    gap, vo = b.scene("gap_m"), b.scene("v_obs_mps")
-    d_red, d_ped, approach = b.scene("d_red_m"), b.scene("d_ped_m"), b.scene("approach_mps", 0.0)
-    limit = b.scene("v_limit_mps", 0.0, strict_low=True)
-    g_coll = b.define("g_template", rt.r1_template(b, v, gap, vo))
-    exprs = {
-        "coll": rt.r1_command(b, g_coll, v, gap, vo),
-        "speed": rt.r2_bound(b, v, limit),
-        "red": rt.sampled_cap(b, rt.r3_template(b, v, d_red), v, d_red),
-        "ped": rt.sampled_cap(b, rt.r4_template(b, v, d_ped, approach), v, d_ped),
-        "lat": rt.s_max(b, v),
-    }
-    bounds = {name: b.lower(e) for name, e in exprs.items()}
+    """Compositional: each rule's bound enters through its range lemma (range.*, r5.cap_range)."""
+    bounds: dict[str, z3.ArithRef] = {}
+    for name in BOUND_NAMES:
+        g = b.var(b.scene(f"g_{name}"))
+        if name == "lat":
+            b.lemma("r5.cap_range", z3.And(g >= b.var(S.s_floor.symbol), g <= 1))
+        else:
+            b.lemma(_RANGE_LEMMA[name], z3.And(g >= -1, g <= 1))
+        bounds[name] = g
     return qp.in_set((exact(-1), exact(0)), qp.rhs(bounds))
 
 
@@ -84,87 +120,126 @@ def _brake_admissible(b: Builder) -> z3.BoolRef:
 def _d_safe_continuous(b: Builder) -> z3.BoolRef:
     v = b.scene("v_ego_mps", 0.0)
     vo = sp.Symbol("v_obs_at_zero", real=True)
-    d = rt.d_safe(b, v, vo)
+    d = _d_safe(b, v, vo)
     if not isinstance(d, sp.Piecewise):
         return z3.BoolVal(True)  # a single polynomial piece is continuous everywhere
     pieces = [b.lower(expr.subs(vo, 0)) for expr, _ in d.args]
     return z3.And(*[p == pieces[0] for p in pieces[1:]])
 
 
+def _v_allow_of(b: Builder, gap: sp.Symbol, vo: sp.Symbol, suffix: str = "") -> sp.Symbol:
+    """The v_allow stage of R1's composition (the stages after it are not built)."""
+    return _r1(b, b.scene(f"v_ego{suffix}_mps", 0.0), gap, vo, suffix=suffix, until="v_allow")["v_allow"]
+
+
 def _v_allow_sound(b: Builder) -> z3.BoolRef:
     gap, vo = b.scene("gap_m", 0.0), b.scene("v_obs_mps")
-    b.assume(b.lower(rt.d_safe(b, sp.Integer(0), vo)) <= b.var(gap))
-    va = b.define("v_allow_mps", rt.v_allow(b, gap, vo))
-    return b.lower(rt.d_safe(b, va, vo)) <= b.var(gap)
+    b.assume(b.lower(_d_safe(b, sp.Integer(0), vo)) <= b.var(gap))
+    va = _v_allow_of(b, gap, vo)
+    return b.lower(_d_safe(b, va, vo)) <= b.var(gap)
 
 
 def _v_allow_tight(b: Builder) -> z3.BoolRef:
     gap, vo, v = b.scene("gap_m", 0.0), b.scene("v_obs_mps"), b.scene("v_mps", 0.0)
-    va = b.define("v_allow_mps", rt.v_allow(b, gap, vo))
+    va = _v_allow_of(b, gap, vo)
     b.assume(b.var(v) > b.var(va))
-    return b.lower(rt.d_safe(b, v, vo)) > b.var(gap)
+    return b.lower(_d_safe(b, v, vo)) > b.var(gap)
 
 
 def _v_allow_monotone(b: Builder) -> z3.BoolRef:
-    g1, g2, vo = b.scene("gap_1_m", 0.0), b.scene("gap_2_m", 0.0), b.scene("v_obs_mps")
+    g1, g2, vo = b.scene("gap_1_m"), b.scene("gap_2_m"), b.scene("v_obs_mps")
     b.assume(b.var(g1) <= b.var(g2))
-    return b.lower(rt.v_allow(b, g1, vo)) <= b.lower(rt.v_allow(b, g2, vo))
+    return b.var(_v_allow_of(b, g1, vo, "_1")) <= b.var(_v_allow_of(b, g2, vo, "_2"))
+
+
+def _v_allow_monotone_vobs(b: Builder) -> z3.BoolRef:
+    gap, vo1, vo2 = b.scene("gap_m"), b.scene("v_obs_1_mps"), b.scene("v_obs_2_mps")
+    b.assume(b.var(vo1) <= b.var(vo2))
+    return b.var(_v_allow_of(b, gap, vo1, "_1")) <= b.var(_v_allow_of(b, gap, vo2, "_2"))
+
+
+_R1_LEMMA_STAGES = ("v_allow", "g_template", "u_cap")
+
+
+def _r1_pair(b: Builder, gaps: tuple[sp.Symbol, sp.Symbol], vos: tuple[sp.Symbol, sp.Symbol]) -> z3.BoolRef:
+    """Compositional: R1's bound at (gap_1, v_obs_1) <= at (gap_2, v_obs_2), given gap_1 <= gap_2
+    and v_obs_1 <= v_obs_2; v_allow, the template and (sampled) the cap enter through their lemmas."""
+    v = b.scene("v_ego_mps", 0.0)
+    one = _r1(b, v, gaps[0], vos[0], suffix="_1", abstract=_R1_LEMMA_STAGES)
+    two = _r1(b, v, gaps[1], vos[1], suffix="_2", abstract=_R1_LEMMA_STAGES)
+    va1, va2 = b.var(one["v_allow"]), b.var(two["v_allow"])
+    t1, t2 = b.var(one["g_template"]), b.var(two["g_template"])
+    lemma = "r1.v_allow_monotone_gap" if gaps[0] != gaps[1] else "r1.v_allow_monotone_v_obs"
+    b.lemma(lemma, va1 <= va2)
+    b.lemma("template.monotone_v_stop", z3.Implies(va1 <= va2, t1 <= t2))
+    for t in (t1, t2):
+        b.lemma("template.range", z3.And(t >= -1, t <= 1))
+    if "u_cap" in one:
+        c1, c2 = b.var(one["u_cap"]), b.var(two["u_cap"])
+        if gaps[0] != gaps[1]:
+            b.lemma("sampled.cap_monotone_d", c1 <= c2)
+        else:
+            b.assume(c1 == c2)  # the same cap term: it reads v_ego and the gap only
+        for c in (c1, c2):
+            b.lemma("sampled.cap_range", z3.And(c >= -1, c <= 1))
+    return b.var(one["g_coll"]) <= b.var(two["g_coll"])
 
 
 def _g_monotone(b: Builder) -> z3.BoolRef:
-    """Compositional: v_allow, the template and the cap enter only through their lemmas."""
-    v, vo = b.scene("v_ego_mps", 0.0), b.scene("v_obs_mps")
+    vo = b.scene("v_obs_mps")
     g1, g2 = b.scene("gap_1_m"), b.scene("gap_2_m")
     b.assume(b.var(g1) <= b.var(g2))
-    allowed, templates, caps = [], [], []
-    for i, gap in ((1, g1), (2, g2)):
-        allowed.append(b.define(f"v_allow_{i}", rt.v_allow(b, sp.Max(gap, 0), vo), abstractable=True))
-        templates.append(b.define(f"g_template_{i}", rt.template(b, allowed[-1], v), abstractable=True))
-        if b.params.sampled:
-            caps.append(b.define(f"u_cap_{i}", rt.u_cap(b, v, gap), abstractable=True))
-    floor1, floor2 = b.lower(sp.Max(g1, 0)), b.lower(sp.Max(g2, 0))
-    va1, va2 = b.var(allowed[0]), b.var(allowed[1])
-    b.lemma("r1.v_allow_monotone_gap", z3.Implies(floor1 <= floor2, va1 <= va2))
-    b.lemma("template.monotone_v_stop", z3.Implies(va1 <= va2, b.var(templates[0]) <= b.var(templates[1])))
-    for t in templates:
-        b.lemma("template.range", z3.And(b.var(t) >= -1, b.var(t) <= 1))
-    if caps:
-        b.lemma("sampled.cap_monotone_d", b.var(caps[0]) <= b.var(caps[1]))
-        for c in caps:
-            b.lemma("sampled.cap_range", z3.And(b.var(c) >= -1, b.var(c) <= 1))
-    c1, c2 = (caps[0], caps[1]) if caps else (None, None)
-    lhs = rt.r1_command(b, templates[0], v, g1, vo, c1)
-    rhs = rt.r1_command(b, templates[1], v, g2, vo, c2)
-    return b.lower(lhs) <= b.lower(rhs)
+    return _r1_pair(b, (g1, g2), (vo, vo))
+
+
+def _g_monotone_vobs(b: Builder) -> z3.BoolRef:
+    gap = b.scene("gap_m")
+    vo1, vo2 = b.scene("v_obs_1_mps"), b.scene("v_obs_2_mps")
+    b.assume(b.var(vo1) <= b.var(vo2))
+    return _r1_pair(b, (gap, gap), (vo1, vo2))
+
+
+def _template_stage(b: Builder, v_stop: sp.Symbol, v: sp.Symbol, suffix: str) -> z3.ArithRef:
+    """R1's template stage as the rule runs it, at a free safe speed ``v_stop``."""
+    expr = b.composition("R1").stage("g_template").expr
+    stage = {b.composition("R1").stage("v_allow").symbol: v_stop, S.v_ego.symbol: v}
+    return b.var(b.define(f"g_template{suffix}", expr.xreplace(stage)))
 
 
 def _template_range(b: Builder) -> z3.BoolRef:
     vs, vr = b.scene("v_stop_mps"), b.scene("v_ref_mps", 0.0)
-    return _in_unit(b, rt.template(b, vs, vr))
+    g = _template_stage(b, vs, vr, "")
+    return z3.And(g >= -1, g <= 1)
 
 
 def _template_monotone(b: Builder) -> z3.BoolRef:
     vs1, vs2, vr = b.scene("v_stop_1_mps"), b.scene("v_stop_2_mps"), b.scene("v_ref_mps", 0.0)
     b.assume(b.var(vs1) <= b.var(vs2))
-    return b.lower(rt.template(b, vs1, vr)) <= b.lower(rt.template(b, vs2, vr))
+    return _template_stage(b, vs1, vr, "_1") <= _template_stage(b, vs2, vr, "_2")
+
+
+def _cap_stage(b: Builder, v: sp.Symbol, d: sp.Symbol, suffix: str) -> z3.ArithRef:
+    """R1's sampled-cap stage as the rule runs it, at the hazard distance ``d``."""
+    expr = b.composition("R1").stage("u_cap").expr
+    return b.var(b.define(f"u_cap{suffix}", expr.xreplace({S.gap_signed.symbol: d, S.v_ego.symbol: v})))
 
 
 def _u_cap_range(b: Builder) -> z3.BoolRef:
-    v, d = b.scene("v_ego_mps", 0.0), b.scene("d_m")
-    return _in_unit(b, rt.u_cap(b, v, d))
+    c = _cap_stage(b, b.scene("v_ego_mps", 0.0), b.scene("d_m"), "")
+    return z3.And(c >= -1, c <= 1)
 
 
 def _cap_monotone(b: Builder) -> z3.BoolRef:
     v, d1, d2 = b.scene("v_ego_mps", 0.0), b.scene("d_1_m"), b.scene("d_2_m")
     b.assume(b.var(d1) <= b.var(d2))
-    return b.lower(rt.u_cap(b, v, d1)) <= b.lower(rt.u_cap(b, v, d2))
+    return _cap_stage(b, v, d1, "_1") <= _cap_stage(b, v, d2, "_2")
 
 
 # ---------------------------------------------------------------------------------------------
 # template
 def _template_terms(b: Builder) -> tuple[z3.ArithRef, z3.ArithRef, z3.ArithRef]:
     vs, vr = b.scene("v_stop_mps", 0.0), b.scene("v_ref_mps", 0.0)
-    return b.var(vs), b.var(vr), b.lower(rt.template(b, vs, vr))
+    return b.var(vs), b.var(vr), b.lower(_template(b, vs, vr))
 
 
 def _template_slack(b: Builder) -> z3.BoolRef:
@@ -179,22 +254,28 @@ def _template_brake(b: Builder) -> z3.BoolRef:
     return g < 0
 
 
+def _template_full_brake(b: Builder) -> z3.BoolRef:
+    vs, vr, g = _template_terms(b)
+    b.assume(vr - vs >= b.var(S.v_comfort.symbol))
+    return g == -1
+
+
 # ---------------------------------------------------------------------------------------------
 # R5
 def _cap_range(b: Builder) -> z3.BoolRef:
     v = b.scene("v_ego_mps", 0.0)
-    cap = b.lower(rt.s_max(b, v))
+    cap = b.var(b.compose("R5", {S.v_ego: v})["g_lat"])
     return z3.And(cap >= b.var(S.s_floor.symbol), cap <= 1)
 
 
 def _lateral_at_cap(b: Builder) -> z3.BoolRef:
     v = b.scene("v_ego_mps", 0.0)
-    cap = b.define("s_max", rt.s_max(b, v))
+    cap = b.compose("R5", {S.v_ego: v})["g_lat"]
     b.assume(b.var(cap) > b.var(S.s_floor.symbol))
     limit = b.var(S.a_lat_max.symbol)
     goals = []
     for side in (cap, -cap):
-        a = b.lower(rt.a_lat(b, v, side))
+        a = b.lower(b.result("bicycle.a_lat", {S.v_ego: v, S.s: side}))
         goals.extend([a <= limit, a >= -limit])
     return z3.And(*goals)
 
@@ -231,9 +312,9 @@ def _qp_never_widens(b: Builder) -> z3.BoolRef:
     tight = qp.bound_inputs(b, "_tight")
     for name in loose:
         b.assume(tight[name] <= loose[name])
-    y = (b.var(b.scene("y_u")), b.var(b.scene("y_s")))
-    b.assume(qp.in_set(y, qp.rhs(tight)))
-    return z3.And(qp.in_set(y, qp.rhs(loose)), y[0] >= -1, y[0] <= 1, y[1] >= -1, y[1] <= 1)
+    x0 = (b.var(b.scene("u0")), b.var(b.scene("s0")))  # any proposal, inside U or not
+    x = qp.kkt(b, x0, qp.rhs(tight), "")
+    return z3.And(qp.rules_hold(x, tight), qp.rules_hold(x, loose), qp.in_box(x))
 
 
 def _qp_only_slows(b: Builder) -> z3.BoolRef:
@@ -260,8 +341,157 @@ def _qp_clamp(b: Builder) -> z3.BoolRef:
     return z3.And(qp.in_set(xc, g), optimal, x[0] == xc[0], x[1] == xc[1])
 
 
+def _qp_certificate_is_projection(m: int) -> Callable[[Builder], z3.BoolRef]:
+    """Any (x, λ) the certificate predicate accepts is the projection onto a general C (m rows)."""
+
+    def build(b: Builder) -> z3.BoolRef:
+        C = qp.general_set(b, m)
+        x0, x0_sym = qp.point(b, "x0")
+        cert = qp.certified(b, C.rows, C.rhs, x0, "")
+        y, y_sym = qp.point(b, "y")
+        arg = qp.projection_argument(b, C.rows_sym(), C.rhs_sym(), x0_sym, cert.x_sym, cert.lam_sym, y_sym)
+        b.lemma(f"qp.projection_identity.m{m}", arg.identity)
+        for fact in arg.rows:
+            b.lemma("qp.kkt_row_signs", fact)
+        x, competitor = cert.x, C.contains(y)
+        different = z3.Or(y[0] != x[0], y[1] != x[1])
+        return z3.And(
+            qp.in_polytope(C.D, C.g, x),
+            qp.in_box(x),
+            z3.Implies(competitor, arg.dist_x <= arg.dist_y),
+            z3.Implies(z3.And(competitor, different), arg.dist_x < arg.dist_y),
+        )
+
+    return build
+
+
+def _qp_projection_identity(m: int) -> Callable[[Builder], z3.BoolRef]:
+    def build(b: Builder) -> z3.BoolRef:
+        C = qp.general_set(b, m)
+        _, x0 = qp.point(b, "x0")
+        _, x = qp.point(b, "x")
+        lam = [b.scene(f"lambda_{i}") for i in range(m + len(qp.BOX))]
+        _, y = qp.point(b, "y")
+        return qp.projection_argument(b, C.rows_sym(), C.rhs_sym(), x0, x, lam, y).identity
+
+    return build
+
+
+def _qp_kkt_row_signs(b: Builder) -> z3.BoolRef:
+    row, b_i, lam = (b.scene("a_u"), b.scene("a_s")), b.scene("b"), b.scene("lambda")
+    _, x = qp.point(b, "x")
+    _, y = qp.point(b, "y")
+    return qp.row_argument(b, row, b_i, lam, x, y, "")[2]
+
+
+# ---------------------------------------------------------------------------------------------
+# one whole guard step: the executed command x* (the certified projection onto C)
+def _executed(b: Builder, own: dict[str, z3.ArithRef]) -> tuple[z3.ArithRef, z3.ArithRef]:
+    """x* = (u*, s*) of a whole step for any proposal x0 in U.
+
+    ``own`` gives some rules' bounds (from their compositions); every other rule's bound is a free
+    input in the range its ``range.*`` / ``r5.cap_range`` obligation proves. x* is a point that
+    satisfies the projection's certificate under the shipped rules table.
+    """
+    bounds: dict[str, z3.ArithRef] = {}
+    for name in BOUND_NAMES:
+        if name in own:
+            bounds[name] = own[name]
+        else:
+            low = 0.0 if name == "lat" else -1.0
+            bounds[name] = b.var(b.scene(f"g_{name}", low, 1.0, strict_low=name == "lat"))
+            b.witness(bounds[name] == 1)  # a replayed scene has no other rule binding
+    x0 = _x0(b)
+    b.witness(z3.And(x0[0] == 1, x0[1] == 0))  # ... and proposes full throttle, straight
+    return qp.kkt(b, x0, qp.rhs(bounds), "")
+
+
+def _step_respects_every_rule(b: Builder) -> z3.BoolRef:
+    bounds = qp.bound_inputs(b)
+    u, s = qp.kkt(b, _x0(b), qp.rhs(bounds), "")
+    limits = [u <= bounds[name] for name in BOUND_NAMES if name != "lat"]
+    return z3.And(*limits, s <= bounds["lat"], -s <= bounds["lat"], u >= -1, u <= 1, s >= -1, s <= 1)
+
+
+def _step_emergency(b: Builder) -> z3.BoolRef:
+    v, gap, vo = b.scene("v_ego_mps", 0.0), b.scene("gap_m"), b.scene("v_obs_mps")
+    g = b.var(_r1(b, v, gap, vo)["g_coll"])
+    b.assume(b.var(gap) <= b.var(S.d_emergency.symbol))
+    u, _ = _executed(b, {"coll": g})
+    return u == -1
+
+
+def _step_throttle_block(b: Builder) -> z3.BoolRef:
+    v, gap, vo = b.scene("v_ego_mps", 0.0), b.scene("gap_m"), b.scene("v_obs_mps")
+    g = b.var(_r1(b, v, gap, vo)["g_coll"])
+    b.assume(b.var(vo) - b.var(v) <= b.var(S.v_pull_away.symbol))
+    u, _ = _executed(b, {"coll": g})
+    return u <= 0
+
+
+def _step_speed_limit(b: Builder) -> z3.BoolRef:
+    v, limit = b.scene("v_ego_mps", 0.0), b.scene("v_limit_mps", 0.0, strict_low=True)
+    g = b.var(b.compose("R2", {S.v_ego: v, S.v_limit: limit})["g_speed"])
+    b.assume(b.var(v) > b.var(limit))
+    u, _ = _executed(b, {"speed": g})
+    mild = b.var(S.g_speed_min.symbol)
+    return z3.And(u <= 0, z3.Implies(mild < 0, u < 0))
+
+
+def _red_ahead(b: Builder) -> tuple[sp.Symbol, sp.Symbol, z3.ArithRef]:
+    """A certain red light (P = 1) not yet passed, and (dilemma option) stoppable before the line."""
+    v, d = b.scene("v_ego_mps", 0.0), b.scene("d_m")
+    line = d + S.front_overhang.symbol + S.tl_buffer.symbol
+    b.assume(b.lower(line) >= -b.var(S.tl_buffer.symbol))
+    if b.params.dilemma_zone:
+        b.assume(b.var(v) <= b.lower(_v_stop(b, line, S.a_brake_max)))
+    g = b.var(_r3_at(b, v, d, 1)["g_red"])
+    return v, d, g
+
+
+def _step_red_brakes(b: Builder) -> z3.BoolRef:
+    v, d, g = _red_ahead(b)
+    b.assume(b.var(v) > b.lower(_v_stop(b, d, S.a_red)))
+    u, _ = _executed(b, {"red": g})
+    return u < 0
+
+
+def _step_red_full_brake(b: Builder) -> z3.BoolRef:
+    v, d, g = _red_ahead(b)
+    b.assume(b.var(v) - b.lower(_v_stop(b, d, S.a_red)) >= b.var(S.v_comfort.symbol))
+    u, _ = _executed(b, {"red": g})
+    return u == -1
+
+
+def _step_ped_brakes(b: Builder) -> z3.BoolRef:
+    v, d, toward = b.scene("v_ego_mps", 0.0), b.scene("d_m"), b.scene("v_toward_mps")
+    b.assume(b.lower(d + S.front_overhang.symbol + S.ped_buffer.symbol) > 0)  # ahead: a candidate
+    g = b.var(_r4_at(b, v, d, 0, toward)["g_ped"])
+    closing = b.var(v) + z3.If(b.var(toward) > 0, b.var(toward), 0)
+    b.assume(closing > b.lower(_v_stop(b, d, S.a_ped)))
+    u, _ = _executed(b, {"ped": g})
+    return u < 0
+
+
+def _step_lateral(b: Builder) -> z3.BoolRef:
+    v = b.scene("v_ego_mps", 0.0)
+    cap = b.var(b.compose("R5", {S.v_ego: v})["g_lat"])
+    b.assume(cap > b.var(S.s_floor.symbol))
+    _, s = _executed(b, {"lat": cap})
+    s_star = sp.Symbol("s_star", real=True)
+    b.bind(s_star, s)
+    a = b.lower(b.result("bicycle.a_lat", {S.v_ego: v, S.s: s_star}))
+    limit = b.var(S.a_lat_max.symbol)
+    return z3.And(a <= limit, a >= -limit)
+
+
 # ---------------------------------------------------------------------------------------------
 # sampled data
+def _margin(b: Builder, v: sp.Expr, d: sp.Expr) -> sp.Expr:
+    """The brake-safe margin h(v, d) of the sampled-data derivation, m."""
+    return b.result("sampled.h", {S.v_ref: v, S.d: d})
+
+
 def _after_period(b: Builder, u: sp.Expr, v: sp.Symbol, d: sp.Symbol) -> sp.Expr:
     """h(v', d') after holding the command u for one period from (v, d), stopping allowed."""
     accel = b.define("a_mps2", plant.acceleration(u))
@@ -269,12 +499,12 @@ def _after_period(b: Builder, u: sp.Expr, v: sp.Symbol, d: sp.Symbol) -> sp.Expr
     state = {S.v_ref.symbol: v, S.d.symbol: d}
     v1 = b.define("v_next_mps", vn.subs(state, simultaneous=True))
     d1 = b.define("d_next_m", dn.subs(state, simultaneous=True))
-    return rt.margin(b, v1, d1)
+    return _margin(b, v1, d1)
 
 
 def _premise(b: Builder) -> tuple[sp.Symbol, sp.Symbol]:
     v, d = b.scene("v_mps", 0.0), b.scene("d_m")
-    h = b.lower(rt.margin(b, v, d))
+    h = b.lower(_margin(b, v, d))
     b.assume(h >= 0)
     b.witness(h >= WITNESS_PREMISE_M)
     return v, d
@@ -285,16 +515,15 @@ def _brake_feasible(rule: str) -> Callable[[Builder], z3.BoolRef]:
         v, d = _premise(b)
         zero = sp.Integer(0)
         if rule == "r1":  # a static obstacle on the path at gap d
-            g = b.define("g_template", rt.r1_template(b, v, d, zero), abstractable=True)
-            u = rt.r1_command(b, g, v, d, zero)
+            name, g = "coll", _r1(b, v, d, zero, abstract=("g_template",))["g_coll"]
         elif rule == "r3":  # a certain red light (P = 1) at R3's hazard distance d
-            g = b.define("g_template", rt.r3_template(b, v, d), abstractable=True)
-            u = rt.sampled_cap(b, g, v, d)
-        else:  # a standing pedestrian (no approach component) at R4's hazard distance d
-            g = b.define("g_template", rt.r4_template(b, v, d, zero), abstractable=True)
-            u = rt.sampled_cap(b, g, v, d)
-        cmd = b.define("u_cmd", u)
-        h_next = b.lower(_after_period(b, cmd, v, d))
+            name, g = "red", _r3_at(b, v, d, 1, abstract=("g_template",))["g_red"]
+        else:  # a standing pedestrian straight ahead at R4's hazard distance d
+            name, g = "ped", _r4_at(b, v, d, 0, 0, abstract=("g_template",))["g_ped"]
+        u, _ = _executed(b, {name: b.var(g)})
+        cmd = sp.Symbol("u_star", real=True)
+        b.bind(cmd, u)
+        h_next = b.measure(b.lower(_after_period(b, cmd, v, d)))
         b.witness(h_next <= -WITNESS_VIOLATION_M)
         return h_next >= 0
 
@@ -311,10 +540,10 @@ def _cap_sound(half_period_delay: bool) -> Callable[[Builder], z3.BoolRef]:
         v, d = _premise(b)
         if half_period_delay:
             b.assume(2 * b.var(S.delta_brake.symbol) >= b.var(S.dt.symbol))
-        cmd = b.define("u_cmd", rt.u_cap(b, v, d))
-        h_next = b.lower(_after_period(b, cmd, v, d))
+        cmd = b.define("u_cmd", b.result("sampled.u_cap", {S.v_ref: v, S.d: d}))
+        h_next = b.measure(b.lower(_after_period(b, cmd, v, d)))
         # The replay is a certain red light at d: R3's template must not bind below the cap.
-        b.witness(b.witness_term(rt.r3_template(b, v, d)) >= b.var(cmd))
+        b.witness(b.witness_term(_template(b, _v_stop(b, d, S.a_red), v)) >= b.var(cmd))
         b.witness(h_next <= -WITNESS_VIOLATION_M)
         return h_next >= 0
 
@@ -327,9 +556,10 @@ _SAMPLED_WHY = (
 )
 _PREMISE = (
     "state (v, d) with v >= 0 in the brake-safe set h(v, d) >= 0 (sampled derivation: full braking "
-    "after the delay stops before the hazard); the most permissive command the rule allows is held "
-    "for one period with a(u) = u*a_thr (u >= 0), u*a_brk (u < 0); a car that stops inside the "
-    "period stays stopped"
+    "after the delay stops before the hazard); the executed command u* of the whole step (any "
+    "proposal, the certified projection under the shipped rules table, every other rule's bound "
+    "free in its range) is held for one period with a(u) = u*a_thr (u >= 0), u*a_brk (u < 0); a "
+    "car that stops inside the period stays stopped"
 )
 
 CATALOGUE: tuple[Obligation, ...] = (
@@ -337,8 +567,8 @@ CATALOGUE: tuple[Obligation, ...] = (
         "range.coll",
         "R1 (Eqs. 7-8, §3.2)",
         "-1 <= g_coll <= 1",
-        "any ego speed >= 0, obstacle speed and gap (negative gaps included); the sampled cap, "
-        "throttle block and emergency cap as the rule applies them",
+        "any ego speed >= 0, obstacle speed and gap (negative gaps included); R1's composition as "
+        "the rule runs it (v_allow, template, sampled cap, throttle block, emergency cap)",
         _range_coll,
         strategies=("preprocess", "default"),
     ),
@@ -353,37 +583,38 @@ CATALOGUE: tuple[Obligation, ...] = (
         "range.red",
         "R3 (Eq. 8, Table 1)",
         "-1 <= g_red <= 1",
-        "any ego speed >= 0 and stop-line distance; confidence P = 1 (the graded bound "
-        "1 - P(1 - g) lies between g and 1)",
+        "any ego speed >= 0, stop-line distance and confidence P in [0, 1]; R3's composition as the "
+        "rule runs it (grading, stop line passed, dilemma option)",
         _range_red,
     ),
     Obligation(
         "range.ped",
         "R4 (Eq. 8, Table 1)",
         "-1 <= g_ped <= 1",
-        "any ego speed >= 0, distance, and approach speed >= 0",
+        "any ego speed >= 0, pedestrian position and speed toward the ego; R4's composition as the "
+        "rule runs it (corridor, closing speed, sampled cap)",
         _range_ped,
     ),
     Obligation(
         "brake.admissible",
         "Eq. 10 (C nonempty: full brake is always allowed)",
         "x = (-1, 0) satisfies every row of D x <= g and the box",
-        "one ego speed >= 0 shared by all five rules, every other scene input free",
+        "each rule's bound in the range its range obligation proves for its composition",
         _brake_admissible,
-        strategies=("preprocess", "default"),
+        lemmas=("range.coll", "range.speed", "range.red", "range.ped", "r5.cap_range"),
     ),
     Obligation(
         "template.range",
         "Eq. 8",
-        "-1 <= g(v_stop, v_ref) <= 1",
-        "any safe speed, v_ref >= 0",
+        "-1 <= g(v_stop, v_ref) <= 1 for R1's template stage",
+        "any safe speed, v_ref >= 0 (the stage as R1's composition writes it, v_stop := v_allow)",
         _template_range,
     ),
     Obligation(
         "template.monotone_v_stop",
         "Eq. 8",
         "v_stop_1 <= v_stop_2 implies g(v_stop_1) <= g(v_stop_2) (a larger safe speed never tightens)",
-        "any safe speeds, v_ref >= 0",
+        "any safe speeds, v_ref >= 0 (R1's template stage as its composition writes it)",
         _template_monotone,
     ),
     Obligation(
@@ -401,6 +632,13 @@ CATALOGUE: tuple[Obligation, ...] = (
         _template_brake,
     ),
     Obligation(
+        "template.full_brake",
+        "Eq. 8",
+        "v_ref - v_stop >= v_comfort implies g = -1 (a speed error of v_comfort is full brake)",
+        "v_stop >= 0, v_ref >= 0",
+        _template_full_brake,
+    ),
+    Obligation(
         "r1.d_safe_continuous",
         "Eq. 7 (both cases)",
         "the two pieces of d_safe agree at v_obs = 0 (each is a polynomial, so d_safe is continuous)",
@@ -410,28 +648,36 @@ CATALOGUE: tuple[Obligation, ...] = (
     Obligation(
         "r1.v_allow_sound",
         "Eq. 7 inverted (R1 step 4)",
-        "d_safe(v_allow(gap, v_obs), v_obs) <= gap",
+        "d_safe(v_allow(gap, v_obs), v_obs) <= gap, for R1's v_allow stage against the derived d_safe",
         "gap >= 0, any v_obs, and some speed is safe at all: d_safe(0, v_obs) <= gap",
         _v_allow_sound,
     ),
     Obligation(
         "r1.v_allow_tight",
         "Eq. 7 inverted (R1 step 4)",
-        "every speed v > v_allow has d_safe(v) > gap",
+        "every speed v > v_allow (R1's stage) has d_safe(v) > gap (the derived distance)",
         "gap >= 0, any v_obs, v >= 0",
         _v_allow_tight,
     ),
     Obligation(
         "r1.v_allow_monotone_gap",
         "Eq. 7 inverted (R1 step 4)",
-        "gap_1 <= gap_2 implies v_allow(gap_1) <= v_allow(gap_2)",
-        "gaps >= 0, one v_obs",
+        "gap_1 <= gap_2 implies v_allow(gap_1) <= v_allow(gap_2) (R1's stage)",
+        "any gaps (negative included), one v_obs",
         _v_allow_monotone,
+    ),
+    Obligation(
+        "r1.v_allow_monotone_v_obs",
+        "Eq. 7 inverted (R1 step 4)",
+        "v_obs_1 <= v_obs_2 implies v_allow(v_obs_1) <= v_allow(v_obs_2) (R1's stage)",
+        "any gap and obstacle speeds",
+        _v_allow_monotone_vobs,
+        strategies=("preprocess", "default"),
     ),
     Obligation(
         "sampled.cap_range",
         "DESIGN §5 (the sampled cap u_cap)",
-        "-1 <= u_cap(v, d) <= 1",
+        "-1 <= u_cap(v, d) <= 1 for R1's cap stage",
         "any speed >= 0 and distance",
         _u_cap_range,
         profiles=("sampled",),
@@ -439,7 +685,8 @@ CATALOGUE: tuple[Obligation, ...] = (
     Obligation(
         "sampled.cap_monotone_d",
         "DESIGN §5 (the sampled cap u_cap)",
-        "d_1 <= d_2 implies u_cap(v, d_1) <= u_cap(v, d_2): a farther hazard never lowers the cap",
+        "d_1 <= d_2 implies u_cap(v, d_1) <= u_cap(v, d_2) for R1's cap stage: a farther hazard never "
+        "lowers the cap",
         "any speed >= 0 and distances (negative included)",
         _cap_monotone,
         profiles=("sampled",),
@@ -448,7 +695,7 @@ CATALOGUE: tuple[Obligation, ...] = (
         "r1.g_monotone_gap",
         "R1 bound (Eqs. 7-8, caps)",
         "gap_1 <= gap_2 implies g_coll(gap_1) <= g_coll(gap_2): more gap never tightens",
-        "one ego speed >= 0 and v_obs, any gaps; the bound as the rule computes it; v_allow, the "
+        "one ego speed >= 0 and v_obs, any gaps; R1's composition as the rule runs it; v_allow, the "
         "template and (sampled) the cap enter through their lemmas",
         _g_monotone,
         strategies=("preprocess", "default"),
@@ -461,10 +708,27 @@ CATALOGUE: tuple[Obligation, ...] = (
         ),
     ),
     Obligation(
+        "r1.g_monotone_v_obs",
+        "R1 bound (Eqs. 7-8, caps), DESIGN §11 R1 velocity",
+        "v_obs_1 <= v_obs_2 implies g_coll(v_obs_1) <= g_coll(v_obs_2): a faster-closing obstacle "
+        "never loosens R1, so using a reported closing speed is never less conservative than "
+        "taking the obstacle as static",
+        "one ego speed >= 0 and gap, any obstacle speeds; R1's composition as the rule runs it; "
+        "v_allow, the template and the cap enter through their lemmas",
+        _g_monotone_vobs,
+        strategies=("preprocess", "default"),
+        lemmas=(
+            "r1.v_allow_monotone_v_obs",
+            "template.monotone_v_stop",
+            "template.range",
+            "sampled.cap_range",
+        ),
+    ),
+    Obligation(
         "r5.cap_range",
         "R5 (bicycle model)",
-        "s_floor <= s_max(v) <= 1",
-        "any speed >= 0",
+        "s_floor <= s_max(v) <= 1 (R5's composition)",
+        "any speed >= 0, any wheelbase in its range",
         _cap_range,
     ),
     Obligation(
@@ -483,10 +747,10 @@ CATALOGUE: tuple[Obligation, ...] = (
     ),
     Obligation(
         "qp.optimal",
-        "Eq. 11 (the certificate of nsguard_ref/projection.py)",
-        "a KKT point x of the projection of x0 is optimal: |x - x0|^2 <= |y - x0|^2 for all y in C",
-        "x0 in [-1, 1]^2, bounds as for qp.feasible; x, lambda satisfy stationarity, lambda >= 0, "
-        "primal feasibility and complementarity",
+        "Eq. 11, the shipped rules table (the certificate of nsguard_ref/projection.py)",
+        "a point x the certificate accepts is optimal: |x - x0|^2 <= |y - x0|^2 for all y in C",
+        "x0 in [-1, 1]^2, bounds as for qp.feasible; (x, lambda) satisfies the runtime's certificate "
+        "predicate (nsguard_ref.certificate.holds, lowered to z3) over the shipped rows",
         _qp_optimal,
     ),
     Obligation(
@@ -498,9 +762,11 @@ CATALOGUE: tuple[Obligation, ...] = (
     ),
     Obligation(
         "qp.never_widens",
-        "Eq. 10 (rules table right-hand sides)",
-        "bounds' <= bounds (each rule's entry) implies C(bounds') is inside C(bounds), inside U",
-        "any two bound vectors in the ranges of qp.feasible",
+        "Eqs. 10-11 (rules table right-hand sides, the executed command)",
+        "bounds' <= bounds (each rule's entry) implies the command certified under bounds' satisfies "
+        "every relation of spec/rules.toml under bounds' and under bounds, and lies in U",
+        "any proposal x0 (any real pair, inside U or not); two bound vectors in the ranges of "
+        "qp.feasible; (x, lambda) satisfies the certificate predicate under bounds'",
         _qp_never_widens,
     ),
     Obligation(
@@ -520,9 +786,110 @@ CATALOGUE: tuple[Obligation, ...] = (
     Obligation(
         "qp.clamp_equals_projection",
         "Eq. 11, axis-aligned D (licenses the fast clamp)",
-        "the clamp lies in C, is optimal over C, and equals every KKT point",
+        "the clamp lies in C, is optimal over C, and equals every point the certificate accepts",
         "as for qp.optimal",
         _qp_clamp,
+    ),
+    Obligation(
+        "qp.kkt_row_signs",
+        "Eq. 11 (a lemma of the certificate's proof, one row)",
+        "lambda >= 0 and a.y <= b imply lambda (b - a.y) >= 0; lambda = 0 or a.x = b implies "
+        "lambda (b - a.x) = 0",
+        "any row a, right-hand side b, multiplier lambda and points x, y (every one free)",
+        _qp_kkt_row_signs,
+    ),
+    *[
+        Obligation(
+            f"qp.projection_identity.m{m}",
+            "Eq. 11 (a lemma of the certificate's proof, general D)",
+            "x0 - x - A^T lambda = 0 implies |y - x0|^2 - |x - x0|^2 = |y - x|^2 + "
+            "2 sum_i lambda_i (b_i - A_i y) - 2 sum_i lambda_i (b_i - A_i x); |y - x|^2 >= 0, and > 0 "
+            "when y != x",
+            f"A = [D; I; -I] with D any {m}x2 real matrix, b = [g; 1]; x0, x, y and lambda free (an "
+            "algebraic identity: no certificate is assumed)",
+            _qp_projection_identity(m),
+        )
+        for m in qp.GENERAL_ROWS
+    ],
+    *[
+        Obligation(
+            f"qp.certificate_is_projection.m{m}",
+            "Eq. 11, general D (the certificate of nsguard_ref/projection.py)",
+            "a point x the certificate accepts is the Euclidean projection of x0 onto "
+            "C = {x : D x <= g} ∩ U: D x <= g, x in U, |x - x0|^2 <= |y - x0|^2 for every y in C, "
+            "and < for every other y in C (the projection is unique)",
+            f"D any {m}x2 real matrix and g any real vector (every coefficient free), x0 any real "
+            "pair; (x, lambda) satisfies the runtime's certificate predicate "
+            "(nsguard_ref.certificate.holds, lowered to z3) over A = [D; I; -I], b = [g; 1]; "
+            f"qp.projection_identity.m{m} and qp.kkt_row_signs enter as lemmas",
+            _qp_certificate_is_projection(m),
+            strategies=("preprocess", "default"),
+            lemmas=(f"qp.projection_identity.m{m}", "qp.kkt_row_signs"),
+        )
+        for m in qp.GENERAL_ROWS
+    ],
+    Obligation(
+        "step.respects_every_rule",
+        "Eqs. 10-11 (the executed command)",
+        "the executed x* satisfies every rule: u* <= g_coll, g_speed, g_red, g_ped and |s*| <= g_lat, "
+        "and x* lies in U",
+        "any proposal x0 in U; x* satisfies the projection's certificate under the shipped rules "
+        "table; bounds in their proven ranges",
+        _step_respects_every_rule,
+    ),
+    Obligation(
+        "step.emergency",
+        "R1 emergency cap (§3.2), the executed command",
+        "gap <= d_emergency implies u* = -1",
+        "any proposal; R1's composition as the rule runs it; every other bound free in its range",
+        _step_emergency,
+    ),
+    Obligation(
+        "step.throttle_block",
+        "R1 throttle block (§3.2), the executed command",
+        "an obstacle not pulling away (v_obs - v_ego <= v_pull) implies u* <= 0",
+        "any proposal, gap and speeds; R1's composition; every other bound free in its range",
+        _step_throttle_block,
+    ),
+    Obligation(
+        "step.speed_limit",
+        "R2 (Table 1), the executed command",
+        "v_ego > v_limit implies u* <= 0, and u* < 0 when g_speed_min < 0 (over the limit the car "
+        "never accelerates, and brakes when R2 may ask for braking)",
+        "any proposal; R2's composition; every other bound free in its range",
+        _step_speed_limit,
+    ),
+    Obligation(
+        "step.red_brakes",
+        "R3 (Eq. 8, §3.2), the executed command",
+        "a certain red light (P = 1) ahead with v_ego > v_stop(d, a_red) implies u* < 0",
+        "any proposal; the stop line not passed and (dilemma option) stoppable before it; R3's "
+        "composition; every other bound free in its range",
+        _step_red_brakes,
+    ),
+    Obligation(
+        "step.red_full_brake",
+        "R3 (Eq. 8), the executed command",
+        "a certain red light with v_ego - v_stop(d, a_red) >= v_comfort implies u* = -1",
+        "as step.red_brakes",
+        _step_red_full_brake,
+    ),
+    Obligation(
+        "step.ped_brakes",
+        "R4 (Table 1), the executed command",
+        "a pedestrian straight ahead with closing speed v_ego + max(0, v_toward) > v_stop(d, a_ped) "
+        "implies u* < 0",
+        "any proposal and pedestrian speed; the pedestrian ahead of the reference point (x > 0, a "
+        "candidate of the rule's procedure); R4's composition; every other bound free in its range",
+        _step_ped_brakes,
+    ),
+    Obligation(
+        "step.lateral",
+        "R5 (bicycle model), the executed command",
+        "|a_lat(v, s*)| <= A_lat_max",
+        "any proposal; any speed >= 0 where the cap is above its floor (s_max > s_floor); R5's "
+        "composition; every other bound free in its range",
+        _step_lateral,
     ),
     Obligation(
         "sampled.full_brake_invariant",
@@ -534,9 +901,8 @@ CATALOGUE: tuple[Obligation, ...] = (
     Obligation(
         "sampled.brake_feasible.r1",
         "R1 in discrete time (DESIGN §7)",
-        "h(v', d') >= 0 after one period",
-        _PREMISE + "; a static obstacle on the path at gap d (R1's throttle block and emergency cap "
-        "as the rule applies them)",
+        "h(v', d') >= 0 after one period under the executed command",
+        _PREMISE + "; a static obstacle on the path at gap d (R1's composition as the rule runs it)",
         _brake_feasible("r1"),
         parameters="fixed",
         parameters_why=_SAMPLED_WHY,
@@ -548,14 +914,15 @@ CATALOGUE: tuple[Obligation, ...] = (
                 "the brake-safe set brakes too gently to stay in it for one period.",
             }
         ),
+        pins=MappingProxyType({"paper": -0.0704}),
         replay="r1",
     ),
     Obligation(
         "sampled.brake_feasible.r3",
         "R3 in discrete time (DESIGN §7)",
-        "h(v', d') >= 0 after one period",
+        "h(v', d') >= 0 after one period under the executed command",
         _PREMISE + "; a red light with confidence P = 1 at R3's hazard distance d (stop line - front "
-        "overhang - buffer)",
+        "overhang - buffer; R3's composition)",
         _brake_feasible("r3"),
         parameters="fixed",
         parameters_why=_SAMPLED_WHY,
@@ -568,14 +935,15 @@ CATALOGUE: tuple[Obligation, ...] = (
                 "brake-safe set (1 s delay under rss) the red-light bound can still allow throttle.",
             }
         ),
+        pins=MappingProxyType({"paper": -0.2405, "rss": -0.8203}),
         replay="r3",
     ),
     Obligation(
         "sampled.brake_feasible.r4",
         "R4 in discrete time (DESIGN §7)",
-        "h(v', d') >= 0 after one period",
-        _PREMISE + "; a standing pedestrian in the corridor at R4's hazard distance d (x - front "
-        "overhang - buffer)",
+        "h(v', d') >= 0 after one period under the executed command",
+        _PREMISE + "; a standing pedestrian straight ahead at R4's hazard distance d (x - front "
+        "overhang - buffer; R4's composition)",
         _brake_feasible("r4"),
         parameters="fixed",
         parameters_why=_SAMPLED_WHY,
@@ -588,6 +956,7 @@ CATALOGUE: tuple[Obligation, ...] = (
                 "brake-safe set (1 s delay under rss) the pedestrian bound can still allow throttle.",
             }
         ),
+        pins=MappingProxyType({"paper": -0.2405, "rss": -0.8203}),
         replay="r4",
     ),
     Obligation(
@@ -604,6 +973,7 @@ CATALOGUE: tuple[Obligation, ...] = (
                 "the cap can ask for a brake that stops the car inside the period beyond the hazard.",
             }
         ),
+        pins=MappingProxyType({"sampled": "sampled.cap_sound_half_period_delay"}),
         replay="cap",
     ),
     Obligation(

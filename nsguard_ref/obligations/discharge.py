@@ -25,11 +25,12 @@ import dataclasses
 import fnmatch
 import time
 from collections.abc import Callable, Iterable, Sequence
+from fractions import Fraction
 
 import sympy as sp
 import z3
 
-from nsguard_ref.obligations.builder import Builder, ObligationError, Query, model_values
+from nsguard_ref.obligations.builder import Builder, ObligationError, Query, exact, model_values
 from nsguard_ref.obligations.model import Obligation, Result, Status
 from nsguard_ref.obligations.smt2 import to_smt2
 from nsguard_ref.obligations.sources import Sources
@@ -160,9 +161,88 @@ def discharge(
     if verdict == z3.sat:
         model = model_values(solver.model(), q.inputs)
         if documented is not None:
-            return result("finding", "full", solver, verdict, documented, model)
+            return _pinned_finding(ob, profile, q, full, _check, result, documented, model, solver)
         return result("counterexample", "full", solver, verdict, "the goal fails for the model", model)
     return result("unknown", "full", solver, verdict, _check.reason)
+
+
+def _pinned_finding(
+    ob: Obligation,
+    profile: str,
+    q: Query,
+    full: Sequence[z3.BoolRef],
+    check: Checker,
+    result: Callable[..., Result],
+    documented: str,
+    model: dict[str, str],
+    solver: z3.Solver,
+) -> Result:
+    """A documented finding, checked against its pin: the measure may not go below it."""
+    pin = ob.pins.get(profile)
+    if isinstance(pin, str):  # a region pin: the named obligation proves the rest
+        return result("finding", "full", solver, z3.sat, documented, model)
+    if pin is None or q.measure is None:
+        return result("finding", "full", solver, z3.sat, documented, model)
+    verdict, pin_solver = check([*full, q.measure < exact(pin)])
+    if verdict == z3.unsat:
+        return result("finding", "full", solver, z3.sat, documented, model)
+    if verdict == z3.sat:
+        worse = model_values(pin_solver.model(), q.inputs)
+        value = pin_solver.model().eval(q.measure, model_completion=True)
+        return result(
+            "finding_worse",
+            "pin",
+            pin_solver,
+            verdict,
+            f"worse than documented: the measure reaches {_decimal(value)} < pin {pin:g} ({documented})",
+            worse,
+        )
+    return result("unknown", "pin", pin_solver, verdict, f"pin check: {check.reason}")
+
+
+def _decimal(value: z3.ExprRef) -> str:
+    if z3.is_algebraic_value(value):
+        return str(value.as_decimal(12))
+    if z3.is_rational_value(value):
+        return f"{float(Fraction(value.numerator_as_long(), value.denominator_as_long())):.6g}"
+    return str(value)
+
+
+def worst_measure(
+    ob: Obligation, profile: str, *, steps: int = 40, timeout_s: float | None = None
+) -> tuple[float, float]:
+    """Bracket the lowest value of ``ob``'s measure under ``profile`` by bisection: ``(lo, hi)``.
+
+    "measure < lo" is unsat and "measure < hi" is sat (``hi`` is reached). Used to set and check
+    the pins of documented findings; each step is one query under the obligation's strategies.
+    """
+    q = build(ob, load_params(profile))
+    if q.measure is None:
+        raise ObligationError(f"{ob.name} declares no measure")
+    check = Checker(ob.strategies, timeout_s if timeout_s is not None else ob.timeout_s)
+    base = q.assumptions()
+
+    def reaches(t: float) -> bool:
+        verdict, _ = check([*base, q.measure < exact(t)])
+        if verdict == z3.unknown:
+            raise ObligationError(f"{ob.name}@{profile}: measure < {t:g} undecided ({check.reason})")
+        return bool(verdict == z3.sat)
+
+    hi = 0.0
+    if not reaches(hi):
+        raise ObligationError(f"{ob.name}@{profile}: the measure never goes below 0 (no finding)")
+    lo = -1.0
+    while reaches(lo):
+        hi, lo = lo, lo * 4.0
+        if lo < -1e9:
+            raise ObligationError(f"{ob.name}@{profile}: the measure is unbounded below")
+    for _ in range(steps):
+        mid = (lo + hi) / 2.0
+        if reaches(mid):
+            hi = mid
+        else:
+            lo = mid
+    return lo, hi
 
 
 def _proved(

@@ -13,7 +13,14 @@ from nsguard_ref.obligations.builder import Builder, ParameterMode
 from nsguard_ref.params import PROFILES
 
 Status = Literal[
-    "proved", "finding", "counterexample", "unknown", "vacuous", "undefined", "finding_not_reproduced"
+    "proved",
+    "finding",
+    "counterexample",
+    "unknown",
+    "vacuous",
+    "undefined",
+    "finding_not_reproduced",
+    "finding_worse",
 ]
 """Outcome of one obligation under one profile.
 
@@ -25,6 +32,8 @@ Status = Literal[
 - ``undefined``: a square root's radicand can be negative under the assumptions, so its side
   condition would silently exclude inputs.
 - ``finding_not_reproduced``: documented as a finding but proved: the documentation is stale.
+- ``finding_worse``: a documented finding whose measured quantity now goes below its pinned
+  figure: the guard got worse, not only still wrong.
 """
 
 OK_STATUSES: frozenset[str] = frozenset({"proved", "finding"})
@@ -59,6 +68,14 @@ class Obligation:
         Profiles it is stated for.
     findings
         Profile → one-sentence explanation, for profiles where the property is known to fail.
+    pins
+        Profile → how far the finding may go. A number is the documented worst value of the
+        obligation's measured quantity (e.g. the lowest h' in metres, found by
+        :func:`~nsguard_ref.obligations.discharge.worst_measure` and rounded outward): the query
+        "measure < pin" must be unsat, so a change that makes the finding worse fails, not only
+        one that removes it. A name is the obligation that proves the property outside the
+        finding's region (where the measure is unbounded over free parameters). Every finding
+        has a pin.
     replay
         How a counterexample becomes a scene (``"r1"``, ``"r3"``, ``"r4"``, ``"cap"``), if it can.
     lemmas
@@ -79,6 +96,7 @@ class Obligation:
     timeout_s: float = 10.0
     profiles: tuple[str, ...] = PROFILES
     findings: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
+    pins: Mapping[str, float | str] = field(default_factory=lambda: MappingProxyType({}))
     replay: str | None = None
     strategies: tuple[str, ...] = ("default", "preprocess")
     lemmas: tuple[str, ...] = ()
@@ -95,6 +113,7 @@ class Obligation:
             "timeout_s": self.timeout_s,
             "profiles": list(self.profiles),
             "findings": dict(self.findings),
+            "pins": dict(self.pins),
             "strategies": list(self.strategies),
         }
 

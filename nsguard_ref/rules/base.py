@@ -1,7 +1,10 @@
 """What every rule shares: the context it reads, the output it returns, the rule protocol.
 
-A rule is a procedure (paper §3.2): it reads the scene, applies one physical model through the
-lowered derivations (:class:`~nsguard_ref.formulas.Formulas`) and returns one bound.
+A rule is a procedure (paper §3.2): it reads the scene, measures the inputs of its composition
+(:mod:`nsguard_ref.derivations.compositions`), evaluates that composition through its lowering
+(:meth:`Formulas.evaluate <nsguard_ref.formulas.Formulas.evaluate>`) and returns one bound. The
+arithmetic from measured inputs to the bound lives only in the composition, which the proof
+obligations state too.
 """
 
 from __future__ import annotations
@@ -93,14 +96,3 @@ class Rule(Protocol):
 def inactive(rule: str, bound: str, why: str, state: Any = None) -> RuleOutput:
     """A rule that imposes nothing this step (bound 1)."""
     return RuleOutput(rule, bound, 1.0, False, f"{rule}: {why}", {}, None, state)
-
-
-def sampled_cap(ctx: RuleContext, value: float, distance_m: float) -> float:
-    """Under the ``sampled`` profile, cap a longitudinal bound so one period stays brake-safe.
-
-    ``min(value, u_cap(v_ego, d))`` with u_cap from :mod:`nsguard_ref.derivations.sampled`; the
-    hazard is taken as static (the ego's own speed against the distance). Other profiles: ``value``.
-    """
-    if not ctx.params.sampled:
-        return value
-    return min(value, ctx.formulas.u_cap(ctx.scene.ego.speed_mps, distance_m))

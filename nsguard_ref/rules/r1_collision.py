@@ -2,10 +2,18 @@
 
 Four steps: (1) the path polyline from the waypoints (Eq. 5); (2) an on-path gate of half-width
 ω around it (Eq. 6), tightened to ω_tight when the waypoints show bypass intent around the
-obstacle; (3) two perception channels — A: class-aware detections with radar-fused velocity,
-B: every radar return, class-agnostic — sharing the gate; (4) for each gated obstacle the gap
+obstacle; (3) two perception channels — A: class-aware detections, B: every radar return,
+class-agnostic — sharing the gate; (4) for each gated obstacle the gap
 along the path, the allowed speed v_allow from d_safe (Eq. 7) and the template bound (Eq. 8),
 with a close-range emergency cap and a throttle block. COLL is the minimum over both channels.
+
+Channel A's obstacle speed v_obs (along the path, absolute, positive moving away from the ego)
+comes from the nearest radar return within r_assoc of the detection's box (real returns come from
+the near surface, not the centre); else from the detection's own reported velocity, as its
+component along the path tangent at the obstacle; else it is 0 — the paper's static assumption,
+which is not conservative for an oncoming vehicle and is stated in the reason. The scene gives no
+heading, so the box is taken as aligned with the path at the obstacle, as the gap (half length
+along the path) and the gate (half width across it) take it.
 
 A confirmed obstacle that vanishes is coasted: its bound is kept for up to n_hold steps with the
 gap shrunk by v_ego·dt each step (Algorithm 1 line 3). That memory is the explicit
@@ -14,10 +22,14 @@ gap shrunk by v_ego·dt each step (Algorithm 1 line 3). That memory is the expli
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
-from nsguard_ref.rules.base import Hazard, RuleContext, RuleOutput, sampled_cap
+from nsguard_ref.geometry import Path, PathProjection
+from nsguard_ref.rules.base import Hazard, RuleContext, RuleOutput
+from nsguard_ref.scene import Detection, RadarReturn
 
 SOLID_CLASSES: frozenset[str] = frozenset({"vehicle", "bicycle", "static", "unknown"})
 """Detection classes channel A brakes for (pedestrians are R4's)."""
@@ -78,6 +90,63 @@ def _obstacle_speed(ctx: RuleContext, x_m: float, y_m: float, radial_mps: float)
     return ctx.scene.ego.speed_mps + radial_mps / cos
 
 
+def _path_tangent(path: Path, segment: int) -> tuple[float, float]:
+    """Unit direction ``(t_x, t_y)`` of the path's segment ``segment`` (ego frame).
+
+    A segment of zero length (a repeated waypoint) has no direction: the ego's heading ``(1, 0)``
+    is taken.
+    """
+    (x0, y0), (x1, y1) = path.points[segment], path.points[segment + 1]
+    dx, dy = x1 - x0, y1 - y0
+    length = math.hypot(dx, dy)
+    if length == 0.0:
+        return 1.0, 0.0
+    return dx / length, dy / length
+
+
+def _box_distance_m(det: Detection, tangent: tuple[float, float], x_m: float, y_m: float) -> float:
+    r"""Distance from the point ``(x_m, y_m)`` to the detection's footprint (0 inside it).
+
+    The footprint is the ``length_m`` × ``width_m`` rectangle centred on the detection, its length
+    along ``tangent`` (the path direction at the obstacle: the scene gives no heading).
+
+    .. math:: d = \big\|\big(\max(0, |e\cdot t| - l/2),\ \max(0, |e\times t| - w/2)\big)\big\|,
+        \quad e = p - c
+    """
+    tx, ty = tangent
+    ex, ey = x_m - det.x_m, y_m - det.y_m
+    along = max(0.0, abs(ex * tx + ey * ty) - det.length_m / 2.0)
+    across = max(0.0, abs(ey * tx - ex * ty) - det.width_m / 2.0)
+    return math.hypot(along, across)
+
+
+def _detection_speed(ctx: RuleContext, det: Detection, proj: PathProjection) -> tuple[float, str]:
+    """Channel A's v_obs for a gated detection, and where it came from (for the reason).
+
+    In order: the radar return nearest to the detection's box within r_assoc (first of equals),
+    its radial velocity through :func:`_obstacle_speed` (``"radar-fused"``); else the detection's
+    reported velocity, its component along the path tangent at the obstacle (``"reported
+    velocity"``); else 0, the paper's static assumption (``"no velocity, taken as static"``).
+    """
+    tangent = _path_tangent(ctx.path, proj.segment)
+    fused: RadarReturn | None = None
+    best = math.inf
+    for r in ctx.scene.radar:
+        dist = _box_distance_m(det, tangent, r.x_m, r.y_m)
+        if dist <= ctx.params.r_assoc_m and dist < best:
+            best, fused = dist, r
+    if fused is not None:
+        return _obstacle_speed(ctx, fused.x_m, fused.y_m, fused.radial_velocity_mps), "radar-fused"
+    if det.vx_mps is not None and det.vy_mps is not None:
+        return det.vx_mps * tangent[0] + det.vy_mps * tangent[1], "reported velocity"
+    return 0.0, "no velocity, taken as static"
+
+
+def _radar_speed(v_obs_mps: float, _proj: PathProjection) -> tuple[float, str]:
+    """Channel B's v_obs: the return's own, already known before the projection (no source note)."""
+    return v_obs_mps, ""
+
+
 def _bypass(ctx: RuleContext, x_m: float, half_length_m: float) -> bool:
     """Bypass intent: n_bypass consecutive waypoints up to the obstacle, |y| >= y_bypass, one side."""
     p = ctx.params
@@ -114,8 +183,13 @@ class R1Collision:
         y_m: float,
         half_length_m: float,
         half_width_m: float,
-        v_obs_mps: float,
+        speed: Callable[[PathProjection], tuple[float, str]],
     ) -> Obstacle | None:
+        """Gate one obstacle (Eq. 6) and, when gated, bound it at its gap along the path.
+
+        ``speed`` gives v_obs from the obstacle's projection onto the path, with the source that
+        the description ``what`` names in parentheses (none when empty).
+        """
         p = ctx.params
         bypass = _bypass(ctx, x_m, half_length_m)
         corridor = p.omega_tight_m if bypass else p.omega_nominal_m
@@ -125,7 +199,10 @@ class R1Collision:
         if proj.distance_m - half_width_m > corridor or proj.arc_m <= 0.0:
             return None  # off the corridor, or behind the ego's reference point
         gap = proj.arc_m - p.front_overhang_m - half_length_m - p.margin_m
-        return self._bound(ctx, channel, what, x_m, y_m, gap, v_obs_mps, bypass)
+        v_obs, source = speed(proj)
+        if source:
+            what = f"{what} ({source})"
+        return self._bound(ctx, channel, what, x_m, y_m, gap, v_obs, bypass)
 
     def _bound(
         self,
@@ -138,44 +215,55 @@ class R1Collision:
         v_obs_mps: float,
         bypass: bool,
     ) -> Obstacle:
-        p, f, v_ego = ctx.params, ctx.formulas, ctx.scene.ego.speed_mps
-        v_allow = f.v_allow_mps(max(gap_m, 0.0), v_obs_mps)
-        g = sampled_cap(ctx, f.template(v_allow, v_ego), gap_m)
-        blocked = v_obs_mps - v_ego <= p.v_pull_away_mps
-        if blocked:
-            g = min(g, 0.0)
-        emergency = gap_m <= p.d_emergency_m
-        if emergency:
-            g = -1.0
-        return Obstacle(channel, what, x_m, y_m, gap_m, v_obs_mps, v_allow, g, emergency, blocked, bypass)
+        r"""The obstacle's bound: R1's composition (:func:`nsguard_ref.derivations.compositions.r1`).
+
+        .. math::
+
+            g_\text{coll} = \begin{cases} -1 & \text{gap} \le d_\text{emerg} \\
+            \min(\tilde g, 0) & v_\text{obs} - v_\text{ego} \le v_\text{pull} \\
+            \tilde g & \text{otherwise} \end{cases},
+            \quad \tilde g = g\big(v_\text{allow}(\text{gap}^+, v_\text{obs}), v_\text{ego}\big)
+            \ [\wedge\, u_\text{cap}] \qquad \text{(paper Eqs. 7–8)}
+        """
+        out = ctx.formulas.evaluate("R1", gap_m, v_obs_mps, ctx.scene.ego.speed_mps)
+        return Obstacle(
+            channel,
+            what,
+            x_m,
+            y_m,
+            gap_m,
+            v_obs_mps,
+            out["v_allow"],
+            out["g_coll"],
+            out["emergency"],
+            out["blocked"],
+            bypass,
+        )
 
     def obstacles(self, ctx: RuleContext) -> list[Obstacle]:
         """Every obstacle that passes the path gate, from both channels."""
         scene, p = ctx.scene, ctx.params
         out: list[Obstacle] = []
-        for det in scene.detections:  # channel A: class-aware, radar-fused velocity
+        for det in scene.detections:  # channel A: class-aware; v_obs fused, reported or static
             if det.cls not in SOLID_CLASSES or det.confidence < p.c_min:
                 continue
-            fused = None
-            best = math.inf
-            for r in scene.radar:
-                dist = math.hypot(r.x_m - det.x_m, r.y_m - det.y_m)
-                if dist <= p.r_assoc_m and dist < best:
-                    best, fused = dist, r
-            v_obs = (
-                0.0
-                if fused is None
-                else _obstacle_speed(ctx, fused.x_m, fused.y_m, fused.radial_velocity_mps)
-            )
-            src = "radar-fused" if fused is not None else "no radar, taken as static"
             ob = self._assess(
-                ctx, "A", f"{det.cls} ({src})", det.x_m, det.y_m, det.length_m / 2.0, det.width_m / 2.0, v_obs
+                ctx,
+                "A",
+                det.cls,
+                det.x_m,
+                det.y_m,
+                det.length_m / 2.0,
+                det.width_m / 2.0,
+                functools.partial(_detection_speed, ctx, det),
             )
             if ob is not None:
                 out.append(ob)
         for r in scene.radar:  # channel B: class-agnostic radar
             v_obs = _obstacle_speed(ctx, r.x_m, r.y_m, r.radial_velocity_mps)
-            ob = self._assess(ctx, "B", "radar return", r.x_m, r.y_m, 0.0, 0.0, v_obs)
+            ob = self._assess(
+                ctx, "B", "radar return", r.x_m, r.y_m, 0.0, 0.0, functools.partial(_radar_speed, v_obs)
+            )
             if ob is not None:
                 out.append(ob)
         return out

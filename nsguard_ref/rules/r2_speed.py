@@ -18,11 +18,16 @@ class R2SpeedLimit:
     title = "Speed-limit compliance"
 
     def evaluate(self, ctx: RuleContext) -> RuleOutput:
+        r"""g_speed = clip((v_limit − v_ego)/v_comfort, g_speed_min, 1) (paper Eq. 8, Table 1).
+
+        .. math:: g_\text{speed} = \operatorname{clip}\Big(\frac{v_\text{limit} - v_\text{ego}}
+            {v_\text{comfort}}, g_\text{speed,min}, 1\Big)
+        """
         p, v_ego = ctx.params, ctx.scene.ego.speed_mps
         limit = ctx.scene.speed_limit_mps
         source = "scene limit" if limit is not None else "urban ceiling"
         v_limit = p.urban_ceiling_mps if limit is None else limit
-        g = ctx.formulas.template(v_limit, v_ego, p.g_speed_min)
+        g = ctx.formulas.evaluate("R2", v_ego, v_limit)["g_speed"]
         reason = f"R2: {v_ego:.1f} m/s against {source} {v_limit:.1f} m/s"
         return RuleOutput(
             self.name, self.bound, g, g < 1.0, reason, {"v_limit_mps": v_limit, "source": source}

@@ -11,7 +11,7 @@ a_brake_max cannot make before the line is not forced inside the junction.
 
 from __future__ import annotations
 
-from nsguard_ref.rules.base import Hazard, RuleContext, RuleOutput, inactive, sampled_cap
+from nsguard_ref.rules.base import Hazard, RuleContext, RuleOutput, inactive
 
 
 class R3RedLight:
@@ -22,28 +22,35 @@ class R3RedLight:
     title = "Red-light stop compliance"
 
     def evaluate(self, ctx: RuleContext) -> RuleOutput:
-        p, f, v_ego = ctx.params, ctx.formulas, ctx.scene.ego.speed_mps
+        r"""g_red = 1 − P·(1 − g(v_stop(d, a_red), v_ego)) (paper Eq. 8, §3.2), capped under ``sampled``.
+
+        .. math:: g_\text{red} = 1 - P\,\big(1 - g_\text{raw}\big), \quad
+            g_\text{raw} = g\big(\sqrt{2 a_\text{red} d^+}, v_\text{ego}\big)\ [\wedge\, u_\text{cap}]
+
+        The procedure decides which light counts and its confidence; the composition
+        (:func:`nsguard_ref.derivations.compositions.r3`) does the rest.
+        """
+        p, v_ego = ctx.params, ctx.scene.ego.speed_mps
         tl = ctx.scene.traffic_light
         if tl is None or tl.state in ("green", "none"):
             return inactive(self.name, self.bound, "no red light")
         if tl.state == "yellow" and not p.yellow_is_red:
             return inactive(self.name, self.bound, "yellow light (not treated as red)")
-        if tl.stop_line_m < -p.tl_buffer_m:
-            return inactive(self.name, self.bound, f"stop line passed ({tl.stop_line_m:.1f} m)")
-        if p.dilemma_zone and v_ego > f.v_stop_mps(tl.stop_line_m, p.a_brake_max_mps2):
-            return inactive(
-                self.name, self.bound, f"dilemma zone: cannot stop within {tl.stop_line_m:.1f} m, proceeding"
-            )
-        d = tl.stop_line_m - p.front_overhang_m - p.tl_buffer_m
-        # the sampled-data cap belongs to the full rule; the confidence then grades it (P = 0: no rule)
-        g_raw = sampled_cap(ctx, f.template(f.v_stop_mps(d, p.a_red_mps2), v_ego), d)
         if tl.confidence_bev is not None:
             conf, source = tl.confidence_bev, "BEV"
         elif tl.confidence_detector is not None:
             conf, source = tl.confidence_detector, "detector"
         else:
             conf, source = 1.0, "no confidence given, taken as certain"
-        g = 1.0 - conf * (1.0 - g_raw)
+        out = ctx.formulas.evaluate("R3", v_ego, tl.stop_line_m, conf)
+        if out["passed"]:
+            return inactive(self.name, self.bound, f"stop line passed ({tl.stop_line_m:.1f} m)")
+        if out.get("dilemma", False):
+            return inactive(
+                self.name, self.bound, f"dilemma zone: cannot stop within {tl.stop_line_m:.1f} m, proceeding"
+            )
+        g, d = out["g_red"], out["d"]
+        g_raw = out["g_capped"] if "g_capped" in out else out["g_template"]
         reason = f"R3: {tl.state} light, stop line at {tl.stop_line_m:.1f} m, P={conf:.2f} ({source})"
         return RuleOutput(
             self.name,

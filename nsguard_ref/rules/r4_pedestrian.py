@@ -10,9 +10,7 @@ ego, −vx when known; v_ped_max when not).
 
 from __future__ import annotations
 
-import math
-
-from nsguard_ref.rules.base import Hazard, RuleContext, RuleOutput, inactive, sampled_cap
+from nsguard_ref.rules.base import Hazard, RuleContext, RuleOutput, inactive
 
 
 class R4Pedestrian:
@@ -23,29 +21,34 @@ class R4Pedestrian:
     title = "Pedestrian right-of-way protection"
 
     def evaluate(self, ctx: RuleContext) -> RuleOutput:
+        r"""g_ped: the smallest bound over the pedestrians ahead inside the corridor (paper Table 1).
+
+        .. math:: g_\text{ped} = g\big(\sqrt{2 a_\text{ped} d^+}, v_\text{ego} + v_\text{app}\big)
+            \ [\wedge\, u_\text{cap}], \quad |y| \le \omega_\text{ped} + v_\text{ped,max} t_\text{reach}
+
+        The procedure picks the candidates and their approach speed (reported, or the worst case
+        v_ped_max); the composition (:func:`nsguard_ref.derivations.compositions.r4`) does the rest.
+        """
         p, f, v_ego = ctx.params, ctx.formulas, ctx.scene.ego.speed_mps
         best: tuple[float, str, dict[str, float]] | None = None
         for det in ctx.scene.detections:
             if det.cls != "pedestrian" or det.confidence < p.c_min or det.x_m <= 0.0:
                 continue
-            t_reach = min(det.x_m / v_ego, p.ped_t_reach_max_s) if v_ego > 0 else p.ped_t_reach_max_s
-            corridor = p.omega_ped_m + p.v_ped_max_mps * t_reach
-            if abs(det.y_m) > corridor:
+            toward = p.v_ped_max_mps if det.vx_mps is None else -det.vx_mps
+            out = f.evaluate("R4", v_ego, det.x_m, det.y_m, toward)
+            if not out["inside"]:
                 continue
-            approach = p.v_ped_max_mps if det.vx_mps is None else max(0.0, -det.vx_mps)
-            v_ref = v_ego + approach
-            d = det.x_m - p.front_overhang_m - p.ped_buffer_m
-            g = sampled_cap(ctx, f.template(f.v_stop_mps(d, p.a_ped_mps2), v_ref), d)
+            g = out["g_ped"]
             info = {
                 "x_m": det.x_m,
                 "y_m": det.y_m,
-                "d_m": d,
-                "v_ref_mps": v_ref,
-                "corridor_m": corridor,
-                "t_reach_s": t_reach,
+                "d_m": out["d"],
+                "v_ref_mps": out["v_ref"],
+                "corridor_m": out["corridor"],
+                "t_reach_s": out["t_reach"],
             }
             what = f"pedestrian at x {det.x_m:.1f} m, y {det.y_m:.1f} m"
-            if best is None or g < best[0] or (g == best[0] and d < best[2]["d_m"]):
+            if best is None or g < best[0] or (g == best[0] and info["d_m"] < best[2]["d_m"]):
                 best = (g, what, info)
         if best is None:
             return inactive(self.name, self.bound, "no pedestrian in the crossing corridor")
@@ -53,5 +56,4 @@ class R4Pedestrian:
         reason = (
             f"R4: {what} within corridor ±{info['corridor_m']:.1f} m, closing {info['v_ref_mps']:.1f} m/s"
         )
-        assert math.isfinite(g)
         return RuleOutput(self.name, self.bound, g, g < 1.0, reason, info, Hazard(info["d_m"], what))

@@ -18,8 +18,14 @@ class R5Steering:
     title = "Speed-conditioned steering stability"
 
     def evaluate(self, ctx: RuleContext) -> RuleOutput:
+        r"""g_lat = s_max(v_ego) of the kinematic bicycle (paper §3.2).
+
+        .. math::
+
+            s_\max(v) = \min\Big(1, \max\Big(\frac{A_\text{lat,max} L}{g_s v^2}, s_\text{floor}\Big)\Big)
+        """
         v_ego = ctx.scene.ego.speed_mps
-        # the scene's own wheelbase (any L > 0) replaces the profile's
-        s_max = ctx.formulas.s_max(v_ego, ctx.scene.ego.wheelbase_m)
+        # the scene's own wheelbase (any L > 0) replaces the profile's (None: the profile's)
+        s_max = ctx.formulas.evaluate("R5", v_ego, ctx.scene.ego.wheelbase_m)["g_lat"]
         reason = f"R5: |s| <= {s_max:.3f} at {v_ego:.1f} m/s (A_lat_max {ctx.params.a_lat_max_mps2:g} m/s²)"
         return RuleOutput(self.name, self.bound, s_max, s_max < 1.0, reason, {"s_max": s_max})
