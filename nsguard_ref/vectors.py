@@ -314,7 +314,8 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
         _step_case(
             ref,
             "r1_channel_a_static_without_radar",
-            "v_ego 10, vehicle at 30 m, no radar: v_obs taken as 0 (static).",
+            "v_ego 10, vehicle at 30 m, no radar and no reported velocity: v_obs taken as 0 (static, "
+            "the paper's assumption).",
             scene_dict(10.0, detections=[vehicle(30.0)]),
         )
     )
@@ -325,6 +326,62 @@ def _r1(ref: _Reference) -> list[dict[str, Any]]:
             "The same vehicle with a radar return 1 m away (within r_assoc 2 m), radial -15: "
             "v_obs = 10 - 15 = -5 (approaching).",
             scene_dict(10.0, detections=[vehicle(30.0)], radar=[radar(31.0, 0.0, -15.0)]),
+        )
+    )
+    c.append(
+        _step_case(
+            ref,
+            "r1_channel_a_reported_velocity_oncoming",
+            "v_ego 12, a car at 40 m (gap 34.5) closing at 15 m/s (vx -15), no radar: its reported "
+            "velocity gives v_obs = -15; Eq. 7 needs d_safe(12, -15) = 99.225 m, v_allow = "
+            "-1.2 + sqrt(277.44) - 15 = 0.457 m/s: full brake (taken as static it would be 0).",
+            scene_dict(12.0, detections=[{**vehicle(40.0), "vx_mps": -15.0, "vy_mps": 0.0}]),
+        )
+    )
+    c.append(
+        _step_case(
+            ref,
+            "r1_channel_a_reported_velocity_along_path",
+            "A path heading left ((0, 10), (0, 40): tangent (0, 1)), v_ego 7, a car at (0, 20) (gap "
+            "14.5) with velocity (3, -4): v_obs is its component along the path, -4 (not vx, not "
+            "the speed); v_allow = -1.2 + sqrt(117.44) - 4 = 5.637, g_coll = (5.637 - 7)/2.",
+            scene_dict(
+                7.0,
+                waypoints=[[0.0, 10.0], [0.0, 40.0]],
+                detections=[{**vehicle(0.0, 20.0), "vx_mps": 3.0, "vy_mps": -4.0}],
+            ),
+        )
+    )
+    c.append(
+        _step_case(
+            ref,
+            "r1_channel_a_radar_at_rear_bumper",
+            "v_ego 10, a leader 4.6 m long at 30 m, its return at its rear bumper (27.7, 0), 2.3 m "
+            "from its centre (> r_assoc 2) but on its box: fused, radial +3 gives v_obs = 13, "
+            "pulling away, not throttle-blocked: g_coll = 1 (a centre distance would leave it "
+            "static and blocked: 0).",
+            scene_dict(10.0, detections=[vehicle(30.0, length=4.6)], radar=[radar(27.7, 0.0, 3.0)]),
+        )
+    )
+    c.append(
+        _step_case(
+            ref,
+            "r1_channel_a_radar_at_rear_corner_off_corridor",
+            "A 4.6 m car at (30, 1.5) (near side 0.6 m from the path: gated), its return at its rear "
+            "corner (27.7, 2.0): 2.35 m from the centre, on the box, so fused (radial -13: v_obs = "
+            "10 - 13/cos = -3.03, approaching); the return itself is 2.0 m off the path, outside "
+            "omega 1.75, so channel B does not see it.",
+            scene_dict(10.0, detections=[vehicle(30.0, 1.5, length=4.6)], radar=[radar(27.7, 2.0, -13.0)]),
+        )
+    )
+    c.append(
+        _step_case(
+            ref,
+            "r1_channel_a_radar_far_from_box",
+            "The leader of r1_channel_a_radar_at_rear_bumper with its return at (30, 4): 4 - 0.9 = "
+            "3.1 m from the box (> r_assoc 2), not fused; no reported velocity: static, throttle "
+            "blocked (0); the return is off the corridor.",
+            scene_dict(10.0, detections=[vehicle(30.0, length=4.6)], radar=[radar(30.0, 4.0, 3.0)]),
         )
     )
     c.append(
@@ -743,6 +800,99 @@ def _r4(ref: _Reference) -> list[dict[str, Any]]:
     return c
 
 
+def _cap_case(
+    ref: _Reference, name: str, description: str, scene: dict[str, Any], rule: str
+) -> dict[str, Any]:
+    """A ``sampled`` step case in which ``rule``'s bound is the one-period cap.
+
+    Checked on the reference, else :class:`~nsguard_ref.errors.NsguardError`: the cap u_cap(v_ego,
+    d) at the rule's hazard distance is below the template and is the rule's value (before R3's
+    grading), so min(template, u_cap) = u_cap < template; and the same guard without the cap
+    executes a different u, so a port that drops the cap fails the case on the command as well as
+    on the bound.
+    """
+    case = _step_case(ref, name, description, scene, "sampled")
+    guard = ref.guard("sampled", None)
+    decision, _ = guard.step(scene)
+    out = decision.outputs[rule]
+    f, p, info = guard.formulas, guard.params, out.details
+    v = Scene.from_dict(scene).ego.speed_mps
+    if rule == "R1":
+        d, capped = info["gap_m"], out.value
+        template = f.template(f.v_allow_mps(max(d, 0.0), info["v_obs_mps"]), v)
+    elif rule == "R3":
+        d, capped = info["d_m"], info["g_raw"]
+        template = f.template(f.v_stop_mps(d, p.a_red_mps2), v)
+    elif rule == "R4":
+        d, capped = info["d_m"], out.value
+        template = f.template(f.v_stop_mps(d, p.a_ped_mps2), info["v_ref_mps"])
+    else:
+        raise NsguardError(f"vector {name}: no sampled-data cap in rule {rule}")
+    cap = f.u_cap(v, d)
+    if not (cap < template and capped == cap):
+        raise NsguardError(
+            f"vector {name}: the sampled cap does not bind {rule}: template {template!r}, "
+            f"u_cap {cap!r}, rule value {capped!r}"
+        )
+    uncapped, _ = ref.guard("sampled", {"sampled": False}).step(scene)
+    if uncapped.command.u == decision.command.u:
+        raise NsguardError(f"vector {name}: without the cap the command is the same ({uncapped.command})")
+    case["description"] = (
+        f"{description} Template {template:.6g} > u_cap(v_ego, {d:.6g} m) = {cap:.6g}: the cap "
+        f"binds ({rule}'s value is u_cap); without it u* would be {uncapped.command.u:.6g}."
+    )
+    return case
+
+
+def _sampled_cap(ref: _Reference) -> list[dict[str, Any]]:
+    return [
+        _cap_case(
+            ref,
+            "sampled_cap_r1_static_car",
+            "v_ego 5, a static car (no radar, no velocity) at 8.5 m: gap 8.5 - 2.5 - 2 - 1 = 3 m.",
+            scene_dict(5.0, detections=[vehicle(8.5)]),
+            "R1",
+        ),
+        _cap_case(
+            ref,
+            "sampled_cap_r1_leader_pulling_away",
+            "v_ego 7, a leader at 11.1 m (gap 5.6 m) pulling away at 14 m/s (reported velocity): "
+            "no throttle block, the template is 1, the cap allows only part of the throttle.",
+            scene_dict(7.0, detections=[{**vehicle(11.1), "vx_mps": 14.0, "vy_mps": 0.0}]),
+            "R1",
+        ),
+        _cap_case(
+            ref,
+            "sampled_cap_r3_red_light",
+            "v_ego 8, red light (P = 1), stop line 11 m: d = 11 - 2.5 - 2 = 6.5 m.",
+            scene_dict(8.0, traffic_light=light(11.0)),
+            "R3",
+        ),
+        _cap_case(
+            ref,
+            "sampled_cap_r3_red_light_creeping",
+            "v_ego 3.5, red light (P = 1), stop line 6.5 m: d = 2 m; the cap still allows a little throttle.",
+            scene_dict(3.5, traffic_light=light(6.5)),
+            "R3",
+        ),
+        _cap_case(
+            ref,
+            "sampled_cap_r4_pedestrian",
+            "v_ego 8, a pedestrian standing (vx 0) on the path at 12 m: d = 12 - 2.5 - 3 = 6.5 m, v_ref = 8.",
+            scene_dict(8.0, detections=[pedestrian(12.0, 0.0)]),
+            "R4",
+        ),
+        _cap_case(
+            ref,
+            "sampled_cap_r4_pedestrian_creeping",
+            "v_ego 3.5, a pedestrian standing on the path at 7.5 m: d = 2 m; the cap still allows a "
+            "little throttle.",
+            scene_dict(3.5, detections=[pedestrian(7.5, 0.0)]),
+            "R4",
+        ),
+    ]
+
+
 def r5_boundary_speed_mps(params: Params) -> float:
     r"""The speed at which R5's cap leaves 1, from the bicycle derivation: solve s_cap(v) = 1.
 
@@ -1109,6 +1259,12 @@ _GROUPS: Final[tuple[tuple[str, str, Callable[[_Reference], list[dict[str, Any]]
         _singular,
     ),
     ("profiles", "The same scenes under the paper, sampled and rss profiles.", _profiles),
+    (
+        "sampled_cap",
+        "The sampled profile where the one-period cap binds, for R1, R3 and R4: "
+        "min(template, u_cap) = u_cap < template.",
+        _sampled_cap,
+    ),
     (
         "projection",
         "The exact projection alone: D, g, x0 -> x* (rationals), coupled rows included.",

@@ -37,7 +37,7 @@ from nsguard_ref.guard import Decision, Guard, GuardState
 from nsguard_ref.params import PROFILES, load_params
 from nsguard_ref.rules import Track
 from nsguard_ref.scene import Command, Detection, Ego, RadarReturn, Scene, TrafficLight
-from nsguard_ref.testing.strategies import scenes
+from nsguard_ref.testing.strategies import box_surface_radar, scenes
 from tests.conftest import radar, scene, vehicle
 
 TOL = 1e-12
@@ -134,7 +134,9 @@ def hazard_scenes(draw: st.DrawFn) -> Scene:
     """Obstacles, radar returns, pedestrians and lights on and around a curving, sometimes swerving path.
 
     Values sit on the rules' edges often: detections exactly on the path or on a waypoint (closest
-    segment ties), confidences at c_min, radar returns exactly r_assoc from a detection, duplicated
+    segment ties), confidences at c_min, radar returns exactly r_assoc from a detection's centre
+    and on or about r_assoc from its box (along the path's tangent), reported velocities (oncoming
+    ones among them), duplicated
     waypoints (zero-length segments), a swerve of three waypoints (bypass intent), stop lines at
     −buffer, standing and moving egos, and every class and light state.
     """
@@ -166,7 +168,7 @@ def hazard_scenes(draw: st.DrawFn) -> Scene:
     conf = st.sampled_from([0.3, 0.29999999999999993, 1.0]) | st.floats(0.0, 1.0)
     dets = []
     for x, y in draw(st.lists(point(), max_size=4)):
-        velocity = draw(st.none() | st.tuples(st.floats(-10.0, 10.0), st.floats(-3.0, 3.0)))
+        velocity = draw(st.none() | st.tuples(st.floats(-20.0, 10.0), st.floats(-3.0, 3.0)))
         dets.append(
             Detection(
                 x,
@@ -186,6 +188,8 @@ def hazard_scenes(draw: st.DrawFn) -> Scene:
         if draw(st.booleans()):  # a return fused onto the detection, sometimes exactly at r_assoc
             dx = draw(st.sampled_from([0.0, 2.0, 2.0000000000000004, -1.0]) | st.floats(-2.5, 2.5))
             rads.append(RadarReturn(d.x_m + dx, d.y_m, draw(st.floats(-30.0, 10.0))))
+        if draw(st.booleans()):  # a return on or near its box, the box along the curve's tangent
+            rads.append(draw(box_surface_radar(d, math.atan(2.0 * curve * d.x_m))))
     light = draw(
         st.none()
         | st.builds(
@@ -315,6 +319,40 @@ def test_known_answer_radial_velocity_is_ignored_below_min_cos() -> None:
     d, _ = FAST["paper"].step_batch(pack([low, high]))
     assert d.coll.tolist() == [0.0, 1.0]
     check_batch([low, high], "paper")
+
+
+def test_known_answer_reported_velocity_and_association_to_the_box() -> None:
+    """The reference's known answers (tests/test_rules.py), in the fast guard.
+
+    Oncoming car: v_ego 12, car at x 40 (gap 34.5) with vx −15, no radar: v_obs −15, v_allow
+    0.45653 ⇒ g_coll = −1 (static it would be 0). A path heading left, (0, 10), (0, 40): a car
+    at (0, 20) with (vx, vy) = (0, −8) has v_obs −8 along the path ⇒ −1; with (5, 0) it crosses,
+    v_obs 0 ⇒ 0. A leader 4.6 m long at x 30 pulling away (radial +3), its return at its rear
+    bumper (27.7, 0), 2.3 m from its centre: fused onto the box, v_obs 13 ⇒ g_coll = 1; a return
+    at (30, 4), 3.1 m from the box: not fused, static ⇒ 0. On the left path, a car at (0, 20) with
+    a return 3.5 m behind it along the path, (0, 16.5): 1.5 m from the box along the path ⇒ fused,
+    whose line of sight (cos θ = 0) gives v_obs 0 — so its reported vy −8 is not used ⇒ 0.
+    """
+    left = [[0.0, 10.0], [0.0, 40.0]]
+    leader = vehicle(30.0, length=4.6)
+    scs = [
+        scene(12.0, detections=[dict(vehicle(40.0), vx_mps=-15.0, vy_mps=0.0)]),
+        scene(12.0, detections=[vehicle(40.0)]),
+        scene(5.0, waypoints=left, detections=[dict(vehicle(0.0, 20.0), vx_mps=0.0, vy_mps=-8.0)]),
+        scene(5.0, waypoints=left, detections=[dict(vehicle(0.0, 20.0), vx_mps=5.0, vy_mps=0.0)]),
+        scene(10.0, detections=[leader], radar=[radar(27.7, 0.0, 3.0)]),
+        scene(10.0, detections=[leader], radar=[radar(30.0, 4.0, 3.0)]),
+        scene(
+            5.0,
+            waypoints=left,
+            detections=[dict(vehicle(0.0, 20.0), vx_mps=0.0, vy_mps=-8.0)],
+            radar=[radar(0.0, 16.5, -3.0)],
+        ),
+    ]
+    d, state = FAST["paper"].step_batch(pack(scs))
+    assert d.coll.tolist() == [-1.0, 0.0, -1.0, 0.0, 1.0, 0.0, 0.0]
+    assert state.v_obs_mps.tolist() == [-15.0, 0.0, -8.0, 0.0, 13.0, 0.0, 0.0]
+    check_batch(scs, "paper")
 
 
 def test_known_answer_closest_segment_ties_go_to_the_earlier_segment() -> None:
@@ -493,8 +531,9 @@ def test_a_new_episode_id_clears_the_lanes_memory() -> None:
 def _edge_batch(seed: int, size: int) -> SceneBatch:
     """Scenes on the rules' edges, from numpy's RNG: a straight path with exact arc lengths, obstacles
     exactly on it at gaps around d_emergency, confidences at c_min, radar returns exactly r_assoc
-    away, integer speeds (so v_obs − v_ego hits v_pull_away exactly), zero-length segments, lights at
-    −buffer, pedestrians on the corridor's edge, proposals on the box corners.
+    from a detection's centre or from its box (about one ulp), reported velocities (oncoming at
+    15 m/s among them), integer speeds (so v_obs − v_ego hits v_pull_away exactly), zero-length
+    segments, lights at −buffer, pedestrians on the corridor's edge, proposals on the box corners.
     """
     rng = np.random.default_rng(seed)
     b, t, k, r = size, 6, 3, 3
@@ -515,14 +554,22 @@ def _edge_batch(seed: int, size: int) -> SceneBatch:
     dy = rng.choice(np.array([0.0, 0.0, 1.75, 0.9, -1.0]), (b, k))
     conf = rng.choice(np.array([0.3, np.nextafter(0.3, 0.0), 1.0, 0.5]), (b, k))
     cls = rng.integers(0, 5, (b, k))
-    vx = np.where(rng.random((b, k)) < 0.5, rng.choice(np.array([0.0, -1.5, 2.0]), (b, k)), np.nan)
-    vy = np.where(np.isnan(vx), np.nan, 0.0)
+    vx = np.where(rng.random((b, k)) < 0.5, rng.choice(np.array([0.0, -1.5, 2.0, -15.0]), (b, k)), np.nan)
+    vy = np.where(np.isnan(vx), np.nan, rng.choice(np.array([0.0, 0.0, 1.0]), (b, k)))
     rm = rng.random((b, r)) < 0.6
     src = rng.integers(0, k, (b, r))
     lanes = np.arange(b)[:, None]
     off = rng.choice(np.array([0.0, 2.0, 2.0000000000000004, -2.0, 0.5]), (b, r))
-    rx = dx[lanes, src] + off
-    ry = dy[lanes, src]
+    # Half the returns sit off the box's rear or front bumper (or its side) by 0, r_assoc, one ulp
+    # either side of r_assoc, or 2.3 m: association measures to the box, not the centre.
+    at_box = rng.random((b, r)) < 0.5
+    box_off = rng.choice(np.array([0.0, 2.0, 2.0000000000000004, 1.9999999999999998, 2.3]), (b, r))
+    sign = rng.choice(np.array([-1.0, 1.0]), (b, r))
+    side = rng.random((b, r)) < 0.25
+    box_x = np.where(side, 0.0, sign * (length[lanes, src] / 2.0 + box_off))
+    box_y = np.where(side, sign * (0.9 + box_off), 0.0)
+    rx = dx[lanes, src] + np.where(at_box, box_x, off)
+    ry = dy[lanes, src] + np.where(at_box, box_y, 0.0)
     radial = rng.choice(np.array([1.0, 0.0, -3.0, 2.0]), (b, r))
     light = np.where(rng.random(b) < 0.5, LIGHT_ABSENT, rng.integers(0, 4, b))
     line = rng.choice(np.array([-2.0, -2.0000000000000004, 0.0, 2.0, 20.0]), b)

@@ -13,6 +13,8 @@ import math
 import pytest
 
 from nsguard_ref.guard import Guard
+from nsguard_ref.rules.r1_collision import _box_distance_m
+from nsguard_ref.scene import Detection
 from nsguard_ref.testing.builders import light as red
 from nsguard_ref.testing.builders import pedestrian as ped
 from tests.conftest import radar, scene, vehicle
@@ -67,6 +69,86 @@ def test_r1_detection_without_radar_is_static_and_radar_supplies_velocity(guard:
     assert alone.details["v_obs_mps"] == 0.0 and alone.details["channel"] == "A"
     assert fused.details["v_obs_mps"] == pytest.approx(-5.0)
     assert fused.value < alone.value  # an approaching obstacle needs more room
+    assert alone.details["what"] == "vehicle (no velocity, taken as static)"
+    assert fused.details["what"] == "vehicle (radar-fused)"
+
+
+def test_r1_oncoming_car_without_radar_brakes_on_its_reported_velocity(guard: Guard) -> None:
+    """v_ego 12, a car (4 m) at x 40 closing at 15 m/s (vx −15, vy 0), no radar return.
+
+    gap = 40 − 2.5 − 2 − 1 = 34.5 m; Eq. 7 needs d_safe(12, −15) = 27·0.3 + 27²/8 = 99.225 m.
+    With its reported velocity, v_obs = −15 along the straight path: the closing speed allowed
+    solves 0.3 w + w²/8 = 34.5, w = −1.2 + √277.44 = 15.45653 m/s, so v_allow = 0.45653 m/s and the
+    template (0.45653 − 12)/2 < −1 gives g_coll = −1 (full brake). Taken as static (no velocity)
+    the same car allows v_allow = 15.45653 m/s: template 1, throttle block 0 — only a coast.
+    """
+    car = vehicle(40.0)
+    moving = guard.reason(scene(12.0, detections=[dict(car, vx_mps=-15.0, vy_mps=0.0)]))[0]["R1"]
+    static = guard.reason(scene(12.0, detections=[car]))[0]["R1"]
+    assert guard.formulas.d_safe_m(12.0, -15.0) == pytest.approx(99.225, abs=1e-12)
+    assert moving.details["v_obs_mps"] == -15.0 and moving.details["gap_m"] == 34.5
+    assert moving.details["v_allow_mps"] == pytest.approx(-1.2 + math.sqrt(277.44) - 15.0, abs=1e-12)
+    assert moving.value == -1.0 and "(reported velocity)" in moving.reason
+    assert static.details["v_allow_mps"] == pytest.approx(-1.2 + math.sqrt(277.44), abs=1e-12)
+    assert static.value == 0.0 and "(no velocity, taken as static)" in static.reason
+
+
+def test_r1_reported_velocity_is_its_component_along_the_path(guard: Guard) -> None:
+    """A path straight to the left, (0, 10) then (0, 40): tangent (0, 1). v_ego 5; a car (4 m) at
+    (0, 20), arc 20, gap 20 − 2.5 − 2 − 1 = 14.5 m.
+
+    Coming down the path (vx 0, vy −8): v_obs = 0·0 + (−8)·1 = −8; w = −1.2 + √(1.44 + 116) =
+    9.63697, v_allow = 1.63697, template (1.63697 − 5)/2 < −1 ⇒ −1. Crossing it (vx 5, vy 0):
+    v_obs = 0 along the path ⇒ v_allow = 9.63697, template 1, throttle block ⇒ 0.
+    """
+    left = [[0.0, 10.0], [0.0, 40.0]]
+    down = dict(vehicle(0.0, 20.0), vx_mps=0.0, vy_mps=-8.0)
+    across = dict(vehicle(0.0, 20.0), vx_mps=5.0, vy_mps=0.0)
+    a = guard.reason(scene(5.0, waypoints=left, detections=[down]))[0]["R1"]
+    b = guard.reason(scene(5.0, waypoints=left, detections=[across]))[0]["R1"]
+    assert a.details["v_obs_mps"] == -8.0 and a.value == -1.0
+    assert a.details["v_allow_mps"] == pytest.approx(-1.2 + math.sqrt(117.44) - 8.0, abs=1e-12)
+    assert b.details["v_obs_mps"] == 0.0 and b.value == 0.0 and "(reported velocity)" in b.reason
+
+
+def test_r1_radar_at_the_rear_bumper_fuses_and_far_from_the_box_does_not(guard: Guard) -> None:
+    """v_ego 10, a leader 4.6 m long at x 30 (rear bumper at 27.7), pulling away: radial +3.
+
+    Its return at (27.7, 0) is 2.3 m from the centre (> r_assoc 2: a centre distance would not
+    fuse it) but on the box (distance 0): fused, v_obs = 10 + 3 = 13, 13 − 10 > v_pull 1, not
+    blocked; gap 30 − 2.5 − 2.3 − 1 = 24.2, d_safe(v, 13) = 0.3 v + v²/8 − 13²/16 ≤ 24.2 up to
+    v = −1.2 + √(1.44 + 278.1) = 15.5194 ⇒ template 1 ⇒ g_coll = 1. (Unfused, the car would be
+    static and throttle-blocked: 0.) A return at (30, 4) is 4 − 0.9 = 3.1 m from the box
+    (> 2): not fused, the car is static ⇒ 0; the return itself is off the corridor (4 > 1.75).
+    A return fused onto a car with a reported velocity wins over it (radial −15: v_obs −5).
+    """
+    leader = vehicle(30.0, length=4.6)
+    at = guard.reason(scene(10.0, detections=[leader], radar=[radar(27.7, 0.0, 3.0)]))[0]["R1"]
+    far = guard.reason(scene(10.0, detections=[leader], radar=[radar(30.0, 4.0, 3.0)]))[0]["R1"]
+    assert at.details["channel"] == "A" and at.details["what"] == "vehicle (radar-fused)"
+    assert at.details["v_obs_mps"] == 13.0 and at.details["gap_m"] == pytest.approx(24.2, abs=1e-12)
+    assert at.details["v_allow_mps"] == pytest.approx(-1.2 + math.sqrt(279.54), abs=1e-12)
+    assert at.value == 1.0
+    assert far.details["what"] == "vehicle (no velocity, taken as static)" and far.value == 0.0
+    both = dict(leader, vx_mps=20.0, vy_mps=0.0)
+    wins = guard.reason(scene(10.0, detections=[both], radar=[radar(27.7, 0.0, -15.0)]))[0]["R1"]
+    assert wins.details["v_obs_mps"] == -5.0 and wins.details["what"] == "vehicle (radar-fused)"
+
+
+def test_r1_box_distance_follows_the_path_direction() -> None:
+    """A 4 m × 1.8 m car at (0, 20) on a path heading left, tangent (0, 1): its length lies along y.
+
+    (0, 16.5) is 3.5 m behind the centre along the path: 3.5 − 2 = 1.5 m from the box. (1.5, 20)
+    is 1.5 m to the side: 1.5 − 0.9 = 0.6 m. (2, 23): √((3 − 2)² + (2 − 0.9)²) = √2.21. Inside
+    the box: 0. With the tangent (1, 0) instead, (0, 16.5) would be 3.5 − 0.9 = 2.6 m away.
+    """
+    det = Detection(0.0, 20.0, "vehicle", 0.9, 4.0, 1.8)
+    up = (0.0, 1.0)
+    assert _box_distance_m(det, up, 0.0, 16.5) == 1.5
+    assert _box_distance_m(det, up, 1.5, 20.0) == pytest.approx(0.6, abs=1e-15)
+    assert _box_distance_m(det, up, 2.0, 23.0) == pytest.approx(math.sqrt(2.21), abs=1e-15)
+    assert _box_distance_m(det, up, 0.5, 21.0) == 0.0
+    assert _box_distance_m(det, (1.0, 0.0), 0.0, 16.5) == pytest.approx(2.6, abs=1e-15)
 
 
 def test_r1_channel_b_alone_brakes_on_path_and_not_off_path(guard: Guard) -> None:

@@ -178,3 +178,33 @@ def test_a_mutant_fails_the_vectors_of_its_rule(name: str) -> None:
         "throttle_block_missing": "r1_collision.json",
     }[name]
     assert expected in files
+
+
+def test_a_fast_guard_without_the_sampled_cap_fails_the_cap_vectors_of_r1_r3_and_r4(tmp_path: Path) -> None:
+    """``sampled_cap.json``: each case's rule value is u_cap < template (the generator checks it).
+
+    The fast guard built with the cap switched off — ``sampled = false``, which the guard reads only
+    to apply the cap; every other parameter of the profile unchanged — fails at least one case of
+    each of R1, R3 and R4 (on the bound and on the command); the real fast guard and the reference
+    pass every one. By hand, sampled_cap_r3_red_light: v 8, stop line 11, d = 11 − 2.5 − 2 = 6.5;
+    template (√(2·4·6.5) − 8)/2 = −0.3945; h′(a) ≥ 0 after one period of 0.05 s with δ 0.3 and
+    a_brk 8 allows a_cap = −4.58 m/s², u_cap = −4.58/8 = −0.5722 < −0.3945.
+    """
+    only = tmp_path / "vectors"
+    only.mkdir()
+    shutil.copy(SPEC / "sampled_cap.json", only / "sampled_cap.json")
+    doc = load_vectors(only)["sampled_cap.json"]
+    rule_of = {c["name"]: c["name"].split("_")[2].upper() for c in doc["cases"]}
+    assert all(c["profile"] == "sampled" for c in doc["cases"])
+    assert set(rule_of.values()) == {"R1", "R3", "R4"}
+    r3 = case({"sampled_cap.json": doc}, "sampled_cap.json", "sampled_cap_r3_red_light")["expected"]
+    assert r3["bounds"]["red"] == pytest.approx(-0.5722, abs=1e-4)
+    assert r3["command"]["u"] == r3["bounds"]["red"]
+
+    capless = run_vectors(lambda p: FastCandidate(p.replace(sampled=False)), only)
+    failed = {rule_of[f.case] for f in capless.failures}
+    assert failed == {"R1", "R3", "R4"}, capless.to_text()
+    assert {f.what for f in capless.failures} >= {"command", "bound coll", "bound red", "bound ped"}
+    for make in (FastCandidate, lambda p: Guard(params=p)):
+        report = run_vectors(make, only)
+        assert report.ok and report.run == len(doc["cases"]), report.to_text()

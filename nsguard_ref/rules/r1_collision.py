@@ -142,7 +142,7 @@ def _detection_speed(ctx: RuleContext, det: Detection, proj: PathProjection) -> 
     return 0.0, "no velocity, taken as static"
 
 
-def _radar_speed(v_obs_mps: float, _proj: PathProjection) -> tuple[float, str]:
+def _channel_b_speed(v_obs_mps: float, _proj: PathProjection) -> tuple[float, str]:
     """Channel B's v_obs: the return's own, already known before the projection (no source note)."""
     return v_obs_mps, ""
 
@@ -262,7 +262,7 @@ class R1Collision:
         for r in scene.radar:  # channel B: class-agnostic radar
             v_obs = _obstacle_speed(ctx, r.x_m, r.y_m, r.radial_velocity_mps)
             ob = self._assess(
-                ctx, "B", "radar return", r.x_m, r.y_m, 0.0, 0.0, functools.partial(_radar_speed, v_obs)
+                ctx, "B", "radar return", r.x_m, r.y_m, 0.0, 0.0, functools.partial(_channel_b_speed, v_obs)
             )
             if ob is not None:
                 out.append(ob)

@@ -16,6 +16,8 @@ readable scenes: one waypoint straight ahead, no objects, standing still.
 
 from __future__ import annotations
 
+import math
+
 from hypothesis import strategies as st
 
 from nsguard_ref.scene import (
@@ -30,6 +32,7 @@ from nsguard_ref.scene import (
 )
 
 __all__ = [
+    "box_surface_radar",
     "commands",
     "detections",
     "egos",
@@ -101,6 +104,45 @@ def radar_returns() -> st.SearchStrategy[RadarReturn]:
     )
 
 
+BOX_OFFSETS_M: tuple[float, ...] = (0.0, 2.0, 2.0000000000000004, 1.9999999999999998)
+"""Offsets outward from a box side drawn as exact values: on the surface, and at (one ulp either
+side of) the default association radius r_assoc = 2 m."""
+
+
+def box_surface_radar(
+    det: Detection, heading_rad: float = 0.0, reach_m: float = 3.0
+) -> st.SearchStrategy[RadarReturn]:
+    r"""Radar returns on or near the footprint of ``det``, as real returns are (its near surface).
+
+    A side of the ``length_m`` × ``width_m`` box is drawn (rear first: a leader's return comes
+    from its rear bumper), a point along it, and an outward offset in ``[-0.5, reach_m]`` m
+    (negative: inside the box), sometimes exactly :data:`BOX_OFFSETS_M`. The box's length lies
+    along ``heading_rad`` (ego frame, CCW from x); pass the path direction at the obstacle to put
+    the return where R1's association measures (the scene itself gives no heading).
+
+    .. math:: (x, y) = c + R(\psi)\,(a, b)
+    """
+
+    @st.composite
+    def build(draw: st.DrawFn) -> RadarReturn:
+        half_l, half_w = det.length_m / 2.0, det.width_m / 2.0
+        side = draw(st.sampled_from(("rear", "front", "left", "right")))
+        frac = draw(st.sampled_from((0.0, 1.0, -1.0)) | _reals(-1.0, 1.0))
+        off = draw(st.sampled_from(BOX_OFFSETS_M) | _reals(-0.5, reach_m))
+        if side in ("rear", "front"):
+            a, b = (half_l + off) * (-1.0 if side == "rear" else 1.0), frac * half_w
+        else:
+            a, b = frac * half_l, (half_w + off) * (1.0 if side == "left" else -1.0)
+        cos, sin = math.cos(heading_rad), math.sin(heading_rad)
+        return RadarReturn(
+            x_m=det.x_m + (a * cos - b * sin),
+            y_m=det.y_m + (a * sin + b * cos),
+            radial_velocity_mps=draw(_reals(-MAX_SPEED_MPS, MAX_SPEED_MPS)),
+        )
+
+    return build()
+
+
 def traffic_lights() -> st.SearchStrategy[TrafficLight]:
     """Traffic lights of every state; stop line in [-20, 200] m; each confidence optional."""
     return st.builds(
@@ -134,7 +176,9 @@ def scenes(
     Parameters
     ----------
     max_waypoints, max_detections, max_radar : int
-        Upper bounds on the list lengths (waypoints have at least one point).
+        Upper bounds on the list lengths (waypoints have at least one point). Besides the
+        ``max_radar`` free returns, a detection sometimes has a return on or near its box
+        (:func:`box_surface_radar`, length along ego x), as a real radar would see it.
 
     Returns
     -------
@@ -142,12 +186,17 @@ def scenes(
         Shrinks towards: standing still, proposal ``[0, 0]``, one waypoint, no objects, no
         light, no speed limit, no episode/step.
     """
+    dets = tuple(draw(st.lists(detections(), max_size=max_detections)))
+    radar = list(draw(st.lists(radar_returns(), max_size=max_radar)))
+    for det in dets:
+        if draw(st.booleans()):
+            radar.append(draw(box_surface_radar(det)))
     return Scene(
         ego=draw(egos()),
         proposal=draw(commands()),
         waypoints=draw(waypoints(max_waypoints)),
-        detections=tuple(draw(st.lists(detections(), max_size=max_detections))),
-        radar=tuple(draw(st.lists(radar_returns(), max_size=max_radar))),
+        detections=dets,
+        radar=tuple(radar),
         traffic_light=draw(st.none() | traffic_lights()),
         speed_limit_mps=draw(st.none() | _reals(1.0, 40.0)),
         episode=draw(st.none() | st.text(max_size=12)),
