@@ -219,9 +219,14 @@ def _template_monotone(b: Builder) -> z3.BoolRef:
 
 
 def _cap_stage(b: Builder, v: sp.Symbol, d: sp.Symbol, suffix: str) -> z3.ArithRef:
-    """R1's sampled-cap stage as the rule runs it, at the hazard distance ``d``."""
-    expr = b.composition("R1").stage("u_cap").expr
-    return b.var(b.define(f"u_cap{suffix}", expr.xreplace({S.gap_signed.symbol: d, S.v_ego.symbol: v})))
+    """R1's sampled-cap stage as the rule runs it, at the hazard distance ``d`` (the derived cap
+    when R1's composition has none: the lemma is then only about the derivation)."""
+    r1 = b.composition("R1")
+    if any(st.name == "u_cap" for st in r1.stages):
+        expr = r1.stage("u_cap").expr.xreplace({S.gap_signed.symbol: d, S.v_ego.symbol: v})
+    else:
+        expr = b.result("sampled.u_cap", {S.v_ref: v, S.d: d})
+    return b.var(b.define(f"u_cap{suffix}", expr))
 
 
 def _u_cap_range(b: Builder) -> z3.BoolRef:
