@@ -19,9 +19,10 @@ from nsguard_ref import formulas as FM
 from nsguard_ref.constraints import TABLE
 from nsguard_ref.derivations import DERIVATIONS
 from nsguard_ref.derivations import symbols as S
-from nsguard_ref.lower.agreement import compare
-from nsguard_ref.lower.numeric import Lowered
-from nsguard_ref.params import load_params, parameter_info
+from nsguard_ref.derivations.compositions import BUILDERS, Choices, composition
+from nsguard_ref.lower.agreement import close, compare, sympy_value, z3_value
+from nsguard_ref.lower.numeric import Lowered, lower_composition
+from nsguard_ref.params import PROFILES, load_params, parameter_info
 from nsguard_ref.projection import Projector
 
 
@@ -89,6 +90,51 @@ def _identity(name: str, expr: Callable[[], sp.Expr]) -> CheckResult:
     )
 
 
+_COMPOSITION_INPUTS: dict[str, tuple[float, ...]] = {
+    "gap_path": (-2.0, 0.0, 1.5, 30.0),
+    "v_obs": (-15.0, 0.0, 8.0),
+    "v_ego": (0.0, 1e-9, 12.0, 40.0),
+    "v_limit": (8.3, 13.9),
+    "stop_line": (-5.0, 3.0, 40.0),
+    "P": (0.0, 0.5, 1.0),
+    "x_ped": (0.5, 8.0, 40.0),
+    "y_ped": (0.0, 3.0, 10.0),
+    "v_toward": (-1.0, 0.0, 1.5),
+    "L": (2.5, 3.5),
+}
+"""Grid values of every composition input: both signs, zero, the singular v -> 0, far ranges."""
+
+
+def _composition_agreement(
+    rule: str, profile: str, z3_every: int, override: dict[str, object] | None = None
+) -> CheckResult:
+    """A rule's composition as the guard runs it (math and numpy, stage by stage) against its
+    inlined sympy expression (60-digit mpmath) and z3, at the profile's parameter values."""
+    t0 = time.perf_counter()
+    params = load_params(profile, override)
+    comp = composition(rule, Choices.of(params))
+    bound = lower_composition(comp).bind(params)
+    fixed = {q.symbol: sp.Float(getattr(params, q.param), 30) for q in comp.parameters() if q.param}
+    expr = comp.inlined().xreplace(fixed)
+    args = tuple(q.symbol for q in comp.inputs)
+    low = Lowered(f"{rule}@{profile}", expr, args, lambda *v: 0.0, lambda *v: 0.0, "")
+    worst, n, ok = 0.0, 0, True
+    axes = [_COMPOSITION_INPUTS[str(a)] for a in args]
+    for i, values in enumerate(itertools.product(*axes)):
+        scalar = float(bound.scalar(*values)[comp.output.name])
+        vector = float(np.asarray(bound.vector(*[np.array([v]) for v in values])[comp.output.name])[0])
+        exact = float(sympy_value(low, values))
+        others = [scalar, vector]
+        if i % z3_every == 0:
+            others.append(float(z3_value(low, values)))
+        err = max(abs(o - exact) / max(1.0, abs(exact)) for o in others)
+        worst, n, ok = max(worst, err), n + 1, ok and all(close(o, exact) for o in others)
+    label = f"{rule}@{profile}" + "".join(f" {k}={v}" for k, v in (override or {}).items())
+    return CheckResult(
+        f"composition {label}: sympy = math = numpy = z3", n, worst, ok, time.perf_counter() - t0
+    )
+
+
 def _inverse_residual() -> sp.Expr:
     rss = DERIVATIONS["rss"]
     p = sp.Symbol("p", positive=True)
@@ -135,6 +181,9 @@ def run_selfcheck(z3_every: int = 25) -> list[CheckResult]:
         _agreement(low, z3_every)
         for low in (FM.D_SAFE_RSS, FM.V_ALLOW_RSS, FM.V_STOP, FM.G_TEMPLATE, FM.S_MAX, FM.A_LAT, FM.U_CAP)
     ]
+    for profile in PROFILES:
+        results.extend(_composition_agreement(rule, profile, z3_every) for rule in BUILDERS)
+    results.append(_composition_agreement("R3", "paper", z3_every, {"dilemma_zone": True}))
     results.append(_identity("d_safe(v_allow(gap)) = gap", _inverse_residual))
     results.append(_identity("d_safe continuous at v_obs = 0", _continuity_residual))
     results.append(_projection_clamp())

@@ -168,6 +168,9 @@ class Z3Lowering:
             return z3.Or(*[self._b(a) for a in e.args])
         if isinstance(e, sp.Not):
             return z3.Not(self._b(e.args[0]))
+        if isinstance(e, sp.ITE):  # sympy folds a relation over a Piecewise into one
+            cond, then, other = (self._b(a) for a in e.args)
+            return z3.If(cond, then, other)
         if isinstance(e, sp.Rel):
             lhs, rhs = self._t(e.lhs), self._t(e.rhs)
             if isinstance(e, sp.GreaterThan):
