@@ -4,10 +4,12 @@
 next state. The rules fill the bound vector g (Eq. 4); the rules table gives D (Eq. 10); the
 executed command is the exact, certified projection of the proposal onto C (Eq. 11).
 
-Runtime contract: :meth:`Guard.step` never raises on bad input. An invalid scene, or a projection
-that cannot be certified, yields the fail-safe command (full brake, steer 0) with a status and the
-reason. Scenes built through the Python API validate on construction and raise
-:class:`~nsguard_ref.errors.SceneError` there.
+Runtime contract: :meth:`Guard.step` never raises. An invalid scene (including one outside the
+physical domain of :mod:`nsguard_ref.domain`), any exception while reading or reasoning about it,
+or a projection that cannot be certified (or raises anything at all), yields the fail-safe command
+(full brake, steer 0) with a status and the reason, which names the exception. Scenes built
+through the Python API validate on construction and raise :class:`~nsguard_ref.errors.SceneError`
+there.
 """
 
 from __future__ import annotations
@@ -31,6 +33,26 @@ from nsguard_ref.rules import RULES, Rule, RuleContext, RuleOutput
 from nsguard_ref.scene import Command, Scene
 
 Status = Literal["ok", "invalid_input", "projection_failed"]
+
+FLOAT_MOVE_ULPS = 8
+"""How far (in ulps per coordinate) the executed float command may move from the rounding of the
+exact x* to land inside C (coupled rows of D only)."""
+
+
+def _within_ulps(x: float, exact: Fraction, n: int) -> bool:
+    """Whether the float ``x`` lies within ``n`` ulps (of ``x``'s magnitude) of ``exact``."""
+    if not math.isfinite(x):
+        return False
+    ulp = Fraction(math.ulp(max(abs(x), abs(float(exact)))))
+    return abs(Fraction(x) - exact) <= n * ulp
+
+
+def _named(stage: str, exc: BaseException) -> str:
+    """The reason of a fail-safe caused by an exception: where, which exception, its message."""
+    text = str(exc)
+    if len(text) > 200:
+        text = text[:197] + "..."
+    return f"{type(exc).__name__} while {stage}: {text}" if text else f"{type(exc).__name__} while {stage}"
 
 
 @dataclass(frozen=True)
@@ -237,14 +259,26 @@ class Guard:
                 scene = Scene.from_dict(scene)
             except SceneError as exc:
                 return self._fail_safe(None, "invalid_input", str(exc), state, t0), state
-        outputs, next_state = self.reason(scene, state)
-        g = self.bounds(outputs)
+            except Exception as exc:  # anything else the reader meets: fail safe, named
+                return self._fail_safe(
+                    None, "invalid_input", _named("reading the scene", exc), state, t0
+                ), state
+        try:
+            outputs, next_state = self.reason(scene, state)
+            g = self.bounds(outputs)
+        except Exception as exc:  # a rule that cannot reason about this scene must not go blind
+            reason = _named("reasoning about the scene", exc)
+            return self._fail_safe(scene.proposal, "invalid_input", reason, state, t0), state
         t1 = time.perf_counter()
         try:
             cert = self.restrict(scene.proposal, g)
             command = self._float_inside(cert, g)
         except NsguardError as exc:
             d = self._fail_safe(scene.proposal, "projection_failed", str(exc), state, t0, g, outputs)
+            return d, next_state
+        except Exception as exc:  # RuntimeError, MemoryError, ... from a backend: never unchecked
+            reason = _named("projecting", exc)
+            d = self._fail_safe(scene.proposal, "projection_failed", reason, state, t0, g, outputs)
             return d, next_state
         t2 = time.perf_counter()
         intervened = cert.x_exact != (Fraction(scene.proposal.u), Fraction(scene.proposal.s))
@@ -264,14 +298,32 @@ class Guard:
 
     def _float_inside(self, cert: Projection, bounds: Mapping[str, float]) -> Command:
         """The float command nearest x*, moved by ulps toward less throttle and less steer if the
-        rounding of x* left it outside C (possible only for coupled rows of D)."""
+        rounding of x* left it outside C (possible only for coupled rows of D).
+
+        The float solution is checked against the certificate first: each coordinate must be
+        within one ulp of the exact x* (it is its nearest float), and the command executed within
+        :data:`FLOAT_MOVE_ULPS` + 1 ulps of it, so a corrupted float solution is never executed
+        even when it happens to lie inside C.
+        """
         u, s = cert.x
+        xu, xs = cert.x_exact
+        if not (_within_ulps(u, xu, 1) and _within_ulps(s, xs, 1)):
+            raise ProjectionError(
+                f"the float solution {cert.x} is not the rounding of the certified x* "
+                f"({float(xu)!r}, {float(xs)!r}): refused"
+            )
         g = self.table.g(bounds)
-        for _ in range(8):
+        for _ in range(FLOAT_MOVE_ULPS):
             if is_feasible_exact(self.table.D, g, (u, s)):
+                if not (
+                    _within_ulps(u, xu, FLOAT_MOVE_ULPS + 1) and _within_ulps(s, xs, FLOAT_MOVE_ULPS + 1)
+                ):  # pragma: no cover - the loop moves at most FLOAT_MOVE_ULPS ulps
+                    break
                 return Command(u, s)
             u, s = math.nextafter(u, -math.inf), math.nextafter(s, 0.0)
-        raise ProjectionError(f"no float command within 8 ulps of the exact projection {cert.x_exact}")
+        raise ProjectionError(
+            f"no float command within {FLOAT_MOVE_ULPS} ulps of the exact projection {cert.x_exact}"
+        )
 
     def _fail_safe(
         self,

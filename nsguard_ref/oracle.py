@@ -75,7 +75,7 @@ import numpy as np
 
 from nsguard_ref.commands import FULL_BRAKE
 from nsguard_ref.constraints import BOUND_NAMES, TABLE, RulesTable
-from nsguard_ref.errors import NsguardError, SceneError
+from nsguard_ref.errors import NsguardError, SceneError, short_repr
 from nsguard_ref.guard import Guard, GuardState
 from nsguard_ref.params import Params
 from nsguard_ref.projection import is_feasible_exact
@@ -325,13 +325,8 @@ def invalid_result(line: int, exc: TraceError | NsguardError, episode: str | Non
     field_ = getattr(exc, "field", None)
     reason = exc.reason if isinstance(exc, TraceError) else str(exc)
     if isinstance(exc, TraceError):
-        reason = f"{exc.reason} (got {_short(exc.value)})"
+        reason = f"{exc.reason} (got {short_repr(exc.value)})"
     return RecordResult(line, "invalid", episode=episode, reason=reason, field=field_)
-
-
-def _short(value: object, limit: int = 80) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def candidate_output(obj: Any) -> tuple[Command, Mapping[str, float] | None]:

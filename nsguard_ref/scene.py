@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from typing import Any, Final, Literal, TypeGuard, TypeVar, get_args
 
 from nsguard_ref._resources import spec_path
+from nsguard_ref.domain import MAX_WAYPOINTS, RANGES, Range
 from nsguard_ref.errors import SceneError
 
 __all__ = [
@@ -128,6 +129,38 @@ def _positive(value: object, field: str) -> float:
 _T = TypeVar("_T")
 
 
+def _unit_of(field: str) -> str:
+    for suffix, unit in (("_mps", " m/s"), ("_m", " m")):
+        if field.endswith(suffix):
+            return unit
+    return ""
+
+
+def _in_domain(x: float, value: object, field: str, key: str) -> float:
+    """``x`` if it lies in the physical range ``RANGES[key]`` (spec/scene.schema.json), else raise."""
+    r: Range = RANGES[key]
+    if r.contains(x):
+        return x
+    raise SceneError(
+        field,
+        value,
+        f"outside the physical domain {r.text}{_unit_of(field)} (spec/scene.schema.json)",
+    )
+
+
+def _ranged(check: Callable[[object, str], float], key: str) -> Callable[[object, str], float]:
+    """``check`` followed by the physical-range check of ``key``."""
+
+    def run(value: object, field: str) -> float:
+        return _in_domain(check(value, field), value, field, key)
+
+    return run
+
+
+_PX: Final = RANGES["point.x_m"]
+_PY: Final = RANGES["point.y_m"]
+
+
 def _optional(check: Callable[[object, str], _T], value: object, field: str) -> _T | None:
     return None if value is None else check(value, field)
 
@@ -154,6 +187,13 @@ def _count(value: object, field: str) -> int:
     if result < 0:
         raise SceneError(field, value, "must be >= 0")
     return result
+
+
+def _step(value: object, field: str) -> int:
+    n = _count(value, field)
+    if not RANGES["scene.step"].contains(n):
+        raise SceneError(field, value, f"outside {RANGES['scene.step'].text} (spec/scene.schema.json)")
+    return n
 
 
 def _is_array(value: object) -> TypeGuard[Sequence[object]]:
@@ -273,8 +313,18 @@ class Ego:
     wheelbase_m: float | None = None
 
     def __post_init__(self) -> None:
-        _set(self, "speed_mps", _non_negative(self.speed_mps, "speed_mps"))
-        _set(self, "wheelbase_m", _optional(_positive, self.wheelbase_m, "wheelbase_m"))
+        _set(
+            self,
+            "speed_mps",
+            _in_domain(
+                _non_negative(self.speed_mps, "speed_mps"), self.speed_mps, "speed_mps", "ego.speed_mps"
+            ),
+        )
+        _set(
+            self,
+            "wheelbase_m",
+            _optional(_ranged(_positive, "ego.wheelbase_m"), self.wheelbase_m, "wheelbase_m"),
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """Return the JSON object; ``wheelbase_m`` is omitted when ``None``."""
@@ -324,14 +374,14 @@ class Detection:
     vy_mps: float | None = None
 
     def __post_init__(self) -> None:
-        _set(self, "x_m", _number(self.x_m, "x_m"))
-        _set(self, "y_m", _number(self.y_m, "y_m"))
+        _set(self, "x_m", _ranged(_number, "detection.x_m")(self.x_m, "x_m"))
+        _set(self, "y_m", _ranged(_number, "detection.y_m")(self.y_m, "y_m"))
         _set(self, "cls", _choice(self.cls, "cls", DETECTION_CLASSES))
         _set(self, "confidence", _probability(self.confidence, "confidence"))
-        _set(self, "length_m", _non_negative(self.length_m, "length_m"))
-        _set(self, "width_m", _non_negative(self.width_m, "width_m"))
-        _set(self, "vx_mps", _optional(_number, self.vx_mps, "vx_mps"))
-        _set(self, "vy_mps", _optional(_number, self.vy_mps, "vy_mps"))
+        _set(self, "length_m", _ranged(_non_negative, "detection.length_m")(self.length_m, "length_m"))
+        _set(self, "width_m", _ranged(_non_negative, "detection.width_m")(self.width_m, "width_m"))
+        _set(self, "vx_mps", _optional(_ranged(_number, "detection.vx_mps"), self.vx_mps, "vx_mps"))
+        _set(self, "vy_mps", _optional(_ranged(_number, "detection.vy_mps"), self.vy_mps, "vy_mps"))
         if (self.vx_mps is None) != (self.vy_mps is None):
             missing = "vx_mps" if self.vx_mps is None else "vy_mps"
             raise SceneError(missing, None, "vx_mps and vy_mps must be given together")
@@ -376,9 +426,15 @@ class RadarReturn:
     radial_velocity_mps: float
 
     def __post_init__(self) -> None:
-        _set(self, "x_m", _number(self.x_m, "x_m"))
-        _set(self, "y_m", _number(self.y_m, "y_m"))
-        _set(self, "radial_velocity_mps", _number(self.radial_velocity_mps, "radial_velocity_mps"))
+        _set(self, "x_m", _ranged(_number, "radar_return.x_m")(self.x_m, "x_m"))
+        _set(self, "y_m", _ranged(_number, "radar_return.y_m")(self.y_m, "y_m"))
+        _set(
+            self,
+            "radial_velocity_mps",
+            _ranged(_number, "radar_return.radial_velocity_mps")(
+                self.radial_velocity_mps, "radial_velocity_mps"
+            ),
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """Return the JSON object."""
@@ -415,7 +471,11 @@ class TrafficLight:
 
     def __post_init__(self) -> None:
         _set(self, "state", _choice(self.state, "state", TRAFFIC_LIGHT_STATES))
-        _set(self, "stop_line_m", _number(self.stop_line_m, "stop_line_m"))
+        _set(
+            self,
+            "stop_line_m",
+            _ranged(_number, "traffic_light.stop_line_m")(self.stop_line_m, "stop_line_m"),
+        )
         _set(self, "confidence_bev", _optional(_probability, self.confidence_bev, "confidence_bev"))
         _set(
             self,
@@ -495,10 +555,14 @@ class Scene:
         _set(self, "radar", _instances(self.radar, "radar", RadarReturn))
         if self.traffic_light is not None and not isinstance(self.traffic_light, TrafficLight):
             raise SceneError("traffic_light", self.traffic_light, "expected a TrafficLight or None")
-        _set(self, "speed_limit_mps", _optional(_positive, self.speed_limit_mps, "speed_limit_mps"))
+        _set(
+            self,
+            "speed_limit_mps",
+            _optional(_ranged(_positive, "scene.speed_limit_mps"), self.speed_limit_mps, "speed_limit_mps"),
+        )
         if self.episode is not None and not isinstance(self.episode, str):
             raise SceneError("episode", self.episode, "expected a string or None")
-        _set(self, "step", _optional(_count, self.step, "step"))
+        _set(self, "step", _optional(_step, self.step, "step"))
 
     # JSON ------------------------------------------------------------------------------------
 
@@ -563,30 +627,44 @@ def _is_float_pair(p: object) -> bool:
         and len(p) == 2
         and type(p[0]) is float
         and type(p[1]) is float
-        and p[0] - p[0] == 0.0
-        and p[1] - p[1] == 0.0
+        and _PX.lo <= p[0] <= _PX.hi
+        and _PY.lo <= p[1] <= _PY.hi
     )
 
 
 def _waypoints(value: object) -> tuple[tuple[float, float], ...]:
     # Already normalised (a Scene being re-validated): nothing to convert.
-    if type(value) is tuple and value and all(_is_float_pair(p) for p in value):
+    if (
+        type(value) is tuple
+        and value
+        and len(value) <= MAX_WAYPOINTS
+        and all(_is_float_pair(p) for p in value)
+    ):
         return value
     items = _as_array(value, "waypoints", "[x_m, y_m] pairs")
     if len(items) == 0:
         raise SceneError("waypoints", value, "must hold at least one waypoint (T >= 1)")
+    if len(items) > MAX_WAYPOINTS:
+        raise SceneError(
+            "waypoints", f"{len(items)} waypoints", f"at most {MAX_WAYPOINTS} (spec/scene.schema.json)"
+        )
     points: list[tuple[float, float]] = []
     for i, point in enumerate(items):
         if type(point) is list and len(point) == 2:
             x, y = point
-            if type(x) is float and type(y) is float and x - x == 0.0 and y - y == 0.0:
+            if type(x) is float and type(y) is float and _PX.lo <= x <= _PX.hi and _PY.lo <= y <= _PY.hi:
                 points.append((x, y))
                 continue
         field = f"waypoints[{i}]"
         if not _is_array(point) or len(point) != 2:
             raise SceneError(field, point, "expected an [x_m, y_m] pair")
         x, y = point
-        points.append((_number(x, field + "[0]"), _number(y, field + "[1]")))
+        points.append(
+            (
+                _in_domain(_number(x, field + "[0]"), x, field + "[0]", "point.x_m"),
+                _in_domain(_number(y, field + "[1]"), y, field + "[1]", "point.y_m"),
+            )
+        )
     return tuple(points)
 
 

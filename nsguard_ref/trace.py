@@ -41,7 +41,7 @@ from typing import IO, Any, Final, Literal, cast
 
 from nsguard_ref._resources import spec_path
 from nsguard_ref.constraints import BOUND_NAMES
-from nsguard_ref.errors import SceneError
+from nsguard_ref.errors import SceneError, short_repr
 from nsguard_ref.scene import _MISSING, Command, Scene, _no_duplicates
 
 __all__ = [
@@ -91,15 +91,10 @@ class TraceError(SceneError):
     def __init__(self, line: int, field: str, value: object, reason: str) -> None:
         super().__init__(field, value, reason)
         self.line = line
-        self.args = (f"line {line}: {field}: {reason} (got {_short(value)})",)
+        self.args = (f"line {line}: {field}: {reason} (got {short_repr(value)})",)
 
     def __str__(self) -> str:
         return str(self.args[0])
-
-
-def _short(value: object, limit: int = 80) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 @dataclass(frozen=True, slots=True)
