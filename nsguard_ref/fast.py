@@ -1233,10 +1233,12 @@ class FastGuard:
             return self._restrict(batch, rules, coll, coasting), nxt
 
     def _prepare(self, batch: SceneBatch) -> _Chunk:
-        """The path polyline P = [(0,0), w1..wT] (paper Eq. 5) as segment arrays."""
-        wx = np.ascontiguousarray(batch.waypoints_x_m.T)
-        wy = np.ascontiguousarray(batch.waypoints_y_m.T)
-        wm = np.ascontiguousarray(batch.waypoints_mask.T)
+        """R1's path polyline as segment arrays: P = [(0,0), w1..wT] (paper Eq. 5) made to reach the
+        stopping distance (the reference's ``R1Collision.path_for``, see :meth:`_r1_path`)."""
+        bx = np.ascontiguousarray(batch.waypoints_x_m.T)
+        by = np.ascontiguousarray(batch.waypoints_y_m.T)
+        bm = np.ascontiguousarray(batch.waypoints_mask.T)
+        wx, wy, wm = self._r1_path(batch.ego_speed_mps, bx, by, bm)
         t, b = wx.shape
         x0 = np.empty((t, b))
         y0 = np.empty((t, b))
@@ -1274,9 +1276,9 @@ class FastGuard:
             dx,
             dy,
             seg2,
-            wx,
-            wy,
-            wm,
+            bx,
+            by,
+            bm,
             nonzero_before,
             bbox,
             extent,
@@ -1286,6 +1288,73 @@ class FastGuard:
             np.ascontiguousarray(batch.radar_y_m.T),
             np.ascontiguousarray(batch.radar_mask.T),
         )
+
+    def _r1_path(
+        self, v_ego: FloatArray, wx: FloatArray, wy: FloatArray, wm: BoolArray
+    ) -> tuple[FloatArray, FloatArray, BoolArray]:
+        """The vertices after the origin of R1's path, (T + 1, B): the reference's ``Path.reaching``.
+
+        Per lane, the planned waypoints; one more vertex ``reach − length`` beyond the end along
+        the last non-zero segment (or the heading if that does not point ahead) when the path is
+        shorter than reach = ℓ_front + margin + d_safe(v_ego, 0); only ``(reach, 0)`` when the path
+        never moves or goes backwards (no waypoint with x > 0, some with x < 0). The reach is the scalar (``math``) twin of the
+        formula wherever it is used, so the vertices are bit-identical to the reference's.
+        """
+        p = self.params
+        t, b = wx.shape
+        x0 = np.zeros((t, b))
+        y0 = np.zeros((t, b))
+        x0[1:] = wx[:-1]
+        y0[1:] = wy[:-1]
+        dx = wx - x0
+        dy = wy - y0
+        length = np.zeros((t, b))
+        length[wm] = math_hypot(dx[wm], dy[wm])
+        total = np.zeros(b)  # the reference's cumulative sum, in path order (padding adds 0.0)
+        tx = np.zeros(b)
+        ty = np.zeros(b)
+        has = np.zeros(b, dtype=bool)
+        for i in range(t):
+            total = total + length[i]
+            nz = wm[i] & (length[i] > 0.0)  # the last such segment wins, as in reversed order
+            tx = np.where(nz, dx[i] / np.where(nz, length[i], 1.0), tx)
+            ty = np.where(nz, dy[i] / np.where(nz, length[i], 1.0), ty)
+            has |= nz
+        heading = ~has | (~(wm & (wx > 0.0)).any(axis=0) & (wm & (wx < 0.0)).any(axis=0))
+        base = p.front_overhang_m + p.margin_m
+        screen = base + self.formulas.stopping_distance_vec(v_ego)
+        # Lanes whose reach is needed exactly: the heading lanes and those that may be short.
+        need = heading | (total <= screen * (1.0 + 1e-9) + 1e-9)
+        reach = np.zeros(b)
+        if np.any(need):
+            idx = np.nonzero(need)[0]
+            speeds, inverse = np.unique(v_ego[idx], return_inverse=True)
+            exact = np.array([base + self.formulas.stopping_distance_m(v) for v in speeds.tolist()])
+            reach[idx] = exact[inverse]
+        extend = need & ~heading & (total < reach)
+        out_x = np.zeros((t + 1, b))
+        out_y = np.zeros((t + 1, b))
+        out_m = np.zeros((t + 1, b), dtype=bool)
+        out_x[:t], out_y[:t], out_m[:t] = wx, wy, wm
+        if np.any(extend):
+            ei = np.nonzero(extend)[0]
+            last = wm[:, ei].sum(axis=0) - 1  # index of each lane's last real waypoint
+            ex, ey = wx[last, ei], wy[last, ei]
+            ahead = tx[ei] > 0.0
+            ux = np.where(ahead, tx[ei], 1.0)
+            uy = np.where(ahead, ty[ei], 0.0)
+            extra = reach[ei] - total[ei]
+            out_x[last + 1, ei] = ex + extra * ux
+            out_y[last + 1, ei] = ey + extra * uy
+            out_m[last + 1, ei] = True
+        if np.any(heading):
+            hi = np.nonzero(heading)[0]
+            out_x[:, hi] = 0.0
+            out_y[:, hi] = 0.0
+            out_m[:, hi] = False
+            out_x[0, hi] = reach[hi]
+            out_m[0, hi] = True
+        return out_x, out_y, out_m
 
     def _obstacle_bound(self, gap: FloatArray, v_obs: FloatArray, v_ego: FloatArray) -> FloatArray:
         """R1's bound for obstacles at ``gap`` moving at ``v_obs``: R1's composition, vector twin.
@@ -1317,6 +1386,19 @@ class FastGuard:
         cand = np.concatenate([elig_a, bt.radar_mask], axis=1)
         all_x = np.concatenate([bt.det_x_m, bt.radar_x_m], axis=1)
         all_y = np.concatenate([bt.det_y_m, bt.radar_y_m], axis=1)
+        # Near the ego (the reference's near_ego_gap_m): the gap straight along the heading at
+        # most d_emergency, the far end not behind the rear bumper, the near side within the
+        # ego's half width — bounded whatever the path says.
+        zeros_r = np.zeros(bt.radar_mask.shape)
+        half_all = np.concatenate([bt.det_length_m / 2.0, zeros_r], axis=1)
+        half_w_all = np.concatenate([bt.det_width_m / 2.0, zeros_r], axis=1)
+        gap_x = all_x - p.front_overhang_m - half_all - p.margin_m
+        near = (
+            cand
+            & (gap_x <= p.d_emergency_m)
+            & (all_x + half_all >= -p.rear_overhang_m)
+            & (np.abs(all_y) - half_w_all <= p.half_width_m)
+        )
         # A point farther than the widest corridor from the path's bounding box is farther than
         # that from the path; the margin covers the rounding of the reference's distance.
         w = max(p.omega_nominal_m, p.omega_tight_m)
@@ -1327,6 +1409,7 @@ class FastGuard:
         slack = w + half_w_max + 1e-9 * (1.0 + 2.0 * size + half_w_max)
         cand &= (all_x >= xmin - slack) & (all_x <= xmax + slack)
         cand &= (all_y >= ymin - slack) & (all_y <= ymax + slack)
+        cand |= near
         flat = np.flatnonzero(cand)
         if len(flat) == 0:
             return none
@@ -1391,9 +1474,12 @@ class FastGuard:
             di = np.nonzero(differ)[0]
             bypass = self._bypass(c, lane[di], ox[di], half[di])
             gated[di] = np.where(bypass, in_tight[di], in_nom[di])
+        near_f = near.ravel()[flat]
+        gated |= near_f
         if not np.any(gated):
             return none
         gi = np.nonzero(gated)[0]
+        near_f, gap_near = near_f[gi], gap_x.ravel()[flat[gi]]
         lane, slot, ox, oy, seg, along = lane[gi], slot[gi], ox[gi], oy[gi], seg[gi], along[gi]
         is_det, half, half_w = is_det[gi], half[gi], half_w[gi]
         first = np.empty(len(lane), dtype=bool)  # gated obstacles stay sorted by lane
@@ -1425,7 +1511,7 @@ class FastGuard:
         fi = np.nonzero(radar_idx >= 0)[0]
         if len(fi):
             v_obs[fi] = self._radar_speed(bt, lane[fi], radar_idx[fi])
-        gap = arc - p.front_overhang_m - half - p.margin_m
+        gap = np.where(near_f, gap_near, arc - p.front_overhang_m - half - p.margin_m)
         v = c.v[lane]
         bound = self._obstacle_bound(gap, v_obs, v)
         # Per lane, the first obstacle minimising (bound, gap): the reference's min(key=...).

@@ -82,6 +82,19 @@ class Formulas:
         r""":math:`d_\text{safe}` of paper Eq. 7 (or its RSS form), metres."""
         return D_SAFE_RSS.scalar(v_ego_mps, v_obs_mps, *self._r1)
 
+    def stopping_distance_m(self, v_ego_mps: float) -> float:
+        r"""R1's distance to stop before a static point: :math:`d_\text{safe}(v_\text{ego}, 0)`, m.
+
+        Paper Eq. 7 at :math:`v_\text{obs} = 0` (the response distance plus the braking distance
+        at :math:`a_\text{ego}`; the full RSS form under ``r1_distance = "rss"``): how far R1's
+        path must reach (:meth:`nsguard_ref.geometry.Path.reaching`).
+        """
+        return D_SAFE_RSS.scalar(v_ego_mps, 0.0, *self._r1)
+
+    def stopping_distance_vec(self, v_ego_mps: Any) -> Any:
+        """:meth:`stopping_distance_m` over a numpy array of speeds (the fast guard)."""
+        return D_SAFE_RSS.vector(v_ego_mps, 0.0, *self._r1)
+
     def v_allow_mps(self, gap_m: float, v_obs_mps: float) -> float:
         r"""Largest ego speed with :math:`d_\text{safe} \le \text{gap}` (gap >= 0), m/s."""
         return V_ALLOW_RSS.scalar(gap_m, v_obs_mps, *self._r1)

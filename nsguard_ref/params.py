@@ -82,6 +82,8 @@ class Params:
     c_min: float
     r_assoc_m: float
     front_overhang_m: float
+    rear_overhang_m: float
+    half_width_m: float
     margin_m: float
     d_emergency_m: float
     v_pull_away_mps: float

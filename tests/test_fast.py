@@ -375,8 +375,9 @@ def test_known_answer_bypass_intent_tightens_the_corridor() -> None:
     Waypoints swerving right first, (5, −1.5), (10, −1.5), (15, −1.5), then (20, 0), (30, 0): three
     consecutive |y| >= y_bypass = 1.2 on one side with 0 < x <= 20 + 2 ⇒ bypass intent ⇒ ω_tight
     = 0.9; the nearest path point is (20, 0), 2.0 − 0.9 = 1.1 > 0.9 ⇒ not gated ⇒ g_coll = 1.
-    A return behind the ego's reference point, (−0.5, 0): 0.5 m from the path but arc = 0 ⇒ never
-    gated ⇒ g_coll = 1.
+    A return behind the ego's rear bumper, (−1.5, 0) with ℓ_rear = 1 m: 1.5 m from the path but
+    arc = 0 ⇒ never gated, and not near the ego ⇒ g_coll = 1. One inside the ego's footprint,
+    (−0.5, 0), is near the ego (R1 never blind): gap −0.5 − 2.5 − 0 − 1 = −4 <= d_emergency ⇒ −1.
     """
     straight = scene(0.0, detections=[vehicle(20.0, 2.0)])
     swerve = scene(
@@ -384,10 +385,11 @@ def test_known_answer_bypass_intent_tightens_the_corridor() -> None:
         waypoints=[[5.0, -1.5], [10.0, -1.5], [15.0, -1.5], [20.0, 0.0], [30.0, 0.0]],
         detections=[vehicle(20.0, 2.0)],
     )
-    behind = scene(0.0, radar=[radar(-0.5, 0.0)])
-    d, _ = FAST["paper"].step_batch(pack([straight, swerve, behind]))
-    assert d.coll.tolist() == [0.0, 1.0, 1.0]
-    check_batch([straight, swerve, behind], "paper")
+    behind = scene(0.0, radar=[radar(-1.5, 0.0)])
+    inside = scene(0.0, radar=[radar(-0.5, 0.0)])
+    d, _ = FAST["paper"].step_batch(pack([straight, swerve, behind, inside]))
+    assert d.coll.tolist() == [0.0, 1.0, 1.0, -1.0]
+    check_batch([straight, swerve, behind, inside], "paper")
 
 
 def test_known_answer_red_light_is_graded_by_confidence_and_gated_by_the_options() -> None:

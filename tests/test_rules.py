@@ -168,7 +168,10 @@ def test_r1_ignores_pedestrians_low_confidence_and_objects_behind(guard: Guard) 
     assert bound(guard, scene(5.0, detections=[vehicle(15.0, cls="pedestrian")]), "R1") == 1.0
     assert bound(guard, scene(5.0, detections=[vehicle(15.0, conf=0.29)]), "R1") == 1.0
     assert bound(guard, scene(5.0, detections=[vehicle(15.0, conf=0.30)]), "R1") < 1.0
-    assert bound(guard, scene(5.0, detections=[vehicle(-1.0)]), "R1") == 1.0
+    # Behind the ego's rear bumper (body [-12, -8] m, rear at -1 m): ignored. A car centred at
+    # -1 m (body [-3, 1] m) overlaps the ego's own footprint: R1 never blind, emergency brake.
+    assert bound(guard, scene(5.0, detections=[vehicle(-10.0)]), "R1") == 1.0
+    assert bound(guard, scene(5.0, detections=[vehicle(-1.0)]), "R1") == -1.0
 
 
 def test_r1_bypass_intent_tightens_the_corridor(guard: Guard) -> None:

@@ -15,6 +15,15 @@ which is not conservative for an oncoming vehicle and is stated in the reason. T
 heading, so the box is taken as aligned with the path at the obstacle, as the gap (half length
 along the path) and the gate (half width across it) take it.
 
+R1 never goes blind (DESIGN §11, beyond the paper). An object whose footprint reaches the ego's
+own footprint or the first d_emergency ahead of it — its gap measured straight along the heading,
+``x − ℓ_front − l/2 − margin``, at most d_emergency, its far end not behind the ego's rear and its
+near side within the ego's half width — is bounded at that gap (so the composition's emergency cap
+fires) whatever the path says. And the path R1 gates on reaches at least the stopping distance:
+a planned path shorter than ``ℓ_front + margin + d_safe(v_ego, 0)`` (Eq. 7 at a static obstacle)
+is extended along its last segment, and a path that never moves or never goes ahead of the ego is
+replaced by the ego heading (:meth:`nsguard_ref.geometry.Path.reaching`).
+
 A confirmed obstacle that vanishes is coasted: its bound is kept for up to n_hold steps with the
 gap shrunk by v_ego·dt each step (Algorithm 1 line 3). That memory is the explicit
 :class:`Track` state; the guard threads it from step to step.
@@ -54,6 +63,7 @@ class Obstacle:
     emergency: bool
     throttle_blocked: bool
     bypass: bool
+    near_ego: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,6 +177,28 @@ def _bypass(ctx: RuleContext, x_m: float, half_length_m: float) -> bool:
     return False
 
 
+def near_ego_gap_m(
+    ctx: RuleContext, x_m: float, y_m: float, half_length_m: float, half_width_m: float
+) -> float | None:
+    """The gap along the heading of an object touching the ego or its first d_emergency, else ``None``.
+
+    The object's box (half length along ego x, half width across) is near the ego when its gap
+    measured straight ahead, ``x − ℓ_front − l/2 − margin`` (the gap of Eq. 7 with the arc length
+    replaced by x), is at most d_emergency, its far end is not behind the ego's rear bumper
+    (``x + l/2 >= −ℓ_rear``), and its near side is within the ego's half width
+    (``|y| − w/2 <= w_ego/2``). Such a gap makes R1's composition command its emergency cap.
+    """
+    p = ctx.params
+    gap = x_m - p.front_overhang_m - half_length_m - p.margin_m
+    if (
+        gap <= p.d_emergency_m
+        and x_m + half_length_m >= -p.rear_overhang_m
+        and abs(y_m) - half_width_m <= p.half_width_m
+    ):
+        return gap
+    return None
+
+
 class R1Collision:
     """Planned-path collision bound g_coll."""
 
@@ -194,15 +226,20 @@ class R1Collision:
         bypass = _bypass(ctx, x_m, half_length_m)
         corridor = p.omega_tight_m if bypass else p.omega_nominal_m
         proj = ctx.path.project(x_m, y_m)
+        near_gap = near_ego_gap_m(ctx, x_m, y_m, half_length_m, half_width_m)
+        if near_gap is not None:
+            gap = near_gap  # touching the ego or its first d_emergency: whatever the path says
         # The gate measures to the obstacle's near side: its centre may sit outside the corridor
         # while its body reaches into it.
-        if proj.distance_m - half_width_m > corridor or proj.arc_m <= 0.0:
+        elif proj.distance_m - half_width_m > corridor or proj.arc_m <= 0.0:
             return None  # off the corridor, or behind the ego's reference point
-        gap = proj.arc_m - p.front_overhang_m - half_length_m - p.margin_m
+        else:
+            gap = proj.arc_m - p.front_overhang_m - half_length_m - p.margin_m
         v_obs, source = speed(proj)
         if source:
             what = f"{what} ({source})"
-        return self._bound(ctx, channel, what, x_m, y_m, gap, v_obs, bypass)
+        ob = self._bound(ctx, channel, what, x_m, y_m, gap, v_obs, bypass)
+        return ob if near_gap is None else replace(ob, near_ego=True)
 
     def _bound(
         self,
@@ -268,9 +305,22 @@ class R1Collision:
                 out.append(ob)
         return out
 
+    @staticmethod
+    def path_for(ctx: RuleContext) -> tuple[Path, str]:
+        r"""The path R1 gates on: the planned path made to reach the stopping distance.
+
+        .. math:: \text{reach} = \ell_\text{front} + d_\text{margin} + d_\text{safe}(v_\text{ego}, 0)
+        """
+        p = ctx.params
+        reach = p.front_overhang_m + p.margin_m + ctx.formulas.stopping_distance_m(ctx.scene.ego.speed_mps)
+        return ctx.path.reaching(reach)
+
     def evaluate(self, ctx: RuleContext) -> RuleOutput:
         p, v_ego = ctx.params, ctx.scene.ego.speed_mps
         track: Track | None = ctx.state
+        path, path_note = self.path_for(ctx)
+        if path is not ctx.path:
+            ctx = replace(ctx, path=path)
         obstacles = self.obstacles(ctx)
         coasting = False
         if obstacles:
@@ -298,7 +348,7 @@ class R1Collision:
                 1.0,
                 False,
                 "R1: no obstacle on the planned path",
-                {"obstacles": 0},
+                {"obstacles": 0, "path": path_note or "planned"},
                 None,
                 None,
             )
@@ -313,6 +363,8 @@ class R1Collision:
             "obstacles": len(obstacles),
             "coasting": coasting,
             "bypass": worst.bypass,
+            "near_ego": worst.near_ego,
+            "path": path_note or "planned",
         }
         if worst.emergency:
             why = f"gap {worst.gap_m:.1f} m <= {p.d_emergency_m:g} m: emergency brake"
@@ -320,11 +372,17 @@ class R1Collision:
             why = f"v_allow {worst.v_allow_mps:.1f} m/s"
             if worst.throttle_blocked and worst.bound == 0.0:
                 why += ", throttle blocked (not pulling away)"
-        where = (
-            f"coasted (not seen for {track.missing_steps + 1} step(s))"
-            if coasting and track is not None
-            else f"on path (channel {worst.channel})"
-        )
+        if coasting and track is not None:
+            where = f"coasted (not seen for {track.missing_steps + 1} step(s))"
+        elif worst.near_ego:
+            where = f"touching the ego or its first {p.d_emergency_m:g} m (channel {worst.channel})"
+        else:
+            on = {
+                "": "on path",
+                "extended": "on the path extended to the stopping distance",
+                "heading": "on the ego heading (the path goes nowhere ahead)",
+            }
+            where = f"{on[path_note]} (channel {worst.channel})"
         reason = f"R1: {worst.what} at {worst.gap_m:.1f} m {where}, {why}"
         return RuleOutput(
             self.name,
