@@ -663,6 +663,37 @@ FIDELITY: tuple[FidelityRow, ...] = (
         ),
         ("R1 coast",),
     ),
+    FidelityRow(
+        "R1 steps",
+        "near the ego (beyond the paper)",
+        "not in the paper: the gate of Eq. 6 only sees objects projecting ahead on the path; here "
+        "an object touching the ego's footprint or its first d_emergency (gap along the heading "
+        "<= d_emergency) gets the emergency cap whatever the path (DESIGN §11, R1 never blind)",
+        (_R1 + "near_ego_gap_m", _R1 + "R1Collision._assess", "nsguard_ref.fast:FastGuard._r1_obstacles"),
+        (
+            "tests/test_r1_never_blind.py::test_each_reproducer_brakes_in_the_reference_and_the_fast_guard",
+            "tests/test_r1_never_blind.py::test_objects_clear_of_the_ego_footprint_are_not_near_it",
+            "tests/test_r1_never_blind.py::test_near_ego_and_degenerate_paths_agree_between_fast_and_reference",
+        ),
+        ("R1 near ego",),
+    ),
+    FidelityRow(
+        "R1 steps",
+        "path reach (beyond the paper)",
+        "not in the paper: Eq. 5 uses the waypoints as given; here a path shorter than the "
+        "stopping distance l_front + margin + d_safe(v_ego, 0) is extended along its last segment, "
+        "and one that never moves or goes backwards is replaced by the ego heading",
+        (
+            "nsguard_ref.geometry:Path.reaching",
+            _R1 + "R1Collision.path_for",
+            "nsguard_ref.fast:FastGuard._r1_path",
+        ),
+        (
+            "tests/test_r1_never_blind.py::test_known_answer_path_is_extended_to_the_stopping_distance",
+            "tests/test_r1_never_blind.py::test_stopping_reach_of_the_fast_guard_is_the_scalar_twin",
+        ),
+        ("R1 path reach",),
+    ),
 )
 """The paper-fidelity table (``docs/fidelity.md``); ``tests/test_docs.py`` checks every reference."""
 

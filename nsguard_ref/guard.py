@@ -27,6 +27,7 @@ from nsguard_ref.constraints import BOUND_NAMES, TABLE, RulesTable
 from nsguard_ref.errors import NsguardError, ProjectionError, SceneError
 from nsguard_ref.formulas import Formulas
 from nsguard_ref.geometry import Path as PlannedPath
+from nsguard_ref.jsonio import jsonable
 from nsguard_ref.params import Params, load_params
 from nsguard_ref.projection import Projection, Projector, is_feasible_exact
 from nsguard_ref.rules import RULES, Rule, RuleContext, RuleOutput
@@ -136,21 +137,10 @@ class Decision:
             "status": self.status,
             "reason": self.reason,
             "reasons": dict(self.reasons),
-            "details": {k: _jsonable(o.details) for k, o in self.outputs.items()},
+            "details": {k: jsonable(dict(o.details)) for k, o in self.outputs.items()},
             "certificate": cert,
             "timings_s": dict(self.timings_s),
         }
-
-
-def _jsonable(details: Mapping[str, Any]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in details.items():
-        out[k] = (
-            v
-            if isinstance(v, str | bool | int | type(None)) or not isinstance(v, float)
-            else (v if v == v else None)
-        )
-    return out
 
 
 class Guard:
@@ -324,6 +314,14 @@ class Guard:
         raise ProjectionError(
             f"no float command within {FLOAT_MOVE_ULPS} ulps of the exact projection {cert.x_exact}"
         )
+
+    def fail_safe(self, reason: str, status: Status = "invalid_input") -> Decision:
+        """The fail-safe decision (full brake, steer 0) for input that never became a scene.
+
+        What the CLI answers for an unreadable file or an empty list of scenes; ``reason`` should
+        name the file.
+        """
+        return self._fail_safe(None, status, reason, GuardState(), time.perf_counter())
 
     def _fail_safe(
         self,

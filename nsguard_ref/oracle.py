@@ -80,7 +80,15 @@ from nsguard_ref.guard import Guard, GuardState
 from nsguard_ref.params import Params
 from nsguard_ref.projection import is_feasible_exact
 from nsguard_ref.scene import Command, Scene
-from nsguard_ref.trace import RawRecord, TraceError, TraceRecord, decode_raw, iter_raw, raw_episode
+from nsguard_ref.trace import (
+    RawRecord,
+    TraceError,
+    TraceRecord,
+    TraceStreamError,
+    decode_raw,
+    iter_raw,
+    raw_episode,
+)
 
 __all__ = [
     "CLASSES",
@@ -125,6 +133,9 @@ ENGINES: Final = ("reference", "fast")
 
 EXACT_BAND_MIN: Final = 1e-12
 """Smallest half-width of the band around the boundary of C decided in exact arithmetic."""
+
+STREAM_ERROR_EXIT: Final = 3
+"""``check``'s exit code when the trace file's stream is damaged (a broken compressed file)."""
 
 LIST_CAP: Final = 1000
 """At most this many invalid records and exactly decided lines are listed (all are counted)."""
@@ -929,6 +940,27 @@ class FastReplayer:
 # Aggregation.
 
 
+def _add_line(ranges: list[list[int]], line: int) -> None:
+    """Add ``line`` to run-length ``[first, last]`` ranges (memory grows with runs, not lines)."""
+    if ranges and ranges[-1][1] + 1 == line:
+        ranges[-1][1] = line
+    elif ranges and ranges[-1][0] <= line <= ranges[-1][1]:
+        return
+    else:
+        ranges.append([line, line])
+
+
+def _merge_ranges(ranges: list[list[int]]) -> list[list[int]]:
+    """Sorted, coalesced ``[first, last]`` ranges."""
+    out: list[list[int]] = []
+    for a, b in sorted(ranges):
+        if out and a <= out[-1][1] + 1:
+            out[-1][1] = max(out[-1][1], b)
+        else:
+            out.append([a, b])
+    return out
+
+
 def _rank_key(r: RecordResult) -> tuple[float, int]:
     return (r.severity(), -r.line)
 
@@ -951,6 +983,7 @@ class Summary:
     exact_count: int = 0
     exact_lines: list[int] = field(default_factory=list)
     invalid: list[RecordResult] = field(default_factory=list)
+    invalid_ranges: list[list[int]] = field(default_factory=list)
     agree_outside_c: int = 0
     gaps: int = 0
     reference_failures: int = 0
@@ -966,6 +999,7 @@ class Summary:
         if r.cls == "invalid":
             if len(self.invalid) < LIST_CAP:
                 self.invalid.append(r)
+            _add_line(self.invalid_ranges, r.line)
             return
         assert r.command_class is not None
         self.command_classes[r.command_class] += 1
@@ -1005,6 +1039,7 @@ class Summary:
         self.exact_count += other.exact_count
         self.exact_lines = sorted(self.exact_lines + other.exact_lines)[:LIST_CAP]
         self.invalid = sorted(self.invalid + other.invalid, key=lambda r: r.line)[:LIST_CAP]
+        self.invalid_ranges = _merge_ranges(self.invalid_ranges + other.invalid_ranges)
         self.agree_outside_c += other.agree_outside_c
         self.gaps += other.gaps
         self.reference_failures += other.reference_failures
@@ -1018,6 +1053,7 @@ class Summary:
         """Put the listed lines in file order (after adding records out of order)."""
         self.exact_lines.sort()
         self.invalid.sort(key=lambda r: r.line)
+        self.invalid_ranges = _merge_ranges(self.invalid_ranges)
 
     def worst_cases(self, cls: str) -> list[RecordResult]:
         """The worst records of ``cls`` (unsafe, bound_mismatch, conservative), worst first."""
@@ -1055,6 +1091,7 @@ class Summary:
             "step_gaps": self.gaps,
             "reference_failures": self.reference_failures,
             "invalid": [r.to_dict() for r in self.invalid],
+            "invalid_lines": [list(r) for r in self.invalid_ranges],
             "worst": {cls: [r.to_dict() for r in self.worst_cases(cls)] for cls in self.worst},
         }
 
@@ -1091,14 +1128,18 @@ class Report:
     worst_files: dict[int, str] = field(default_factory=dict)
     engine_stats: dict[str, int] = field(default_factory=dict)
     certificate: str | None = None
+    stream_error: TraceStreamError | None = None
 
     @property
     def ok(self) -> bool:
-        return self.summary.ok
+        return self.summary.ok and self.stream_error is None
 
     @property
     def exit_code(self) -> int:
-        """1 on any unsafe or invalid record, else 0."""
+        """3 when the trace's stream broke (every verdict before the break is kept), else 1 on
+        any unsafe or invalid record, else 0."""
+        if self.stream_error is not None:
+            return STREAM_ERROR_EXIT
         return 0 if self.ok else 1
 
     @property
@@ -1119,6 +1160,15 @@ class Report:
             **self.summary.to_dict(),
             "worst_files": {str(k): v for k, v in sorted(self.worst_files.items())},
         }
+        if self.stream_error is not None:
+            e = self.stream_error
+            d["stream_error"] = {
+                "path": e.path,
+                "offset": e.offset,
+                "lines_read": e.lines,
+                "records_checked": self.summary.records,
+                "message": str(e),
+            }
         if self.engine_stats:
             d["engine_stats"] = dict(self.engine_stats)
         if self.certificate is not None:
@@ -1187,8 +1237,16 @@ class Report:
             out.extend(f"  line {r.line}: {r.field}: {r.reason}" for r in s.invalid[:20])
             if s.classes["invalid"] > 20:
                 out.append(f"  ... and {s.classes['invalid'] - 20} more (see --json or --report)")
+        if self.stream_error is not None:
+            out.append("")
+            out.append(f"DAMAGED TRACE: {self.stream_error}; {s.records} records checked before it")
         out.append("")
-        out.append("result: " + ("ok" if self.ok else "FAILED (unsafe or invalid records)"))
+        verdict = (
+            "FAILED (damaged trace)"
+            if self.stream_error is not None
+            else "FAILED (unsafe or invalid records)"
+        )
+        out.append("result: " + ("ok" if self.ok else verdict))
         return "\n".join(out)
 
     def to_markdown(self) -> str:
@@ -1200,6 +1258,11 @@ class Report:
             f"- profile: `{self.profile}`; tolerance: {self.tol:g}; engine: {self.engine}; jobs: {self.jobs}",
             f"- time: {self.seconds:.2f} s ({self.records_per_s:,.0f} records/s)",
             f"- result: **{'ok' if self.ok else 'FAILED'}** (exit code {self.exit_code})",
+            *(
+                [f"- **damaged trace**: {_md_escape(str(self.stream_error))}; earlier verdicts kept"]
+                if self.stream_error is not None
+                else []
+            ),
             *(
                 ["- engine records: " + ", ".join(f"{k} {v}" for k, v in self.engine_stats.items())]
                 if self.engine_stats and self.engine != "reference"
@@ -1400,15 +1463,29 @@ def _check_serial(
     checker = _make_checker(config)
     summary = Summary(top=config.top)
     done = 0
-    for line, raw in iter_raw(path):
-        for r in checker.feed(line, raw):
-            summary.add(r)
-        done += _advance(raw)
-        progress.update(done, line)
+    broken: TraceStreamError | None = None
+    try:
+        for line, raw in iter_raw(path):
+            for r in checker.feed(line, raw):
+                summary.add(r)
+            done += _advance(raw)
+            progress.update(done, line)
+    except TraceStreamError as exc:
+        broken = exc  # keep every verdict reached; the report says where the stream broke
     for r in checker.flush():
         summary.add(r)
     summary.episodes = checker.episodes
+    if broken is not None:
+        raise _Broken(summary, dict(checker.stats), broken)
     return summary, dict(checker.stats)
+
+
+class _Broken(Exception):
+    """Carries the partial result of a check whose trace stream broke."""
+
+    def __init__(self, summary: Summary, stats: dict[str, int], error: TraceStreamError) -> None:
+        super().__init__(str(error))
+        self.summary, self.stats, self.error = summary, stats, error
 
 
 def _worker(config: _Config, inbox: Any, outbox: Any) -> None:
@@ -1451,20 +1528,25 @@ def _check_parallel(
     owner: dict[str | None, int] = {}
     buffers: list[list[tuple[int, RawRecord]]] = [[] for _ in range(jobs)]
     done = records = 0
+    broken: TraceStreamError | None = None
     try:
-        for line, raw in iter_raw(path):
-            ep = _episode_of(raw)
-            k = owner.get(ep)
-            if k is None:
-                k = owner[ep] = len(owner) % jobs  # whole episodes, round robin on first sight
-            buf = buffers[k]
-            buf.append((line, raw))
-            if len(buf) >= batch_size:
-                _put(inboxes[k], buf, workers)
-                buffers[k] = []
-            done += _advance(raw)
-            records += 1
-            progress.update(done, records)
+        try:
+            pairs = iter_raw(path)
+            for line, raw in pairs:
+                ep = _episode_of(raw)
+                k = owner.get(ep)
+                if k is None:
+                    k = owner[ep] = len(owner) % jobs  # whole episodes, round robin on first sight
+                buf = buffers[k]
+                buf.append((line, raw))
+                if len(buf) >= batch_size:
+                    _put(inboxes[k], buf, workers)
+                    buffers[k] = []
+                done += _advance(raw)
+                records += 1
+                progress.update(done, records)
+        except TraceStreamError as exc:
+            broken = exc  # the workers still check every record read before the break
         for k in range(jobs):
             if buffers[k]:
                 _put(inboxes[k], buffers[k], workers)
@@ -1484,6 +1566,8 @@ def _check_parallel(
             if w.is_alive():
                 w.terminate()
     summary.finish()
+    if broken is not None:
+        raise _Broken(summary, stats, broken)
     return summary, stats
 
 
@@ -1579,11 +1663,14 @@ def check_trace(
             raise NsguardError(f"engine fast: not certified, use --engine reference\n{certificate}")
     total, unit = _progress_total(path)
     bar = Progress(total, unit, progress)
+    broken: TraceStreamError | None = None
     try:
         if jobs == 1:
             summary, stats = _check_serial(path, config, bar)
         else:
             summary, stats = _check_parallel(path, config, jobs, bar)
+    except _Broken as exc:
+        summary, stats, broken = exc.summary, exc.stats, exc.error
     finally:
         bar.close()
     summary.finish()
@@ -1597,6 +1684,7 @@ def check_trace(
         seconds=time.perf_counter() - t0,
         engine_stats=stats,
         certificate=None if certificate is None else certificate.detail,
+        stream_error=broken,
     )
 
 

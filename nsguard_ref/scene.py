@@ -37,6 +37,7 @@ from typing import Any, Final, Literal, TypeGuard, TypeVar, get_args
 from nsguard_ref._resources import spec_path
 from nsguard_ref.domain import MAX_WAYPOINTS, RANGES, Range
 from nsguard_ref.errors import SceneError
+from nsguard_ref.jsonio import loads, read_json_file
 
 __all__ = [
     "DETECTION_CLASSES",
@@ -617,8 +618,9 @@ class Scene:
 
     @classmethod
     def from_json(cls, text: str | bytes) -> Scene:
-        """Parse JSON text; malformed JSON and duplicate keys raise :class:`SceneError` (``$``)."""
-        return _parse_scene(_loads(text))
+        """Parse JSON text with :func:`nsguard_ref.jsonio.loads` (malformed JSON, duplicate keys,
+        NaN/Infinity, huge integers, bad UTF-8 raise :class:`SceneError` with field ``$``)."""
+        return _parse_scene(loads(text))
 
 
 def _is_float_pair(p: object) -> bool:
@@ -772,26 +774,6 @@ def _parse_scene(obj: object) -> Scene:
     )
 
 
-def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    d: dict[str, Any] = {}
-    for key, value in pairs:
-        if key in d:
-            # json would silently keep the last value; a duplicated key is an authoring error.
-            raise SceneError("$", key, "duplicate key in a JSON object")
-        d[key] = value
-    return d
-
-
-def _loads(text: str | bytes) -> object:
-    try:
-        return json.loads(text, object_pairs_hook=_no_duplicates)
-    except json.JSONDecodeError as exc:
-        excerpt = exc.doc[max(0, exc.pos - 20) : exc.pos + 20]
-        raise SceneError(
-            "$", excerpt, f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
-        ) from None
-
-
 # --------------------------------------------------------------------------------------------
 # Files and schema.
 
@@ -806,10 +788,9 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
     OSError
         If the file cannot be read.
     """
-    with open(path, encoding="utf-8") as fh:
-        text = fh.read()
+    raw = read_json_file(path)
     try:
-        return Scene.from_json(text)
+        return _parse_scene(raw)
     except SceneError as exc:
         exc.add_note(f"in scene file {os.fspath(path)}")
         raise

@@ -33,6 +33,7 @@ import math
 import numbers
 import os
 import re
+import zlib
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,8 +42,9 @@ from typing import IO, Any, Final, Literal, cast
 
 from nsguard_ref._resources import spec_path
 from nsguard_ref.constraints import BOUND_NAMES
-from nsguard_ref.errors import SceneError, short_repr
-from nsguard_ref.scene import _MISSING, Command, Scene, _no_duplicates
+from nsguard_ref.errors import NsguardError, SceneError, short_repr
+from nsguard_ref.jsonio import loads
+from nsguard_ref.scene import _MISSING, Command, Scene
 
 __all__ = [
     "PARQUET_INSTALL_HINT",
@@ -51,6 +53,7 @@ __all__ = [
     "TraceError",
     "TraceFormat",
     "TraceRecord",
+    "TraceStreamError",
     "TraceWriter",
     "decode_raw",
     "iter_raw",
@@ -274,7 +277,6 @@ def _open_text(path: str | os.PathLike[str], mode: Literal["rb", "wb"]) -> IO[by
     return open(path, mode)
 
 
-_DECODER: Final = json.JSONDecoder(object_pairs_hook=_no_duplicates)
 _EPISODE_RE: Final = re.compile(rb'"episode"\s*:\s*"((?:[^"\\]|\\.)*)"')
 
 
@@ -282,21 +284,12 @@ def decode_raw(line: int, raw: RawRecord) -> TraceRecord | TraceError:
     """Decode and validate one raw record; a bad one is returned (not raised) as a TraceError."""
     try:
         if isinstance(raw, bytes):
+            if not raw.strip():
+                return TraceError(line, "$", raw, "empty line (every line must hold one record)")
             try:
-                text = raw.decode("utf-8")
-            except UnicodeDecodeError as exc:
-                return TraceError(line, "$", raw[max(0, exc.start - 10) : exc.end + 10], "not valid UTF-8")
-            if not text.strip():
-                return TraceError(line, "$", text, "empty line (every line must hold one record)")
-            try:
-                obj = _DECODER.decode(text)
-            except json.JSONDecodeError as exc:
-                excerpt = exc.doc[max(0, exc.pos - 20) : exc.pos + 20]
-                return TraceError(line, "$", excerpt, f"invalid JSON at column {exc.colno}: {exc.msg}")
-            except SceneError as exc:  # a duplicated key
+                obj = loads(raw)
+            except SceneError as exc:  # the one JSON reader's verdict (nsguard_ref.jsonio)
                 return TraceError(line, exc.field, exc.value, exc.reason)
-            except RecursionError:
-                return TraceError(line, "$", text[:40], "JSON nested too deeply")
         else:
             obj = _drop_nulls(raw)
         return parse_record(obj, line)
@@ -339,9 +332,7 @@ def iter_raw(path: str | os.PathLike[str], *, batch_rows: int = 4096) -> Iterato
     """
     fmt = trace_format(path)
     if fmt == "jsonl":
-        with _open_text(path, "rb") as fh:
-            for number, line in enumerate(fh, start=1):
-                yield number, line.rstrip(b"\r\n")
+        yield from _iter_lines(path)
         return
     _, pq = _pyarrow()
     number = 0
@@ -350,6 +341,64 @@ def iter_raw(path: str | os.PathLike[str], *, batch_rows: int = 4096) -> Iterato
             for row in batch.to_pylist():
                 number += 1
                 yield number, row
+
+
+class TraceStreamError(NsguardError):
+    """The trace's byte stream broke (a truncated, corrupted or CRC-failing compressed file).
+
+    Attributes
+    ----------
+    path
+        The trace file.
+    offset
+        Uncompressed bytes read successfully before the break.
+    lines
+        Lines read completely before it (every one was yielded).
+    """
+
+    def __init__(self, path: str, offset: int, lines: int, cause: BaseException) -> None:
+        self.path = path
+        self.offset = offset
+        self.lines = lines
+        super().__init__(
+            f"{path}: the stream is damaged after byte {offset} (line {lines + 1}): "
+            f"{type(cause).__name__}: {cause}"
+        )
+
+
+def _iter_lines(path: str | os.PathLike[str]) -> Iterator[tuple[int, bytes]]:
+    """JSON Lines, one ``(number, line)`` at a time; blank lines at the end of the file are not
+    records (a trailing newline or two), blank lines before a record are yielded (and invalid).
+
+    A broken compressed stream raises :class:`TraceStreamError` after every complete line before
+    the break has been yielded.
+    """
+    number = offset = 0
+    blanks: list[tuple[int, bytes]] = []
+    with _open_text(path, "rb") as fh:
+        while True:
+            try:
+                line = fh.readline()
+            except (EOFError, OSError, zlib.error) as exc:
+                raise TraceStreamError(os.fspath(path), offset, number, exc) from None
+            if not line:
+                return
+            if not line.endswith(b"\n"):
+                # A last line without a newline is complete only if the stream ends cleanly there.
+                try:
+                    rest = fh.read(1)
+                except (EOFError, OSError, zlib.error) as exc:
+                    raise TraceStreamError(os.fspath(path), offset, number, exc) from None
+                line += rest
+            number += 1
+            offset += len(line)
+            body = line.rstrip(b"\r\n")
+            if not body.strip():
+                blanks.append((number, body))
+                continue
+            yield from blanks
+            blanks.clear()
+            yield number, body
 
 
 def read_trace(path: str | os.PathLike[str]) -> Iterator[tuple[int, TraceRecord | TraceError]]:

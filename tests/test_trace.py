@@ -151,7 +151,6 @@ def test_unknown_file_suffix_is_refused() -> None:
 # ------------------------------------------------------------------------------ bad records
 BAD = [
     ("not json", 1, "$", "invalid JSON"),
-    ("", 1, "$", "empty line"),
     ("[1, 2]", 1, "$", "expected a JSON object"),
     (json.dumps({"scene": record()["scene"]}), 1, "output", "required field is missing"),
     (json.dumps(record(extra=1)), 1, "extra", "unknown key"),
@@ -162,6 +161,18 @@ BAD = [
     ('{"scene": 1, "output": {"u": 0, "s": 0}}', 1, "scene", "expected an object"),
     ('{"scene": {"ego": {"speed_mps": 1, "speed_mps": 2}}, "output": {}}', 1, "$", "duplicate key"),
 ]
+
+
+def test_a_blank_line_before_a_record_is_invalid_and_trailing_blank_lines_are_no_records(
+    tmp_path: Path,
+) -> None:
+    """Lines: blank, a record, blank, blank (the file ends "\n\n\n"): line 1 is an invalid record,
+    line 2 a record, and the two trailing blank lines are not records (a trailing newline is not)."""
+    path = write_lines(tmp_path / "t.jsonl", ["", json.dumps(record()), "", ""])
+    items = list(read_trace(path))
+    assert [n for n, _ in items] == [1, 2]
+    assert isinstance(items[0][1], TraceError) and "empty line" in str(items[0][1])
+    assert isinstance(items[1][1], TraceRecord)
 
 
 @pytest.mark.parametrize(("line", "number", "field", "reason"), BAD)

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import json
+import functools
 import sys
 from typing import Any
 
 from nsguard_ref.guard import Guard
+from nsguard_ref.jsonio import dumps
 from nsguard_ref.params import PROFILES
 
 
@@ -24,9 +25,15 @@ def add_profile_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def guard_from(args: argparse.Namespace) -> Guard:
-    return Guard(args.profile, override=args.params)
+    """The guard for ``--profile`` / ``--params`` (built once per process and reused)."""
+    return _guard(args.profile, args.params)
+
+
+@functools.lru_cache(maxsize=8)
+def _guard(profile: str, params: str | None) -> Guard:
+    return Guard(profile, override=params)
 
 
 def print_json(obj: Any) -> None:
-    json.dump(obj, sys.stdout, indent=2, allow_nan=False)
-    sys.stdout.write("\n")
+    """Strict JSON on stdout, built whole before it is written (never half a document)."""
+    sys.stdout.write(dumps(obj, indent=2) + "\n")
