@@ -170,7 +170,7 @@ _BAD_VALUES: Final[tuple[Callable[[random.Random, float, float], Any], ...]] = (
     lambda rng, lo, hi: lo - abs(lo) * rng.random() - 1.0 if math.isfinite(lo) else -1e308,
     lambda rng, lo, hi: rng.choice([1.3e154, 1e200, 1.7976931348623157e308, -1e300]),
     lambda rng, lo, hi: rng.choice([math.nan, math.inf, -math.inf]),
-    lambda rng, lo, hi: rng.choice(["12", None, True, [1.0], {"v": 1}]),
+    lambda rng, lo, hi: rng.choice(["12", True, [1.0], {"v": 1}]),  # None = absent for optional fields
     lambda rng, lo, hi: 10**5000,
     lambda rng, lo, hi: "x" * rng.choice([100, 100_000]),
 )
