@@ -18,6 +18,8 @@ nav:
   - Proofs: proofs.md
   - Paper fidelity: fidelity.md
   - Checking your guard (Python): crosscheck-python.md
+  - Checking a guard in any language: crosscheck-any-language.md
+  - The conformance protocol: conform-protocol.md
   - Examples: examples.md
   - Evaluation: evaluation.md
 

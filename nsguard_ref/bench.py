@@ -20,6 +20,13 @@ Figures (targets from DESIGN.md §10; a target is printed, never asserted):
     Steps/s of :meth:`nsguard_ref.fast.FastGuard.step_batch` (all five rules and the projection)
     on a pre-packed batch (the workload of :func:`synthetic_batch`). Baseline: ``clamp_floor``.
     Target: >= 1,000,000 steps/s.
+``c_guard``
+    Steps/s of the C guard (:mod:`nsguard_ref.cguard`, compiled with the system ``cc``) on the
+    same workload: its own timing of the steps alone (``bench`` op of its driver, 2,000 scenes
+    round-robin, each from the empty state). Baseline: ``clamp_floor``.
+``c_guard_protocol``
+    Steps/s of the C guard end to end through the conformance protocol (JSON out, parse, step,
+    JSON back, pipelined as ``nsguard-ref conform`` sends them). Baseline: ``fast_guard``.
 ``pack``
     Scenes/s of :func:`nsguard_ref.fast.pack` (``Scene`` objects to arrays), for callers that
     hold scenes rather than arrays.
@@ -69,6 +76,7 @@ __all__ = [
     "BenchReport",
     "Figure",
     "adrss_call_latency_s",
+    "c_guard_figures",
     "check_throughput",
     "clamp_floor_steps_per_s",
     "fast_steps_per_s",
@@ -689,6 +697,68 @@ def prove_time() -> Figure:
 # ----------------------------------------------------------------------------- the run
 
 
+def c_guard_figures(
+    params: Params,
+    batch: SceneBatch,
+    clamp_sps: float,
+    fast_sps: float,
+    *,
+    n_scenes: int = 2000,
+    steps: int = 400_000,
+    n_protocol: int = 20_000,
+) -> list[Figure]:
+    """The C guard's steps/s (its own timing) and its end-to-end protocol throughput.
+
+    Built into a temporary folder with the system ``cc``; without one both figures say why.
+    """
+    from nsguard_ref.cbuild import BuildError
+    from nsguard_ref.cguard import build_guard
+    from nsguard_ref.conform import Candidate
+
+    labels = ("c_guard", "C guard (steps alone)"), ("c_guard_protocol", "C guard through the protocol")
+    scenes = [batch.scene(i).to_dict() for i in range(min(n_scenes, batch.size))]
+    with tempfile.TemporaryDirectory(prefix="nsguard-bench-c-") as tmp:
+        try:
+            exe = build_guard(Path(tmp) / "c-guard")
+        except BuildError as exc:
+            return [Figure(k, label, None, "steps/s", note=f"unavailable: {exc}") for k, label in labels]
+        with Candidate([str(exe)], timeout_s=120.0) as cand:
+            key = cand.register(params)
+            (rep,) = cand.exchange([{"op": "bench", "params": key, "scenes": scenes, "steps": steps}])
+            if not isinstance(rep, dict) or "seconds" not in rep:
+                raise NsguardError(f"bench: the C guard's bench op failed: {rep}")
+            own = float(rep["steps"]) / max(float(rep["seconds"]), 1e-12)
+            reqs = [
+                {"op": "step", "params": key, "state": f"b{i}", "scene": scenes[i % len(scenes)]}
+                for i in range(n_protocol)
+            ]
+            t0 = time.perf_counter()
+            cand.exchange(reqs)
+            proto = n_protocol / (time.perf_counter() - t0)
+    return [
+        Figure(
+            "c_guard",
+            "C guard (steps alone)",
+            own,
+            "steps/s",
+            detail=f"{steps:,} steps over {len(scenes):,} scenes of the fast guard's workload, each from "
+            "the empty state (cc -O2, the driver's own clock)",
+            baseline="clamp_floor",
+            ratio=_ratio(own, clamp_sps),
+            extra={"vs_fast_guard": _ratio(own, fast_sps)},
+        ),
+        Figure(
+            "c_guard_protocol",
+            "C guard through the protocol",
+            proto,
+            "steps/s",
+            detail=f"{n_protocol:,} pipelined step requests (JSON both ways), as conform sends them",
+            baseline="fast_guard",
+            ratio=_ratio(proto, fast_sps),
+        ),
+    ]
+
+
 def run_bench(
     *,
     quick: bool = False,
@@ -797,6 +867,8 @@ def run_bench(
             extra={"us_per_step": 1e6 / fast_sps, "intervened_fraction": float(decision.intervened.mean())},
         )
     )
+    say("C guard: build and step ...")
+    figures.extend(c_guard_figures(params, batch, clamp_sps, fast_sps))
     n_pack = 20_000
     say(f"pack: {n_pack:,} scenes ...")
     pack_scenes = [batch.scene(i) for i in range(n_pack)]

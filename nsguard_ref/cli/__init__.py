@@ -24,6 +24,8 @@ COMMANDS: tuple[str, ...] = (
     "prove",
     "check",
     "vectors",
+    "conform",
+    "cgen",
     "bench",
     "docs",
     "sim",

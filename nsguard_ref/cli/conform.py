@@ -1,0 +1,87 @@
+"""``nsguard-ref conform [OPTIONS] -- CMD [ARGS...]``: certify a guard written in any language.
+
+The candidate speaks the line protocol of ``spec/conform.schema.json`` on stdin/stdout
+(``docs/conform-protocol.md``). conform runs every conformance vector through it, then a seeded
+stream of scenes and episodes under each profile, classifies its answers exactly as
+``nsguard-ref check`` does, shrinks the worst failure to a small replayable scene, and exits 1 on
+any failed vector, unsafe or invalid record, or candidate crash/timeout/malformed reply.
+
+``--replay FILE`` runs the candidate and the reference on one shrunk replay instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from nsguard_ref.conform import Plan, conform, replay
+from nsguard_ref.oracle import DEFAULT_TOL
+from nsguard_ref.params import PROFILES
+
+NAME = "conform"
+HELP = "certify a guard in any language over the line protocol: vectors, a seeded stream, shrinking"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("cmd", nargs=argparse.REMAINDER, help="-- the candidate's command line")
+    parser.add_argument(
+        "--profile",
+        action="append",
+        choices=PROFILES,
+        default=None,
+        help="profile of the stream (repeatable; default: every profile)",
+    )
+    parser.add_argument("--examples", type=int, default=2000, metavar="N", help="seeded scenes per profile")
+    parser.add_argument("--episodes", type=int, default=60, metavar="N", help="seeded episodes per profile")
+    parser.add_argument("--steps", type=int, default=24, metavar="N", help="steps per episode")
+    parser.add_argument(
+        "--hypothesis", type=int, default=50, metavar="N", help="scenes drawn by the hypothesis strategies"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the stream")
+    parser.add_argument("--tol", type=float, default=DEFAULT_TOL, help="classification tolerance (as check)")
+    parser.add_argument("--timeout", type=float, default=10.0, metavar="S", help="longest wait for one reply")
+    parser.add_argument("--no-vectors", action="store_true", help="skip the conformance vectors")
+    parser.add_argument(
+        "--out", type=Path, default=None, metavar="DIR", help="write shrunk replays (and traces) here"
+    )
+    parser.add_argument("--keep-traces", action="store_true", help="keep each profile's trace in --out")
+    parser.add_argument(
+        "--replay", type=Path, default=None, metavar="FILE", help="replay one shrunk scene file"
+    )
+    parser.add_argument("--replay-profile", choices=PROFILES, default="paper", help="profile of --replay")
+
+
+def run(args: argparse.Namespace) -> int:
+    cmd = list(args.cmd)
+    if cmd and cmd[0] == "--":
+        cmd = cmd[1:]
+    if not cmd:
+        print("nsguard-ref conform: give the candidate's command after --", file=sys.stderr)
+        return 2
+    if args.replay is not None:
+        r = replay(cmd, args.replay, profile=args.replay_profile, tol=args.tol)
+        if r is None:
+            print("replay: the candidate failed (crash, timeout or malformed reply)")
+            return 1
+        print(
+            f"replay {args.replay}: {r.cls} (rules {', '.join(r.named_rules) or '-'}): "
+            f"candidate {r.candidate}, reference {r.expected}, bounds {dict(r.expected_bounds or {})}"
+        )
+        return 0 if r.cls in ("agree", "conservative", "bound_mismatch") else 1
+    plan = Plan(
+        args.seed, args.examples, args.episodes, args.steps, max(1, args.episodes // 5), args.hypothesis
+    )
+    report = conform(
+        cmd,
+        profiles=args.profile or PROFILES,
+        plan=plan,
+        tol=args.tol,
+        vectors=not args.no_vectors,
+        timeout_s=args.timeout,
+        out_dir=args.out,
+        keep_traces=args.keep_traces,
+        progress=lambda msg: print(f"... {msg}", file=sys.stderr),
+    )
+    print(report.to_text())
+    return report.exit_code
