@@ -22,6 +22,7 @@ nav:
   - The conformance protocol: conform-protocol.md
   - Examples: examples.md
   - Evaluation: evaluation.md
+  - Robustness: robustness.md
 
 markdown_extensions:
   - tables
