@@ -968,6 +968,24 @@ class BatchDecision:
 _DECISION_FIELDS: Final[tuple[str, ...]] = tuple(BatchDecision.__dataclass_fields__)
 
 
+def _fail_safe_decision(n: int) -> BatchDecision:
+    """Full brake in every lane, flagged ``projection_failed`` (the reference re-decides them)."""
+    minus, one, no = np.full(n, -1.0), np.ones(n), np.zeros(n, dtype=bool)
+    return BatchDecision(
+        minus.copy(),
+        np.zeros(n),
+        minus.copy(),
+        minus.copy(),
+        minus.copy(),
+        minus.copy(),
+        one,
+        np.zeros((n, len(RULE_NAMES)), dtype=bool),
+        np.ones(n, dtype=bool),
+        no.copy(),
+        np.ones(n, dtype=bool),
+    )
+
+
 def _empty_decision() -> BatchDecision:
     f, bools = np.zeros(0), np.zeros(0, dtype=bool)
     return BatchDecision(f, f, f, f, f, f, f, np.zeros((0, len(RULE_NAMES)), dtype=bool), bools, bools, bools)
@@ -1226,11 +1244,14 @@ class FastGuard:
 
     # -- one chunk ----------------------------------------------------------------------------------
     def _step_chunk(self, batch: SceneBatch, state: FastState) -> tuple[BatchDecision, FastState]:
-        with np.errstate(all="ignore"):  # inf/NaN arise only in masked-out or unselected entries
-            chunk = self._prepare(batch)
-            rules = self._stateless(chunk)
-            coll, coasting, nxt = self._track(chunk, rules.r1, state)
-            return self._restrict(batch, rules, coll, coasting), nxt
+        try:
+            with np.errstate(all="ignore"):  # inf/NaN arise only in masked-out or unselected entries
+                chunk = self._prepare(batch)
+                rules = self._stateless(chunk)
+                coll, coasting, nxt = self._track(chunk, rules.r1, state)
+                return self._restrict(batch, rules, coll, coasting), nxt
+        except Exception:  # never an unchecked command: every lane fails safe, flagged
+            return _fail_safe_decision(batch.size), state
 
     def _prepare(self, batch: SceneBatch) -> _Chunk:
         """R1's path polyline as segment arrays: P = [(0,0), w1..wT] (paper Eq. 5) made to reach the
@@ -1297,8 +1318,9 @@ class FastGuard:
         Per lane, the planned waypoints; one more vertex ``reach − length`` beyond the end along
         the last non-zero segment (or the heading if that does not point ahead) when the path is
         shorter than reach = ℓ_front + margin + d_safe(v_ego, 0); only ``(reach, 0)`` when the path
-        never moves or goes backwards (no waypoint with x > 0, some with x < 0). The reach is the scalar (``math``) twin of the
-        formula wherever it is used, so the vertices are bit-identical to the reference's.
+        never moves or goes backwards (no waypoint with x > 0, some with x < 0). The reach is the
+        scalar (``math``) twin of the formula wherever it is used, so the vertices are bit-identical
+        to the reference's.
         """
         p = self.params
         t, b = wx.shape

@@ -283,3 +283,18 @@ def test_check_reports_out_of_domain_records_as_invalid_with_the_fast_engine_too
     for engine in ("reference", "fast"):
         rep = check_trace(path, engine=engine)
         assert rep.summary.classes["invalid"] == 1 and rep.summary.invalid[0].field == "scene.waypoints[0][0]"
+
+
+def test_an_exception_inside_the_fast_guard_fails_every_lane_safe(monkeypatch: pytest.MonkeyPatch) -> None:
+    from nsguard_ref.fast import FastGuard, pack
+    from nsguard_ref.scene import Scene
+
+    fg = FastGuard("paper")
+
+    def boom(*args: Any) -> Any:
+        raise IndexError("index 3 is out of bounds")
+
+    monkeypatch.setattr(fg, "_r1_obstacles", boom)
+    d, state = fg.step_batch(pack([Scene.from_dict(base()), Scene.from_dict(base())]))
+    assert d.u.tolist() == [-1.0, -1.0] and d.s.tolist() == [0.0, 0.0]
+    assert d.projection_failed.all() and state.size == 2
