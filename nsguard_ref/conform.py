@@ -936,7 +936,13 @@ def conform(
             trace = folder / f"conform-{profile}.jsonl"
             records, failures = _run_stream(cand, params, plan, hypo, trace)
             say(f"check {profile} ({records} records)")
-            checked = check_trace(trace, params=params, tol=tol, engine="fast", top=5)
+            try:
+                checked = check_trace(trace, params=params, tol=tol, engine="fast", top=5)
+            except NsguardError as exc:  # the fast engine is not certified here: the reference decides
+                if "not certified" not in str(exc):
+                    raise
+                say(f"check {profile}: fast engine not certified, using the reference engine")
+                checked = check_trace(trace, params=params, tol=tol, engine="reference", top=5)
             result = ProfileResult(profile, records, failures, checked, trace=trace if keep_traces else None)
             target = _target(checked)
             if target is not None:

@@ -171,3 +171,15 @@ def test_composition_variant_is_bit_identical_to_the_numeric_lowering(
                         assert bool(got) == bool(exp), (variant.name, st.name, values)
                     else:
                         assert _same(got, float(exp)), (variant.name, profile, st.name, values, got, exp)
+
+
+def test_cgen_check_passes_on_the_checked_in_files(capsys: pytest.CaptureFixture[str]) -> None:
+    """``nsguard-ref cgen --check`` is the CLI face of the drift test (exit 0: up to date)."""
+    import argparse
+
+    from nsguard_ref.cli import cgen
+
+    parser = argparse.ArgumentParser()
+    cgen.add_arguments(parser)
+    assert cgen.run(parser.parse_args(["--check"])) == 0
+    assert "up to date" in capsys.readouterr().out
