@@ -95,6 +95,7 @@ class Params:
     g_speed_min: float
     a_red_mps2: float
     tl_buffer_m: float
+    p_cap_min: float
     yellow_is_red: bool
     dilemma_zone: bool
     a_ped_mps2: float

@@ -806,8 +806,8 @@ def _cap_case(
     """A ``sampled`` step case in which ``rule``'s bound is the one-period cap.
 
     Checked on the reference, else :class:`~nsguard_ref.errors.NsguardError`: the cap u_cap(v_ego,
-    d) at the rule's hazard distance is below the template and is the rule's value (before R3's
-    grading), so min(template, u_cap) = u_cap < template; and the same guard without the cap
+    d) at the rule's hazard distance is below the template (R3: the graded template) and is the
+    rule's value, so min(template, u_cap) = u_cap < template (read from the rule's own stages); and the same guard without the cap
     executes a different u, so a port that drops the cap fails the case on the command as well as
     on the bound.
     """
@@ -816,19 +816,28 @@ def _cap_case(
     decision, _ = guard.step(scene)
     out = decision.outputs[rule]
     f, p, info = guard.formulas, guard.params, out.details
-    v = Scene.from_dict(scene).ego.speed_mps
+    sc = Scene.from_dict(scene)
+    v = sc.ego.speed_mps
+    # The rule's own stages (its composition), at the inputs the rule measured.
     if rule == "R1":
-        d, capped = info["gap_m"], out.value
-        template = f.template(f.v_allow_mps(max(d, 0.0), info["v_obs_mps"]), v)
+        d = info["gap_m"]
+        stages = f.evaluate("R1", d, info["v_obs_mps"], v)
+        template = stages["g_template"]
     elif rule == "R3":
-        d, capped = info["d_m"], info["g_raw"]
-        template = f.template(f.v_stop_mps(d, p.a_red_mps2), v)
+        if sc.traffic_light is None:
+            raise NsguardError(f"vector {name}: R3 needs a traffic light")
+        d = info["d_m"]
+        stages = f.evaluate("R3", v, sc.traffic_light.stop_line_m, info["confidence"])
+        template = stages["g_graded"]
     elif rule == "R4":
-        d, capped = info["d_m"], out.value
-        template = f.template(f.v_stop_mps(d, p.a_ped_mps2), info["v_ref_mps"])
+        d = info["d_m"]
+        ped = next(det for det in sc.detections if det.cls == "pedestrian" and det.x_m == info["x_m"])
+        toward = p.v_ped_max_mps if ped.vx_mps is None else -ped.vx_mps
+        stages = f.evaluate("R4", v, ped.x_m, ped.y_m, toward)
+        template = stages["g_template"]
     else:
         raise NsguardError(f"vector {name}: no sampled-data cap in rule {rule}")
-    cap = f.u_cap(v, d)
+    cap, capped = stages["u_cap"], out.value
     if not (cap < template and capped == cap):
         raise NsguardError(
             f"vector {name}: the sampled cap does not bind {rule}: template {template!r}, "

@@ -30,7 +30,7 @@ def test_dropping_the_reaction_term_from_v_allow_breaks_its_soundness() -> None:
     """v_allow without δ·v solves v²/(2 a_ego) − v_obs²/(2 a_obs) = gap, a larger speed than Eq. 7
     allows: at a_ego = a_obs = 1, δ = 1, gap = 1/2, v_obs = 0 it gives v = 1, and
     d_safe(1) = 1·1 + 1/2 = 3/2 > 1/2. Tightness still holds (the weak v_allow is above the true
-    one); sampled.brake_feasible.r1, a documented finding under paper, now ends below its pin."""
+    one); step.invariant.r1, a documented finding under paper, now ends below its pin."""
     v_allow = SRC["rss.v_allow_rss"].subs(S.delta_brake.symbol, 0)
     at = {S.a_ego.symbol: 1, S.a_obs.symbol: 1, S.delta_brake.symbol: 1, S.a_accel.symbol: 0}
     weak_v = v_allow.subs({**at, S.gap.symbol: sp.Rational(1, 2), S.v_obs.symbol: 0})
@@ -40,7 +40,7 @@ def test_dropping_the_reaction_term_from_v_allow_breaks_its_soundness() -> None:
     # the paper's documented R1 finding gets worse than its pin: prove fails on it too
     assert failing == {
         ("r1.v_allow_sound", "paper"): "counterexample",
-        ("sampled.brake_feasible.r1", "paper"): "finding_worse",
+        ("step.invariant.r1", "paper"): "finding_worse",
     }
     assert {r.name for r in results} >= {"r1.v_allow_sound", "r1.v_allow_tight", "range.coll"}
     assert {r.name: r.status for r in results}["r1.v_allow_tight"] == "proved"
@@ -75,9 +75,9 @@ def test_a_sampled_cap_without_the_delay_loses_brake_feasibility() -> None:
     cap = SRC["sampled.u_cap"].subs(S.delta_brake.symbol, 0)
     _, failing = _mutated("sampled.u_cap", cap, "sampled")
     assert failing == {
-        ("sampled.brake_feasible.r1", "sampled"): "counterexample",
-        ("sampled.brake_feasible.r3", "sampled"): "counterexample",
-        ("sampled.brake_feasible.r4", "sampled"): "counterexample",
+        ("step.invariant.r1", "sampled"): "counterexample",
+        ("step.invariant.r3", "sampled"): "counterexample",
+        ("step.invariant.r4", "sampled"): "counterexample",
         ("sampled.cap_sound_half_period_delay", "sampled"): "counterexample",
     }
 
@@ -101,7 +101,7 @@ def test_a_finding_that_gets_worse_fails_its_pin_not_only_one_that_goes_away() -
     worst, pinned at −0.2405 m. A v_stop doubled (what a port that forgets the 2 under the root's
     inverse computes) lets the car in faster: the finding is still a finding, but worse than its
     pin, and prove must fail."""
-    ob = obligation("sampled.brake_feasible.r3")
+    ob = obligation("step.invariant.r3")
     shipped = run([(ob, "paper")])
     assert [r.status for r in shipped] == ["finding"]
     weak = SRC.replace("template.v_stop", 2 * SRC["template.v_stop"])
@@ -123,3 +123,17 @@ def test_each_pinned_figure_is_the_measured_worst_within_a_millimetre(name: str,
     assert not isinstance(pin, str)
     lo, hi = worst_measure(ob, profile, steps=24)
     assert pin <= lo and hi - pin <= 1e-3, (pin, lo, hi)
+
+
+def test_an_always_brake_guard_fails_the_tightness_obligations() -> None:
+    """A guard whose cap and template are always −1 is safe and useless: every sampled.* and
+    step.invariant.* obligation still holds for it (full braking keeps every hazard), so only the
+    tightness obligations can tell. By hand: v = 0, d = 100 m — full throttle for a period after
+    the worst case of the delay ends 100 m away at 1.2 m/s, safe, yet the cap says −1 < 1."""
+    brake = SRC.replace("sampled.u_cap", sp.Integer(-1)).replace("template.g_clipped", sp.Integer(-1))
+    names = ["tight.cap", *[f"tight.no_needless_braking.{r}" for r in ("r1", "r3", "r4")]]
+    pairs = [(obligation(n), "sampled") for n in names]
+    results = run(pairs, sources=brake)
+    assert {r.name: r.status for r in results} == dict.fromkeys(names, "counterexample")
+    shipped = run(pairs)
+    assert all(r.status == "proved" for r in shipped)

@@ -274,10 +274,17 @@ def r3(choices: Choices, result: Result = derivation_result) -> Composition:
         _template(result, _v_stop(result, d, S.a_red), v_ego, sp.Integer(-1)),
         "The template with v_stop(d, a_red) and v_ref := v_ego.",
     )
-    g = _capped(st, result, choices, g, d, "The cap belongs to the full rule, before the grading.")
     graded = st.num(
         "g_graded", 1 - conf * (1 - g), "Confidence grading: P = 1 is the full rule, P = 0 no rule."
     )
+    # The cap is not graded: under sampled a light at least P_cap sure keeps every period
+    # brake-safe (DESIGN §11); below P_cap the graded template alone (the class limit of
+    # docs/proofs.md), so P = 0 stays "no rule".
+    bound: sp.Basic = graded
+    capped = _capped(st, result, choices, graded, d, "The cap in full, from confidence P_cap on.")
+    if capped is not graded:
+        sure = st.cond("sure", sp.Ge(conf, S.p_cap_min.symbol), "Confident enough for the cap.")
+        bound = sp.Piecewise((capped, sure), (graded, True))
     passed = st.cond(
         "passed", sp.Lt(line, -S.tl_buffer.symbol), "The stop line is more than the buffer behind."
     )
@@ -290,7 +297,7 @@ def r3(choices: Choices, result: Result = derivation_result) -> Composition:
         )
         inactive = sp.Or(passed, dilemma)
     st.num(
-        "g_red", sp.Piecewise((1, inactive), (graded, True)), "Inactive once passed (or in the dilemma zone)."
+        "g_red", sp.Piecewise((1, inactive), (bound, True)), "Inactive once passed (or in the dilemma zone)."
     )
     return Composition("R3", "red", (S.v_ego, S.stop_line, S.confidence), tuple(st.stages), choices)
 

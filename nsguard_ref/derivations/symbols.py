@@ -140,6 +140,12 @@ tl_buffer = Quantity(
 ped_buffer = Quantity(
     sp.Symbol("b_ped", nonnegative=True), "m", "stopping buffer before a pedestrian", "ped_buffer_m"
 )
+p_cap_min = Quantity(
+    sp.Symbol("P_cap", nonnegative=True),
+    "1",
+    "confidence from which R3's sampled cap applies in full",
+    "p_cap_min",
+)
 a_red = Quantity(sp.Symbol("a_red", positive=True), "m/s^2", "R3's stopping deceleration", "a_red_mps2")
 a_ped = Quantity(sp.Symbol("a_ped", positive=True), "m/s^2", "R4's stopping deceleration", "a_ped_mps2")
 g_speed_min = Quantity(

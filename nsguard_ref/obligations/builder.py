@@ -96,6 +96,9 @@ class Query:
     measure
         The quantity the goal bounds below (e.g. the margin h' after one period), when the
         obligation names one: a documented finding pins how negative it may get.
+    pin_domain
+        Extra conditions of the pin check only (the bounded part of the scene class where the
+        pinned figure is measured, e.g. urban speeds), never part of a proof.
     """
 
     core: list[z3.BoolRef]
@@ -107,6 +110,7 @@ class Query:
     witness: list[z3.BoolRef] = field(default_factory=list)
     uses: tuple[str, ...] = ()
     measure: z3.ArithRef | None = None
+    pin_domain: list[z3.BoolRef] = field(default_factory=list)
 
     def assumptions(self, abstract: bool = False) -> list[z3.BoolRef]:
         """All assumptions; with ``abstract`` the abstractable definitions are left out."""
@@ -147,6 +151,7 @@ class Builder:
         self._witness: list[z3.BoolRef] = []
         self._uses: list[str] = []
         self._measure: z3.ArithRef | None = None
+        self._pin_domain: list[z3.BoolRef] = []
         self._env: dict[sp.Symbol, z3.ExprRef] = {}
         self._param_terms: dict[str, z3.ArithRef] = {}
         self._info = parameter_info()
@@ -361,6 +366,10 @@ class Builder:
         self._measure = term
         return term
 
+    def pin_domain(self, condition: z3.BoolRef) -> None:
+        """A condition of the pin check only (see :attr:`Query.pin_domain`)."""
+        self._pin_domain.append(condition)
+
     def witness(self, condition: z3.BoolRef) -> None:
         """A condition for the replayable witness of a counterexample (never a proof hypothesis)."""
         self._witness.append(condition)
@@ -377,6 +386,7 @@ class Builder:
             list(self._witness),
             tuple(self._uses),
             self._measure,
+            list(self._pin_domain),
         )
 
 

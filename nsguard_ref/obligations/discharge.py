@@ -183,7 +183,7 @@ def _pinned_finding(
         return result("finding", "full", solver, z3.sat, documented, model)
     if pin is None or q.measure is None:
         return result("finding", "full", solver, z3.sat, documented, model)
-    verdict, pin_solver = check([*full, q.measure < exact(pin)])
+    verdict, pin_solver = check([*full, *q.pin_domain, q.measure < exact(pin)])
     if verdict == z3.unsat:
         return result("finding", "full", solver, z3.sat, documented, model)
     if verdict == z3.sat:
@@ -220,7 +220,7 @@ def worst_measure(
     if q.measure is None:
         raise ObligationError(f"{ob.name} declares no measure")
     check = Checker(ob.strategies, timeout_s if timeout_s is not None else ob.timeout_s)
-    base = q.assumptions()
+    base = [*q.assumptions(), *q.pin_domain]
 
     def reaches(t: float) -> bool:
         verdict, _ = check([*base, q.measure < exact(t)])

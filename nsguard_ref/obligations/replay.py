@@ -10,9 +10,11 @@ car leave the set within one period. Turning it into evidence takes three steps:
 2. *Scene.* The state becomes a scene on a straight path: ego speed v and, per rule, a static
    obstacle whose gap is d (R1), a red light whose stop line is d beyond the front bumper and the
    buffer (R3), or a standing pedestrian as far (R4); the proposal is full throttle.
-3. *Replay.* ``Guard(profile).step`` runs the scene; its executed command is held for one period
-   with the actuation model (:mod:`~nsguard_ref.obligations.plant`), and h before and after is
-   evaluated in exact rational arithmetic from the guard's own hazard distance.
+3. *Replay.* ``Guard(profile).step`` runs the scene; its executed command acts after the delay,
+   from the worst case of the commands in flight (full throttle for δ), and is held for one period
+   with the actuation model (:mod:`~nsguard_ref.obligations.plant`); the margin h before (at
+   decision) and h_act after is evaluated in exact rational arithmetic from the guard's own hazard
+   distance.
 """
 
 from __future__ import annotations
@@ -117,9 +119,9 @@ class Replay:
     u, a_mps2
         The executed longitudinal command and the acceleration it produces.
     v_next_mps, d_next_m
-        The state after one period (stopping allowed).
+        The state after one period from the worst case of the delay (stopping allowed).
     h_m, h_next_m
-        The brake-safe margin before and after.
+        The brake-safe margin at decision (h, RSS form) and after the period (h_act).
     """
 
     rule: str
@@ -285,12 +287,14 @@ def replay(kind: str, scene: dict[str, Any], params: Params, sources: Sources | 
     u = decision.command_exact[0]
     base = _values(params, {S.v_ref.symbol: v, S.d.symbol: d, plant.U_CMD: u})
     a = _exact(plant.acceleration(plant.U_CMD), base)
+    # The command acts after the delay, from the worst case of the commands in flight.
+    vp, dp = _exact(src["sampled.v_delay"], base), _exact(src["sampled.d_delay"], base)
     vn_expr, dn_expr = plant.one_period(src["sampled.v_next"], src["sampled.d_next"], S.a_cmd.symbol)
-    with_a = {**base, S.a_cmd.symbol: sp.Rational(a.numerator, a.denominator)}
-    v1, d1 = _exact(vn_expr, with_a), _exact(dn_expr, with_a)
+    at_act = _values(params, {S.v_ref.symbol: vp, S.d.symbol: dp, S.a_cmd.symbol: a})
+    v1, d1 = _exact(vn_expr, at_act), _exact(dn_expr, at_act)
     h0 = _exact(src["sampled.h"], base)
     after = _values(params, {S.v_ref.symbol: v1, S.d.symbol: d1})
-    h1 = _exact(src["sampled.h"], after)
+    h1 = _exact(src["sampled.h_act"], after)
     return Replay(rule, decision, v, d, u, a, v1, d1, h0, h1)
 
 

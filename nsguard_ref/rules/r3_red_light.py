@@ -2,11 +2,12 @@
 
 The template (Eq. 8) with d = stop-line distance − front overhang − buffer (the stop-line distance
 is measured from the ego's reference point; the nose must stop before the line), v_ref = v_ego and
-a_red, graded by the
-cue's confidence P (BEV primary, detector fallback): g_red = 1 − P·(1 − g_raw), so P = 1 is the
-full rule and P = 0 no rule. Active on red (and on yellow when ``yellow_is_red``); a light more
-than the buffer behind the stop line is inactive. With ``dilemma_zone`` on, a stop that even
-a_brake_max cannot make before the line is not forced inside the junction.
+a_red, graded by the cue's confidence P (BEV primary, detector fallback): g_red = 1 − P·(1 − g_raw),
+so P = 1 is the full rule and P = 0 no rule; under ``sampled`` the one-period cap then applies in
+full from P >= p_cap_min on (a light that sure never lets the car leave the brake-safe set).
+Active on red (and on yellow when ``yellow_is_red``); a light more than the buffer behind the stop
+line is inactive. With ``dilemma_zone`` on, a stop that even a_brake_max cannot make before the
+line is not forced inside the junction.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ class R3RedLight:
                 self.name, self.bound, f"dilemma zone: cannot stop within {tl.stop_line_m:.1f} m, proceeding"
             )
         g, d = out["g_red"], out["d"]
-        g_raw = out["g_capped"] if "g_capped" in out else out["g_template"]
+        g_raw = out["g_template"]
         reason = f"R3: {tl.state} light, stop line at {tl.stop_line_m:.1f} m, P={conf:.2f} ({source})"
         return RuleOutput(
             self.name,
