@@ -37,6 +37,7 @@ const nsg_param_field nsg_param_fields[NSG_N_PARAM_FIELDS] = {
     {"g_speed_min", offsetof(nsg_params, g_speed_min), NSG_PARAM_DOUBLE, NULL},
     {"a_red_mps2", offsetof(nsg_params, a_red_mps2), NSG_PARAM_DOUBLE, NULL},
     {"tl_buffer_m", offsetof(nsg_params, tl_buffer_m), NSG_PARAM_DOUBLE, NULL},
+    {"p_cap_min", offsetof(nsg_params, p_cap_min), NSG_PARAM_DOUBLE, NULL},
     {"yellow_is_red", offsetof(nsg_params, yellow_is_red), NSG_PARAM_BOOL, NULL},
     {"dilemma_zone", offsetof(nsg_params, dilemma_zone), NSG_PARAM_BOOL, NULL},
     {"a_ped_mps2", offsetof(nsg_params, a_ped_mps2), NSG_PARAM_DOUBLE, NULL},
@@ -118,9 +119,27 @@ double nsg_bicycle_s_cap(double A_lat_max, double L, double g_s, double v_ego)
 }
 
 /* sampled.h */
-double nsg_sampled_h(double a_brk, double d, double delta_brake, double v_ref)
+double nsg_sampled_h(double a_brk, double a_thr, double d, double delta_brake, double v_ref)
 {
-    return d - delta_brake*v_ref - 1.0/2.0*pow(v_ref, 2)/a_brk;
+    return -1.0/2.0*a_thr*pow(delta_brake, 2) + d - delta_brake*v_ref - 1.0/2.0*pow(a_thr, 2)*pow(delta_brake, 2)/a_brk - a_thr*delta_brake*v_ref/a_brk - 1.0/2.0*pow(v_ref, 2)/a_brk;
+}
+
+/* sampled.h_act */
+double nsg_sampled_h_act(double a_brk, double d, double v_ref)
+{
+    return d - 1.0/2.0*pow(v_ref, 2)/a_brk;
+}
+
+/* sampled.v_delay */
+double nsg_sampled_v_delay(double a_thr, double delta_brake, double v_ref)
+{
+    return a_thr*delta_brake + v_ref;
+}
+
+/* sampled.d_delay */
+double nsg_sampled_d_delay(double a_thr, double d, double delta_brake, double v_ref)
+{
+    return -1.0/2.0*a_thr*pow(delta_brake, 2) + d - delta_brake*v_ref;
 }
 
 /* sampled.v_next */
@@ -136,21 +155,21 @@ double nsg_sampled_d_next(double a_cmd, double d, double dt, double v_ref)
 }
 
 /* sampled.h_next */
-double nsg_sampled_h_next(double a_brk, double a_cmd, double d, double delta_brake, double dt, double v_ref)
+double nsg_sampled_h_next(double a_brk, double a_cmd, double d, double dt, double v_ref)
 {
-    return -a_cmd*delta_brake*dt - 1.0/2.0*a_cmd*pow(dt, 2) + d - delta_brake*v_ref - dt*v_ref - 1.0/2.0*pow(a_cmd, 2)*pow(dt, 2)/a_brk - a_cmd*dt*v_ref/a_brk - 1.0/2.0*pow(v_ref, 2)/a_brk;
+    return -1.0/2.0*a_cmd*pow(dt, 2) + d - dt*v_ref - 1.0/2.0*pow(a_cmd, 2)*pow(dt, 2)/a_brk - a_cmd*dt*v_ref/a_brk - 1.0/2.0*pow(v_ref, 2)/a_brk;
 }
 
 /* sampled.a_cap */
-double nsg_sampled_a_cap(double a_brk, double d, double delta_brake, double dt, double v_ref)
+double nsg_sampled_a_cap(double a_brk, double a_thr, double d, double delta_brake, double dt, double v_ref)
 {
-    return a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 8*d - 4*dt*v_ref)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ref)/a_brk)/pow(dt, 2);
+    return ((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ref))/a_brk)/dt + a_thr*delta_brake + v_ref >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ref))/a_brk)/pow(dt, 2)) : ((((1.0/2.0)*a_thr*pow(delta_brake, 2) - d + delta_brake*v_ref < 0) ? (-1.0/2.0*pow(a_thr*delta_brake + v_ref, 2)/(-1.0/2.0*a_thr*pow(delta_brake, 2) + d - delta_brake*v_ref)) : (-a_brk))));
 }
 
 /* sampled.u_cap */
 double nsg_sampled_u_cap(double a_brk, double a_thr, double d, double delta_brake, double dt, double v_ref)
 {
-    return fmin(1, fmax(-1, ((a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 8*d - 4*dt*v_ref)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ref)/a_brk)/pow(dt, 2) >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 8*d - 4*dt*v_ref)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ref)/a_brk)/(a_thr*pow(dt, 2))) : ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 8*d - 4*dt*v_ref)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ref)/a_brk)/pow(dt, 2)))));
+    return fmin(1, fmax(-1, ((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ref))/a_brk)/pow(dt, 2) >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ref))/a_brk)/dt + a_thr*delta_brake + v_ref >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ref))/a_brk)/(a_thr*pow(dt, 2))) : (((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ref))/a_brk)/dt + a_thr*delta_brake + v_ref >= 0) ? ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ref))/a_brk)/pow(dt, 2)) : ((((1.0/2.0)*a_thr*pow(delta_brake, 2) - d + delta_brake*v_ref < 0) ? (-1.0/2.0*pow(a_thr*delta_brake + v_ref, 2)/(a_brk*(-1.0/2.0*a_thr*pow(delta_brake, 2) + d - delta_brake*v_ref))) : (-1))))))));
 }
 
 /* R1 under {'sampled': False, 'r1_distance': 'paper'} */
@@ -216,7 +235,7 @@ void nsg_r1__sampled_paper(const nsg_params *p, double gap_path, double v_obs, d
     out->v_allow = r1_v_allow;
     const double r1_g_template = fmin(1, fmax(-1, (r1_v_allow - v_ego)/v_comfort));
     out->g_template = r1_g_template;
-    const double r1_u_cap = fmin(1, fmax(-1, ((a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*gap_path)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/pow(dt, 2) >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*gap_path)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/(a_thr*pow(dt, 2))) : ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*gap_path)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/pow(dt, 2)))));
+    const double r1_u_cap = fmin(1, fmax(-1, ((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/pow(dt, 2) >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/dt + a_thr*delta_brake + v_ego >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/(a_thr*pow(dt, 2))) : (((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/dt + a_thr*delta_brake + v_ego >= 0) ? ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/pow(dt, 2)) : ((((1.0/2.0)*a_thr*pow(delta_brake, 2) + delta_brake*v_ego - gap_path < 0) ? (-1.0/2.0*pow(a_thr*delta_brake + v_ego, 2)/(a_brk*(-1.0/2.0*a_thr*pow(delta_brake, 2) - delta_brake*v_ego + gap_path))) : (-1))))))));
     out->u_cap = r1_u_cap;
     const double r1_g_capped = fmin(r1_g_template, r1_u_cap);
     out->g_capped = r1_g_capped;
@@ -245,7 +264,7 @@ void nsg_r1__sampled_rss(const nsg_params *p, double gap_path, double v_obs, dou
     out->v_allow = r1_v_allow;
     const double r1_g_template = fmin(1, fmax(-1, (r1_v_allow - v_ego)/v_comfort));
     out->g_template = r1_g_template;
-    const double r1_u_cap = fmin(1, fmax(-1, ((a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*gap_path)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/pow(dt, 2) >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*gap_path)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/(a_thr*pow(dt, 2))) : ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*gap_path)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/pow(dt, 2)))));
+    const double r1_u_cap = fmin(1, fmax(-1, ((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/pow(dt, 2) >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/dt + a_thr*delta_brake + v_ego >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/(a_thr*pow(dt, 2))) : (((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/dt + a_thr*delta_brake + v_ego >= 0) ? ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/pow(dt, 2)) : ((((1.0/2.0)*a_thr*pow(delta_brake, 2) + delta_brake*v_ego - gap_path < 0) ? (-1.0/2.0*pow(a_thr*delta_brake + v_ego, 2)/(a_brk*(-1.0/2.0*a_thr*pow(delta_brake, 2) - delta_brake*v_ego + gap_path))) : (-1))))))));
     out->u_cap = r1_u_cap;
     const double r1_g_capped = fmin(r1_g_template, r1_u_cap);
     out->g_capped = r1_g_capped;
@@ -306,6 +325,7 @@ void nsg_r3__nosampled_nodilemma(const nsg_params *p, double v_ego, double stop_
     out->dilemma = 0; /* not a stage of this variant */
     out->u_cap = NAN; /* not a stage of this variant */
     out->g_capped = NAN; /* not a stage of this variant */
+    out->sure = 0; /* not a stage of this variant */
     const double r3_d = -b_tl - l_front + stop_line;
     out->d = r3_d;
     const double r3_g_template = fmin(1, fmax(-1, (-v_ego + sqrt(2*a_red*fmax(0, r3_d)))/v_comfort));
@@ -328,6 +348,7 @@ void nsg_r3__nosampled_dilemma(const nsg_params *p, double v_ego, double stop_li
     const double v_comfort = (double)p->v_comfort_mps;
     out->u_cap = NAN; /* not a stage of this variant */
     out->g_capped = NAN; /* not a stage of this variant */
+    out->sure = 0; /* not a stage of this variant */
     const double r3_d = -b_tl - l_front + stop_line;
     out->d = r3_d;
     const double r3_g_template = fmin(1, fmax(-1, (-v_ego + sqrt(2*a_red*fmax(0, r3_d)))/v_comfort));
@@ -345,6 +366,7 @@ void nsg_r3__nosampled_dilemma(const nsg_params *p, double v_ego, double stop_li
 /* R3 under {'sampled': True, 'dilemma_zone': False} */
 void nsg_r3__sampled_nodilemma(const nsg_params *p, double v_ego, double stop_line, double P, nsg_r3_stages *out)
 {
+    const double P_cap = (double)p->p_cap_min;
     const double a_brk = (double)p->a_brake_max_mps2;
     const double a_red = (double)p->a_red_mps2;
     const double a_thr = (double)p->a_throttle_max_mps2;
@@ -358,21 +380,24 @@ void nsg_r3__sampled_nodilemma(const nsg_params *p, double v_ego, double stop_li
     out->d = r3_d;
     const double r3_g_template = fmin(1, fmax(-1, (-v_ego + sqrt(2*a_red*fmax(0, r3_d)))/v_comfort));
     out->g_template = r3_g_template;
-    const double r3_u_cap = fmin(1, fmax(-1, ((a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*r3_d)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/pow(dt, 2) >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*r3_d)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/(a_thr*pow(dt, 2))) : ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*r3_d)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/pow(dt, 2)))));
-    out->u_cap = r3_u_cap;
-    const double r3_g_capped = fmin(r3_g_template, r3_u_cap);
-    out->g_capped = r3_g_capped;
-    const double r3_g_graded = -P*(1 - r3_g_capped) + 1;
+    const double r3_g_graded = -P*(1 - r3_g_template) + 1;
     out->g_graded = r3_g_graded;
+    const double r3_u_cap = fmin(1, fmax(-1, ((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r3_d)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r3_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/pow(dt, 2) >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r3_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/dt + a_thr*delta_brake + v_ego >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r3_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/(a_thr*pow(dt, 2))) : (((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r3_d)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r3_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/dt + a_thr*delta_brake + v_ego >= 0) ? ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r3_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/pow(dt, 2)) : ((((1.0/2.0)*a_thr*pow(delta_brake, 2) + delta_brake*v_ego - r3_d < 0) ? (-1.0/2.0*pow(a_thr*delta_brake + v_ego, 2)/(a_brk*(-1.0/2.0*a_thr*pow(delta_brake, 2) - delta_brake*v_ego + r3_d))) : (-1))))))));
+    out->u_cap = r3_u_cap;
+    const double r3_g_capped = fmin(r3_g_graded, r3_u_cap);
+    out->g_capped = r3_g_capped;
+    const int r3_sure = P >= P_cap;
+    out->sure = r3_sure;
     const int r3_passed = stop_line < -b_tl;
     out->passed = r3_passed;
-    const double r3_g_red = ((r3_passed) ? (1) : (r3_g_graded));
+    const double r3_g_red = ((r3_passed) ? (1) : (((r3_sure) ? (r3_g_capped) : (r3_g_graded))));
     out->g_red = r3_g_red;
 }
 
 /* R3 under {'sampled': True, 'dilemma_zone': True} */
 void nsg_r3__sampled_dilemma(const nsg_params *p, double v_ego, double stop_line, double P, nsg_r3_stages *out)
 {
+    const double P_cap = (double)p->p_cap_min;
     const double a_brk = (double)p->a_brake_max_mps2;
     const double a_red = (double)p->a_red_mps2;
     const double a_thr = (double)p->a_throttle_max_mps2;
@@ -385,17 +410,19 @@ void nsg_r3__sampled_dilemma(const nsg_params *p, double v_ego, double stop_line
     out->d = r3_d;
     const double r3_g_template = fmin(1, fmax(-1, (-v_ego + sqrt(2*a_red*fmax(0, r3_d)))/v_comfort));
     out->g_template = r3_g_template;
-    const double r3_u_cap = fmin(1, fmax(-1, ((a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*r3_d)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/pow(dt, 2) >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*r3_d)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/(a_thr*pow(dt, 2))) : ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*r3_d)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/pow(dt, 2)))));
-    out->u_cap = r3_u_cap;
-    const double r3_g_capped = fmin(r3_g_template, r3_u_cap);
-    out->g_capped = r3_g_capped;
-    const double r3_g_graded = -P*(1 - r3_g_capped) + 1;
+    const double r3_g_graded = -P*(1 - r3_g_template) + 1;
     out->g_graded = r3_g_graded;
+    const double r3_u_cap = fmin(1, fmax(-1, ((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r3_d)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r3_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/pow(dt, 2) >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r3_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/dt + a_thr*delta_brake + v_ego >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r3_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/(a_thr*pow(dt, 2))) : (((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r3_d)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r3_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/dt + a_thr*delta_brake + v_ego >= 0) ? ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r3_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/pow(dt, 2)) : ((((1.0/2.0)*a_thr*pow(delta_brake, 2) + delta_brake*v_ego - r3_d < 0) ? (-1.0/2.0*pow(a_thr*delta_brake + v_ego, 2)/(a_brk*(-1.0/2.0*a_thr*pow(delta_brake, 2) - delta_brake*v_ego + r3_d))) : (-1))))))));
+    out->u_cap = r3_u_cap;
+    const double r3_g_capped = fmin(r3_g_graded, r3_u_cap);
+    out->g_capped = r3_g_capped;
+    const int r3_sure = P >= P_cap;
+    out->sure = r3_sure;
     const int r3_passed = stop_line < -b_tl;
     out->passed = r3_passed;
     const int r3_dilemma = v_ego > sqrt(2*a_brk*fmax(0, stop_line));
     out->dilemma = r3_dilemma;
-    const double r3_g_red = ((r3_dilemma || r3_passed) ? (1) : (r3_g_graded));
+    const double r3_g_red = ((r3_dilemma || r3_passed) ? (1) : (((r3_sure) ? (r3_g_capped) : (r3_g_graded))));
     out->g_red = r3_g_red;
 }
 
@@ -474,7 +501,7 @@ void nsg_r4__sampled(const nsg_params *p, double v_ego, double x_ped, double y_p
     out->d = r4_d;
     const double r4_g_template = fmin(1, fmax(-1, (-r4_v_ref + sqrt(2*a_ped*fmax(0, r4_d)))/v_comfort));
     out->g_template = r4_g_template;
-    const double r4_u_cap = fmin(1, fmax(-1, ((a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*r4_d)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/pow(dt, 2) >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*r4_d)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/(a_thr*pow(dt, 2))) : ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(4*a_brk*pow(delta_brake, 2) + 4*a_brk*delta_brake*dt + a_brk*pow(dt, 2) - 4*dt*v_ego + 8*r4_d)/a_brk)) - 1.0/2.0*(2*a_brk*delta_brake*dt + a_brk*pow(dt, 2) + 2*dt*v_ego)/a_brk)/pow(dt, 2)))));
+    const double r4_u_cap = fmin(1, fmax(-1, ((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r4_d)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r4_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/pow(dt, 2) >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r4_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/dt + a_thr*delta_brake + v_ego >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r4_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/(a_thr*pow(dt, 2))) : (((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r4_d)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r4_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/dt + a_thr*delta_brake + v_ego >= 0) ? ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*r4_d)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/pow(dt, 2)) : ((((1.0/2.0)*a_thr*pow(delta_brake, 2) + delta_brake*v_ego - r4_d < 0) ? (-1.0/2.0*pow(a_thr*delta_brake + v_ego, 2)/(a_brk*(-1.0/2.0*a_thr*pow(delta_brake, 2) - delta_brake*v_ego + r4_d))) : (-1))))))));
     out->u_cap = r4_u_cap;
     const double r4_g_capped = fmin(r4_g_template, r4_u_cap);
     out->g_capped = r4_g_capped;

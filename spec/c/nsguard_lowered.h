@@ -46,6 +46,7 @@ typedef struct nsg_params {
     double g_speed_min;
     double a_red_mps2;
     double tl_buffer_m;
+    double p_cap_min;
     int yellow_is_red; /* 0 or 1 */
     int dilemma_zone; /* 0 or 1 */
     double a_ped_mps2;
@@ -68,7 +69,7 @@ typedef struct nsg_param_field {
     int kind;      /* NSG_PARAM_DOUBLE ... NSG_PARAM_CHOICE (an int holding the value's index) */
     const char *const *choices; /* NSG_PARAM_CHOICE: the values, NULL-terminated */
 } nsg_param_field;
-#define NSG_N_PARAM_FIELDS 39
+#define NSG_N_PARAM_FIELDS 40
 extern const nsg_param_field nsg_param_fields[NSG_N_PARAM_FIELDS];
 
 /* Derivation results (nsguard_ref/derivations), arguments by symbol name. */
@@ -83,11 +84,14 @@ double nsg_bicycle_s_max(double A_lat_max, double L, double g_s, double s_floor,
 double nsg_bicycle_s_max_printed(double A_lat_max, double L, double g_s, double s_floor, double v_ego); /* bicycle.s_max_printed */
 double nsg_bicycle_a_lat(double L, double g_s, double s, double v_ego); /* bicycle.a_lat */
 double nsg_bicycle_s_cap(double A_lat_max, double L, double g_s, double v_ego); /* bicycle.s_cap */
-double nsg_sampled_h(double a_brk, double d, double delta_brake, double v_ref); /* sampled.h */
+double nsg_sampled_h(double a_brk, double a_thr, double d, double delta_brake, double v_ref); /* sampled.h */
+double nsg_sampled_h_act(double a_brk, double d, double v_ref); /* sampled.h_act */
+double nsg_sampled_v_delay(double a_thr, double delta_brake, double v_ref); /* sampled.v_delay */
+double nsg_sampled_d_delay(double a_thr, double d, double delta_brake, double v_ref); /* sampled.d_delay */
 double nsg_sampled_v_next(double a_cmd, double dt, double v_ref); /* sampled.v_next */
 double nsg_sampled_d_next(double a_cmd, double d, double dt, double v_ref); /* sampled.d_next */
-double nsg_sampled_h_next(double a_brk, double a_cmd, double d, double delta_brake, double dt, double v_ref); /* sampled.h_next */
-double nsg_sampled_a_cap(double a_brk, double d, double delta_brake, double dt, double v_ref); /* sampled.a_cap */
+double nsg_sampled_h_next(double a_brk, double a_cmd, double d, double dt, double v_ref); /* sampled.h_next */
+double nsg_sampled_a_cap(double a_brk, double a_thr, double d, double delta_brake, double dt, double v_ref); /* sampled.a_cap */
 double nsg_sampled_u_cap(double a_brk, double a_thr, double d, double delta_brake, double dt, double v_ref); /* sampled.u_cap */
 
 /* R1: bound 'coll' from (gap_path, v_obs, v_ego). */
@@ -122,7 +126,8 @@ typedef struct nsg_r3_stages {
     double g_red; /* Inactive once passed (or in the dilemma zone). [1] */
     int dilemma; /* Dilemma zone: even a_brake_max cannot stop before the line. */
     double u_cap; /* One-period brake-safe cap at the hazard (sampled). [1] */
-    double g_capped; /* The cap belongs to the full rule, before the grading. [1] */
+    double g_capped; /* The cap in full, from confidence P_cap on. [1] */
+    int sure; /* Confident enough for the cap. */
 } nsg_r3_stages;
 void nsg_r3__nosampled_nodilemma(const nsg_params *p, double v_ego, double stop_line, double P, nsg_r3_stages *out);
 void nsg_r3__nosampled_dilemma(const nsg_params *p, double v_ego, double stop_line, double P, nsg_r3_stages *out);
