@@ -39,9 +39,12 @@ How the answer is obtained, and why it is exact
 
        x + A_S^\top \lambda = x_0, \qquad A_S x = b_S
 
-   have a unique rational solution. If :math:`A x \le b` holds for *every* row and
-   :math:`\lambda \ge 0`, then :math:`(x, \lambda)` satisfies all KKT conditions of a strictly
-   convex QP, so :math:`x = x^\star` — a proof checked in exact arithmetic.
+   have a unique rational solution. The candidate is accepted only by the certificate predicate
+   :func:`nsguard_ref.certificate.holds`, evaluated in exact rationals over *every* row (primal
+   feasibility, :math:`\lambda \ge 0` with :math:`\lambda_i = 0` off :math:`S`, stationarity,
+   complementary slackness): the KKT conditions of a strictly convex QP, so :math:`x = x^\star`.
+   The same predicate, lowered to z3, is what ``qp.certificate_is_projection.*`` proves to imply
+   that :math:`x` is the projection, for any ``D``.
 3. *Search.* :math:`S` is first read off the solver's point (rows with residual within
    ``active_tol`` and a positive dual); if that fails, the neighbouring sets (drop one row, add
    one, swap one) are tried; finally every independent subset of size 0, 1 and 2 is enumerated.
@@ -75,7 +78,7 @@ import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import clarabel
 import cvxpy as cp
@@ -83,6 +86,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
 
+from nsguard_ref import certificate
 from nsguard_ref.errors import InfeasibleError, ProjectionError
 
 __all__ = [
@@ -91,6 +95,8 @@ __all__ = [
     "CertificateMethod",
     "Projection",
     "Projector",
+    "augmented_rhs",
+    "augmented_rows",
     "is_feasible_exact",
 ]
 
@@ -230,19 +236,20 @@ def _exact_point(x: Sequence[float | Fraction]) -> _Pair:
         raise ProjectionError(f"x: expected a sequence of 2 numbers, got {x!r}") from exc
     if n != 2:
         raise ProjectionError(f"x: expected 2 entries, got {n} ({x!r})")
-    out: list[Fraction] = []
-    for k, v in enumerate(x):
-        if isinstance(v, Fraction):
-            out.append(v)
-            continue
-        try:
-            f = float(v)
-        except (TypeError, ValueError) as exc:
-            raise ProjectionError(f"x[{k}]: not a real number ({v!r})") from exc
-        if not math.isfinite(f):
-            raise ProjectionError(f"x[{k}]: must be finite (got {f!r})")
-        out.append(Fraction(f))
-    return out[0], out[1]
+    return _exact_number("x[0]", x[0]), _exact_number("x[1]", x[1])
+
+
+def _exact_number(name: str, v: float | Fraction) -> Fraction:
+    """``v`` (a float, converted exactly, or a Fraction) as an exact rational, validated."""
+    if isinstance(v, Fraction):
+        return v
+    try:
+        f = float(v)
+    except (TypeError, ValueError) as exc:
+        raise ProjectionError(f"{name}: not a real number ({v!r})") from exc
+    if not math.isfinite(f):
+        raise ProjectionError(f"{name}: must be finite (got {f!r})")
+    return Fraction(f)
 
 
 # --------------------------------------------------------------------------- exact arithmetic
@@ -250,6 +257,46 @@ def _exact_point(x: Sequence[float | Fraction]) -> _Pair:
 
 def _rows_exact(D: _FloatArray) -> tuple[_Pair, ...]:
     return tuple((Fraction(float(r[0])), Fraction(float(r[1]))) for r in D)
+
+
+_Exact = Fraction | int
+"""An exact rational as the certificate reads it: an ``int`` when it is integral."""
+
+
+def _literal(v: Fraction) -> _Exact:
+    return v.numerator if v.denominator == 1 else v
+
+
+def augmented_rows(D: npt.ArrayLike) -> tuple[tuple[_Exact, _Exact], ...]:
+    """The rows of :math:`A = [D; I_2; -I_2]` exactly as the certificate predicate reads them.
+
+    Parameters
+    ----------
+    D
+        Constraint matrix, shape ``(m, 2)``, finite.
+
+    Returns
+    -------
+    tuple
+        ``m + 4`` pairs: the rows of ``D`` (each float as its exact rational), then
+        :math:`u \\le 1`, :math:`s \\le 1`, :math:`-u \\le 1`, :math:`-s \\le 1`
+        (:data:`BOX_ROW_LABELS`). Integral entries are ``int`` s, which the predicate multiplies
+        without a rational product. The proof obligations read the rules table through this
+        function too, so they are about these very rows.
+    """
+    rows = _rows_exact(_validate_D(D)) + _BOX_ROWS
+    return tuple((_literal(a0), _literal(a1)) for a0, a1 in rows)
+
+
+_T = TypeVar("_T")
+
+
+def augmented_rhs(g: Sequence[_T]) -> tuple[_T | int, ...]:
+    """:math:`b = [g; 1; 1; 1; 1]`, the right-hand sides matching :func:`augmented_rows`.
+
+    Generic: ``g`` holds exact rationals at runtime and z3 terms in the proof obligations.
+    """
+    return (*g, 1, 1, 1, 1)
 
 
 # A row prepared for cheap exact products: (a0, a1, kind0, kind1, ||a||^2), where kind is 0 for
@@ -468,7 +515,7 @@ class Projector:
         self._ones4: _FloatArray = np.ones(4)
         self._rows: tuple[_Pair, ...] = _rows_exact(Darr) + _BOX_ROWS
         self._compiled: tuple[_Row, ...] = _compile_rows(self._rows)
-        self._compiled_D: tuple[_Row, ...] = self._compiled[: self._m]
+        self._certificate_rows = tuple((_literal(a0), _literal(a1)) for a0, a1 in self._rows)
         self._build_cvxpy()
         self._cl_solver: Any = None
 
@@ -707,6 +754,77 @@ class Projector:
             yield (i,)
         yield from itertools.combinations(range(n), 2)
 
+    def _multipliers(self, active: Sequence[int], lam: Sequence[Fraction]) -> list[_Exact]:
+        """One multiplier per augmented row: ``lam`` on ``active``, 0 elsewhere."""
+        out: list[_Exact] = [0] * (self._m + 4)
+        for i, v in zip(active, lam, strict=True):
+            out[i] = v
+        return out
+
+    def check_certificate(
+        self,
+        x0: Sequence[float],
+        g: Sequence[float],
+        x: Sequence[float | Fraction],
+        active: Sequence[int],
+        multipliers: Sequence[float | Fraction],
+    ) -> tuple[str, ...]:
+        """Check a certificate :math:`(x, \\lambda)` exactly; return the conditions it fails.
+
+        The check that :meth:`project` and :meth:`certify` accept a certificate by
+        (:func:`nsguard_ref.certificate.holds` in exact rationals), exposed to check one from
+        elsewhere — another implementation, a log, a deliberately wrong one.
+
+        Parameters
+        ----------
+        x0, g
+            As in :meth:`project`.
+        x
+            The claimed :math:`x^\\star` (floats are converted exactly).
+        active
+            Augmented row indices (see :attr:`Projection.active`), distinct, in ``0 .. m+3``.
+        multipliers
+            :math:`\\lambda_i` for the rows of ``active`` (every other row gets 0).
+
+        Returns
+        -------
+        tuple of str
+            The names (of :data:`nsguard_ref.certificate.CONDITIONS`) of the conditions that fail;
+            empty when :math:`x` is certified to be the projection.
+
+        Raises
+        ------
+        ProjectionError
+            If an argument is malformed (the message names it).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> p = Projector(np.array([[1.0, 1.0]]))
+        >>> p.check_certificate([0.5, 0.5], [0.0], [0.0, 0.0], [0], [0.5])
+        ()
+        >>> p.check_certificate([0.5, 0.5], [0.0], [0.5, 0.5], [], [])
+        ('primal_feasibility',)
+        """
+        x0_arr = _validate_vector("x0", x0, 2)
+        g_arr = _validate_vector("g", g, self._m)
+        xs = _exact_point(x)
+        idx = [int(i) for i in active]
+        if len(set(idx)) != len(idx) or any(not 0 <= i < self._m + 4 for i in idx):
+            raise ProjectionError(
+                f"active: expected distinct indices in 0..{self._m + 3}, got {list(active)!r}"
+            )
+        if len(multipliers) != len(idx):
+            raise ProjectionError(
+                f"multipliers: expected {len(idx)} (one per active row), got {len(multipliers)}"
+            )
+        lam = [_exact_number(f"multipliers[{k}]", v) for k, v in enumerate(multipliers)]
+        x0_exact = (Fraction(float(x0_arr[0])), Fraction(float(x0_arr[1])))
+        b_exact = augmented_rhs([Fraction(float(v)) for v in g_arr])
+        return tuple(
+            certificate.failed(self._certificate_rows, b_exact, x0_exact, xs, self._multipliers(idx, lam))
+        )
+
     def _certify(
         self,
         x0_arr: _FloatArray,
@@ -723,6 +841,8 @@ class Projector:
         rows = self._rows
         tried: set[tuple[int, ...]] = set()
 
+        b_exact = augmented_rhs(gf)
+
         def attempt(s: tuple[int, ...]) -> tuple[_Pair, tuple[Fraction, ...]] | None:
             if s in tried:
                 return None
@@ -731,7 +851,10 @@ class Projector:
             if sol is None:
                 return None
             xs, lam = sol
-            if any(v < 0 for v in lam) or not _feasible(self._compiled_D, gf, xs):
+            # The decision: the certificate predicate, in exact arithmetic, over every row.
+            if not certificate.holds(
+                self._certificate_rows, b_exact, x0, xs, self._multipliers(s, lam), certificate.EXACT
+            ):
                 return None
             return sol
 

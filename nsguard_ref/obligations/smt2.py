@@ -36,10 +36,17 @@ _VALLOW = (
     "no verdict in 3 s (r1.v_allow_sound none in 60 s either)"
 )
 _CAP = "period, delay and rates free, with a square root and the stopping case: no cvc5 verdict in 3 s"
+_IDENTITY = (
+    "a polynomial identity in 10 (12) rows with every coefficient free: cvc5 1.4 needs 3-5 s (m6) and "
+    "gives no verdict in 10 s (m8) where z3 takes 0.03 s; the obligations that use it as a lemma "
+    "(qp.certificate_is_projection.*) are re-checked"
+)
 _UNKNOWN: dict[str, tuple[tuple[str, ...], str]] = {
     "qp.optimal": (("paper", "sampled", "rss"), _QP),
     "qp.non_expansive": (("paper", "sampled", "rss"), _QP),
     "qp.clamp_equals_projection": (("paper", "sampled", "rss"), _QP),
+    "qp.projection_identity.m6": (("paper", "sampled", "rss"), _IDENTITY),
+    "qp.projection_identity.m8": (("paper", "sampled", "rss"), _IDENTITY),
     "r1.v_allow_sound": (("paper", "sampled", "rss"), _VALLOW),
     "r1.v_allow_tight": (("paper", "sampled", "rss"), _VALLOW),
     "r1.v_allow_monotone_gap": (("rss",), _VALLOW + " (with a_accel free as well)"),
