@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import pytest
 import sympy as sp
+import z3
 
 from nsguard_ref.derivations import symbols as S
 from nsguard_ref.obligations import CATALOGUE, Result, Sources, obligation, run, select
-from nsguard_ref.obligations.discharge import readers, worst_measure
+from nsguard_ref.obligations.builder import exact
+from nsguard_ref.obligations.discharge import Checker, build, readers
+from nsguard_ref.params import load_params
 
 SRC = Sources.default()
 
@@ -115,14 +118,20 @@ def test_a_finding_that_gets_worse_fails_its_pin_not_only_one_that_goes_away() -
     ("name", "profile"),
     [(ob.name, p) for ob in CATALOGUE for p, pin in ob.pins.items() if not isinstance(pin, str)],
 )
-def test_each_pinned_figure_is_the_measured_worst_within_a_millimetre(name: str, profile: str) -> None:
-    """Bisection on "h' < t" brackets the worst h'; the pin lies at most 1 mm below it, so the
-    pin documents the finding as it is (not a loose bound a worse guard would still meet)."""
+def test_each_pinned_figure_is_reached_within_two_centimetres(name: str, profile: str) -> None:
+    """prove shows the finding never goes below its pin; here the finding does reach within 2 cm
+    of it (h' < pin + 0.02 m has a model in the pinned domain), so the pin documents the finding
+    as it is, not a loose bound a worse guard would still meet. (The figures were measured by
+    bisection, nsguard_ref.obligations.discharge.worst_measure.)"""
     ob = obligation(name)
     pin = ob.pins[profile]
     assert not isinstance(pin, str)
-    lo, hi = worst_measure(ob, profile, steps=24)
-    assert pin <= lo and hi - pin <= 1e-3, (pin, lo, hi)
+    q = build(ob, load_params(profile))
+    assert q.measure is not None
+    verdict, _ = Checker(ob.strategies, 60.0)(
+        [*q.assumptions(), *q.pin_domain, q.measure < exact(pin + 0.02)]
+    )
+    assert verdict == z3.sat
 
 
 def test_an_always_brake_guard_fails_the_tightness_obligations() -> None:

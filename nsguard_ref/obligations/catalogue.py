@@ -35,6 +35,10 @@ WITNESS_PREMISE_M = 1e-3
 """A replayable counterexample starts with h >= this (inside the brake-safe set), m."""
 WITNESS_VIOLATION_M = 1e-2
 """A replayable counterexample ends the period with h' <= −this (clearly outside), m."""
+PIN_SPEED_MPS = 20.0
+"""A documented finding's figure is measured up to this ego speed (urban driving, m/s), a static
+obstacle, a certain light and a standing pedestrian: beyond, the paper's graded or uncapped bounds
+let h' fall without limit (full throttle at any speed), so no single figure would pin it."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -218,7 +222,7 @@ def _template_monotone(b: Builder) -> z3.BoolRef:
     return _template_stage(b, vs1, vr, "_1") <= _template_stage(b, vs2, vr, "_2")
 
 
-def _cap_stage(b: Builder, v: sp.Symbol, d: sp.Symbol, suffix: str) -> z3.ArithRef:
+def _cap_stage(b: Builder, v: sp.Expr, d: sp.Expr, suffix: str, *, abstractable: bool = False) -> z3.ArithRef:
     """R1's sampled-cap stage as the rule runs it, at the hazard distance ``d`` (the derived cap
     when R1's composition has none: the lemma is then only about the derivation)."""
     r1 = b.composition("R1")
@@ -226,7 +230,16 @@ def _cap_stage(b: Builder, v: sp.Symbol, d: sp.Symbol, suffix: str) -> z3.ArithR
         expr = r1.stage("u_cap").expr.xreplace({S.gap_signed.symbol: d, S.v_ego.symbol: v})
     else:
         expr = b.result("sampled.u_cap", {S.v_ref: v, S.d: d})
-    return b.var(b.define(f"u_cap{suffix}", expr))
+    return b.var(b.define(f"u_cap{suffix}", expr, abstractable=abstractable))
+
+
+def _cap_stages_agree(b: Builder) -> z3.BoolRef:
+    """R3's and R4's cap stages are R1's cap stage, at the same speed and hazard distance."""
+    v, d = b.scene("v_ego_mps", 0.0), b.scene("d_m")
+    cap = _cap_stage(b, v, d, "")
+    r3 = _r3_at(b, v, d, 1)["u_cap"]
+    r4 = _r4_at(b, v, d, 0, 0)["u_cap"]
+    return z3.And(b.var(r3) == cap, b.var(r4) == cap)
 
 
 def _u_cap_range(b: Builder) -> z3.BoolRef:
@@ -491,80 +504,223 @@ def _step_lateral(b: Builder) -> z3.BoolRef:
 
 
 # ---------------------------------------------------------------------------------------------
-# sampled data
+# sampled data, with actuation delay (derivations/sampled.py; the plant of obligations/plant.py)
 def _margin(b: Builder, v: sp.Expr, d: sp.Expr) -> sp.Expr:
-    """The brake-safe margin h(v, d) of the sampled-data derivation, m."""
+    """h(v, d) at decision time (RSS form: the worst case of the commands in flight), m."""
     return b.result("sampled.h", {S.v_ref: v, S.d: d})
 
 
-def _after_period(b: Builder, u: sp.Expr, v: sp.Symbol, d: sp.Symbol) -> sp.Expr:
-    """h(v', d') after holding the command u for one period from (v, d), stopping allowed."""
-    accel = b.define("a_mps2", plant.acceleration(u))
+def _margin_act(b: Builder, v: sp.Expr, d: sp.Expr) -> sp.Expr:
+    """h_act(v, d) when a command acts: full braking begun now stops before the hazard, m."""
+    return b.result("sampled.h_act", {S.v_ref: v, S.d: d})
+
+
+def _after_period(
+    b: Builder,
+    u: sp.Expr,
+    v: sp.Symbol,
+    d: sp.Symbol,
+    tag: str = "",
+    period: sp.Expr | None = None,
+    abstractable: bool = False,
+) -> tuple[sp.Symbol, sp.Symbol]:
+    """(v', d') after holding the command u from the actuation state (v, d) for one period (or
+    ``period``), stopping allowed."""
+    accel = b.define(f"a{tag}_mps2", plant.acceleration(u), abstractable=abstractable)
     vn, dn = plant.one_period(b.sources["sampled.v_next"], b.sources["sampled.d_next"], accel)
     state = {S.v_ref.symbol: v, S.d.symbol: d}
-    v1 = b.define("v_next_mps", vn.subs(state, simultaneous=True))
-    d1 = b.define("d_next_m", dn.subs(state, simultaneous=True))
-    return _margin(b, v1, d1)
+    if period is not None:
+        state[S.dt.symbol] = period
+    v1 = b.define(f"v{tag}_next_mps", vn.subs(state, simultaneous=True), abstractable=abstractable)
+    d1 = b.define(f"d{tag}_next_m", dn.subs(state, simultaneous=True), abstractable=abstractable)
+    return v1, d1
 
 
-def _premise(b: Builder) -> tuple[sp.Symbol, sp.Symbol]:
-    v, d = b.scene("v_mps", 0.0), b.scene("d_m")
-    h = b.lower(_margin(b, v, d))
+def _in_flight(b: Builder, v: sp.Symbol, d: sp.Symbol) -> tuple[sp.Symbol, sp.Symbol]:
+    """The state when this step's command acts, after the commands in flight: any state the
+    delay can reach (no faster than full throttle, no nearer) from which full braking still stops
+    before the hazard — the inductive invariant J. The replay takes the worst case."""
+    vp, dp = b.scene("v_act_mps", 0.0), b.scene("d_act_m")
+    v_worst = b.lower(b.result("sampled.v_delay", {S.v_ref: v}))
+    d_worst = b.lower(b.result("sampled.d_delay", {S.v_ref: v, S.d: d}))
+    b.assume(z3.And(b.var(vp) <= v_worst, b.var(dp) >= d_worst, b.var(dp) <= b.var(d)))
+    h = b.lower(_margin_act(b, vp, dp))
     b.assume(h >= 0)
-    b.witness(h >= WITNESS_PREMISE_M)
-    return v, d
+    b.witness(z3.And(b.var(vp) == v_worst, b.var(dp) == d_worst, h >= WITNESS_PREMISE_M))
+    return vp, dp
 
 
-def _brake_feasible(rule: str) -> Callable[[Builder], z3.BoolRef]:
+def _keeps_invariant(
+    b: Builder, u: sp.Expr, vp: sp.Symbol, dp: sp.Symbol, abstractable: bool = False
+) -> z3.BoolRef:
+    """J after the period (h_act(v', d') >= 0, the measure) and no intersample crossing: the
+    hazard is not passed at any time tau in [0, dt] of the period."""
+    v1, d1 = _after_period(b, u, vp, dp, abstractable=abstractable)
+    h_next = b.var(b.define("h_next_m", _margin_act(b, v1, d1), abstractable=abstractable))
+    b.measure(h_next)
+    b.witness(h_next <= -WITNESS_VIOLATION_M)
+    tau = b.scene("tau_s", 0.0)
+    b.assume(b.var(tau) <= b.var(S.dt.symbol))
+    _, d_tau = _after_period(b, u, vp, dp, "_tau", tau, abstractable=abstractable)
+    return z3.And(h_next >= 0, b.var(d_tau) >= 0)
+
+
+_CAPPED = ("v_allow", "g_template", "u_cap")
+"""Stages a whole-step invariant leaves to its lemmas (sampled.cap_*)."""
+
+
+def _step_invariant(rule: str) -> Callable[[Builder], z3.BoolRef]:
+    """Compositional under sampled: u* <= the rule's bound <= its cap stage (the composition and
+    the projection, kept), the cap at the hazard (sampled.cap_stages_agree, cap_monotone_d) keeps
+    J for any command below it (sampled.cap_sound); the plant enters through that lemma."""
+
     def build(b: Builder) -> z3.BoolRef:
-        v, d = _premise(b)
-        zero = sp.Integer(0)
-        if rule == "r1":  # a static obstacle on the path at gap d
-            name, g = "coll", _r1(b, v, d, zero, abstract=("g_template",))["g_coll"]
-        elif rule == "r3":  # a certain red light (P = 1) at R3's hazard distance d
-            name, g = "red", _r3_at(b, v, d, 1, abstract=("g_template",))["g_red"]
-        else:  # a standing pedestrian straight ahead at R4's hazard distance d
-            name, g = "ped", _r4_at(b, v, d, 0, 0, abstract=("g_template",))["g_ped"]
+        v = b.scene("v_mps", 0.0)
+        if rule == "r1":  # a lead obstacle at gap d, moving away or braking at up to a_obs
+            d, vo = b.scene("d_m"), b.scene("v_obs_mps", 0.0)
+            b.witness(b.var(vo) == 0)  # the replay's obstacle is static
+            pinned = [b.var(vo) == 0]
+            stop = b.result("rss.d_safe_rss", {S.v_ego: 0, S.v_obs: vo}).subs(S.delta_brake.symbol, 0)
+            hazard = b.define("hazard_m", d - stop)  # its stopping point: gap + v_obs²/(2 a_obs)
+            stages = _r1(b, v, d, vo, abstract=_CAPPED)
+            name, g = "coll", stages["g_coll"]
+        elif rule in ("r3", "r3_uncertain"):  # a red light at R3's hazard distance d
+            d, conf = b.scene("d_m"), b.scene("confidence", 0.0, 1.0)
+            sure = b.var(conf) >= b.var(S.p_cap_min.symbol)
+            b.assume(sure if rule == "r3" else z3.Not(sure))
+            top = b.var(conf) == 1 if rule == "r3" else b.var(conf) == 0
+            b.witness(top)
+            pinned = [top]
+            hazard = d
+            stages = _r3_at(b, v, d, conf, abstract=_CAPPED)
+            name, g = "red", stages["g_red"]
+        else:  # a pedestrian straight ahead at R4's hazard distance d, standing or walking away
+            d, toward = b.scene("d_m"), b.scene("v_toward_mps", high=0.0)
+            b.assume(b.lower(d + S.front_overhang.symbol + S.ped_buffer.symbol) > 0)
+            b.witness(b.var(toward) == 0)
+            pinned = [b.var(toward) == 0]
+            hazard = d
+            stages = _r4_at(b, v, d, 0, toward, abstract=_CAPPED)
+            name, g = "ped", stages["g_ped"]
+        vp, dp = _in_flight(b, v, hazard)
+        b.pin_domain(z3.And(b.var(v) <= PIN_SPEED_MPS, *pinned))
         u, _ = _executed(b, {name: b.var(g)})
         cmd = sp.Symbol("u_star", real=True)
         b.bind(cmd, u)
-        h_next = b.measure(b.lower(_after_period(b, cmd, v, d)))
-        b.witness(h_next <= -WITNESS_VIOLATION_M)
-        return h_next >= 0
+        capped = "u_cap" in stages
+        goal = _keeps_invariant(b, cmd, vp, dp, abstractable=capped)
+        if capped:
+            own = b.var(stages["u_cap"])
+            b.lemma("sampled.cap_range", z3.And(own >= -1, own <= 1))
+            at_d = own if rule == "r1" else _cap_stage(b, v, d, "_r1", abstractable=True)
+            if rule != "r1":
+                b.lemma("sampled.cap_stages_agree", own == at_d)
+            at_hazard = at_d
+            if rule == "r1":
+                at_hazard = _cap_stage(b, v, hazard, "_hazard", abstractable=True)
+                b.lemma("sampled.cap_monotone_d", z3.Implies(b.var(d) <= b.var(hazard), at_d <= at_hazard))
+            b.lemma("sampled.cap_sound", z3.Implies(u <= at_hazard, goal))
+        return goal
+
+    return build
+
+
+def _full_throttle_safe(b: Builder, v: sp.Symbol, d: sp.Expr, tag: str) -> z3.BoolRef:
+    """Full throttle for a period, after the worst case of the delay, keeps h_act >= 0 (no hazard
+    within reach of this step)."""
+    vw = b.define(f"v{tag}_act_mps", b.result("sampled.v_delay", {S.v_ref: v}))
+    dw = b.define(f"d{tag}_act_m", b.result("sampled.d_delay", {S.v_ref: v, S.d: d}))
+    v1, d1 = _after_period(b, sp.Integer(1), vw, dw, tag)
+    return b.lower(_margin_act(b, v1, d1)) >= 0
+
+
+def _no_needless_braking(rule: str) -> Callable[[Builder], z3.BoolRef]:
+    """A rule whose hazard is out of reach does not restrict: its composition gives 1."""
+
+    def build(b: Builder) -> z3.BoolRef:
+        v = b.scene("v_ego_mps", 0.0)
+        comfort = b.var(v) + b.var(S.v_comfort.symbol)
+        if rule == "r2":
+            limit = b.scene("v_limit_mps", 0.0, strict_low=True)
+            b.assume(comfort <= b.var(limit))
+            return b.var(b.compose("R2", {S.v_ego: v, S.v_limit: limit})["g_speed"]) == 1
+        d = b.scene("d_m", 0.0)
+        if b.params.sampled:
+            b.assume(_full_throttle_safe(b, v, d, "_thr"))
+        if rule == "r1":
+            vo = b.scene("v_obs_mps")
+            b.assume(b.var(vo) - b.var(v) > b.var(S.v_pull_away.symbol))
+            b.assume(b.var(d) > b.var(S.d_emergency.symbol))
+            b.assume(b.lower(_d_safe(b, v + S.v_comfort.symbol, vo)) <= b.var(d))
+            return b.var(_r1(b, v, d, vo)["g_coll"]) == 1
+        a_brake = S.a_red if rule == "r3" else S.a_ped
+        b.assume(comfort <= b.lower(_v_stop(b, d, a_brake)))
+        g = _r3_at(b, v, d, 1)["g_red"] if rule == "r3" else _r4_at(b, v, d, 0, 0)["g_ped"]
+        return b.var(g) == 1
 
     return build
 
 
 def _full_brake_invariant(b: Builder) -> z3.BoolRef:
-    v, d = _premise(b)
-    return b.lower(_after_period(b, sp.Integer(-1), v, d)) >= 0
+    vp, dp = b.scene("v_act_mps", 0.0), b.scene("d_act_m")
+    b.assume(b.lower(_margin_act(b, vp, dp)) >= 0)
+    v1, d1 = _after_period(b, sp.Integer(-1), vp, dp)
+    return b.lower(_margin_act(b, v1, d1)) >= 0
 
 
-def _cap_sound(half_period_delay: bool) -> Callable[[Builder], z3.BoolRef]:
-    def build(b: Builder) -> z3.BoolRef:
-        v, d = _premise(b)
-        if half_period_delay:
-            b.assume(2 * b.var(S.delta_brake.symbol) >= b.var(S.dt.symbol))
-        cmd = b.define("u_cmd", b.result("sampled.u_cap", {S.v_ref: v, S.d: d}))
-        h_next = b.measure(b.lower(_after_period(b, cmd, v, d)))
-        # The replay is a certain red light at d: R3's template must not bind below the cap.
-        b.witness(b.witness_term(_template(b, _v_stop(b, d, S.a_red), v)) >= b.var(cmd))
-        b.witness(h_next <= -WITNESS_VIOLATION_M)
-        return h_next >= 0
+def _cap_sound(b: Builder) -> z3.BoolRef:
+    """Any command at most R1's cap stage keeps J, from any state the delay can reach."""
+    v, d = b.scene("v_mps", 0.0), b.scene("d_m")
+    vp, dp = _in_flight(b, v, d)
+    cap = _cap_stage(b, v, d, "")
+    u = b.scene("u", -1.0, 1.0)
+    b.assume(b.var(u) <= cap)
+    return _keeps_invariant(b, u, vp, dp)
 
-    return build
+
+def _cap_tight(b: Builder) -> z3.BoolRef:
+    """u_cap is the largest safe command: any command that keeps J from the worst case of the
+    delay is at most R1's cap stage (so an always-brake cap fails)."""
+    v, d = b.scene("v_mps", 0.0), b.scene("d_m")
+    v_worst = b.define("v_act_mps", b.result("sampled.v_delay", {S.v_ref: v}))
+    d_worst = b.define("d_act_m", b.result("sampled.d_delay", {S.v_ref: v, S.d: d}))
+    b.assume(b.lower(_margin_act(b, v_worst, d_worst)) >= 0)
+    u = b.scene("u", -1.0, 1.0)
+    v1, d1 = _after_period(b, u, v_worst, d_worst)
+    b.assume(b.lower(_margin_act(b, v1, d1)) >= 0)
+    return b.var(u) <= _cap_stage(b, v, d, "")
 
 
 _SAMPLED_WHY = (
     "the profile's values: the obligation is about the shipped guard, its counterexamples replay "
     "through Guard(profile), and with every parameter free the query does not finish in budget"
 )
-_PREMISE = (
-    "state (v, d) with v >= 0 in the brake-safe set h(v, d) >= 0 (sampled derivation: full braking "
-    "after the delay stops before the hazard); the executed command u* of the whole step (any "
-    "proposal, the certified projection under the shipped rules table, every other rule's bound "
-    "free in its range) is held for one period with a(u) = u*a_thr (u >= 0), u*a_brk (u < 0); a "
-    "car that stops inside the period stays stopped"
+_IN_FLIGHT = (
+    "plant with actuation delay: this step's command acts after the commands in flight, from a "
+    "state the delay can reach (no faster than v + a_thr delta, no nearer than d - v delta - "
+    "a_thr delta²/2, no farther than d) from which full braking stops before the hazard (J: "
+    "h_act >= 0); it is held "
+    "for one period with a(u) = u*a_thr (u >= 0), u*a_brk (u < 0); a car that stops inside the "
+    "period stays stopped"
+)
+_OUT_OF_REACH = (
+    "; under sampled, full throttle for one period after the worst case of the delay keeps "
+    "h_act >= 0; the rule's composition as it runs"
+)
+_CAP_FIXED_WHY = (
+    "the profile's values: with every parameter free the nonlinear query (three branches of the cap, "
+    "stopping inside the period, the delay envelope) does not finish in budget (nlsat ran out of "
+    "300 s); each profile's own values are proved"
+)
+_STEP_LEMMAS = (
+    "sampled.cap_range",
+    "sampled.cap_stages_agree",
+    "sampled.cap_monotone_d",
+    "sampled.cap_sound",
+)
+_EXECUTED = (
+    "the executed command u* of the whole step (any proposal, the certified projection under the "
+    "shipped rules table, every other rule's bound free in its range)"
 )
 
 CATALOGUE: tuple[Obligation, ...] = (
@@ -686,6 +842,8 @@ CATALOGUE: tuple[Obligation, ...] = (
         "any speed >= 0 and distance",
         _u_cap_range,
         profiles=("sampled",),
+        parameters="fixed",
+        parameters_why=_CAP_FIXED_WHY,
     ),
     Obligation(
         "sampled.cap_monotone_d",
@@ -898,37 +1056,123 @@ CATALOGUE: tuple[Obligation, ...] = (
     ),
     Obligation(
         "sampled.full_brake_invariant",
-        "DESIGN §5 (the brake-safe set S)",
-        "full brake (u = -1) for one period keeps h >= 0: S is invariant under full braking",
-        "state in S; a car that stops inside the period stays stopped",
+        "DESIGN §5 (the brake-safe set at actuation)",
+        "full brake (u = -1) for one period keeps h_act >= 0: S_act is invariant under full braking",
+        "any state with h_act >= 0; every numeric parameter over its range; a car that stops inside "
+        "the period stays stopped",
         _full_brake_invariant,
     ),
     Obligation(
-        "sampled.brake_feasible.r1",
-        "R1 in discrete time (DESIGN §7)",
-        "h(v', d') >= 0 after one period under the executed command",
-        _PREMISE + "; a static obstacle on the path at gap d (R1's composition as the rule runs it)",
-        _brake_feasible("r1"),
+        "sampled.cap_sound",
+        "DESIGN §5, §11 (the sampled cap with actuation delay)",
+        "any command u <= u_cap(v, d) keeps the invariant: h_act >= 0 after the period and the "
+        "hazard is not passed within it",
+        _IN_FLIGHT + "; R1's cap stage as the rule runs it; any command u in [-1, 1]",
+        _cap_sound,
+        profiles=("sampled",),
+        parameters="fixed",
+        parameters_why=_CAP_FIXED_WHY,
+        strategies=("preprocess", "default", "nlsat"),
+        timeout_s=20.0,
+    ),
+    Obligation(
+        "sampled.cap_stages_agree",
+        "DESIGN §11 (one cap for R1, R3, R4)",
+        "R3's and R4's cap stages equal R1's cap stage at the same speed and hazard distance",
+        "any speed >= 0 and distance; every numeric parameter over its range",
+        _cap_stages_agree,
+        profiles=("sampled",),
+    ),
+    Obligation(
+        "tight.cap",
+        "DESIGN §11 (tightness of the sampled cap)",
+        "every command that keeps h_act >= 0 from the worst case of the delay is at most u_cap(v, d): "
+        "the cap is the largest safe command (an always-brake cap fails here)",
+        "a decision state whose worst case is brake-safe (h(v, d) >= 0); R1's cap stage",
+        _cap_tight,
+        profiles=("sampled",),
+        parameters="fixed",
+        parameters_why=_CAP_FIXED_WHY,
+        strategies=("preprocess", "default", "nlsat"),
+        timeout_s=20.0,
+    ),
+    Obligation(
+        "tight.no_needless_braking.r1",
+        "R1 (Eqs. 7-8), DESIGN §11 (tightness)",
+        "a hazard out of reach imposes nothing: the bound is exactly 1 (an always-brake rule fails here)",
+        "an obstacle pulling away clearly (v_obs - v_ego > v_pull), beyond the emergency gap, with "
+        "d_safe(v_ego + v_comfort, v_obs) <= gap" + _OUT_OF_REACH,
+        _no_needless_braking("r1"),
+        parameters="fixed",
+        parameters_why=_CAP_FIXED_WHY,
+        strategies=("preprocess", "default"),
+        timeout_s=20.0,
+    ),
+    Obligation(
+        "tight.no_needless_braking.r2",
+        "R2 (Table 1), DESIGN §11 (tightness)",
+        "a hazard out of reach imposes nothing: the bound is exactly 1 (an always-brake rule fails here)",
+        "v_ego + v_comfort <= v_limit; the rule's composition as it runs",
+        _no_needless_braking("r2"),
+        parameters="fixed",
+        parameters_why=_CAP_FIXED_WHY,
+        strategies=("preprocess", "default"),
+        timeout_s=20.0,
+    ),
+    Obligation(
+        "tight.no_needless_braking.r3",
+        "R3 (Eq. 8), DESIGN §11 (tightness)",
+        "a hazard out of reach imposes nothing: the bound is exactly 1 (an always-brake rule fails here)",
+        "a certain red light with v_ego + v_comfort <= v_stop(d, a_red)" + _OUT_OF_REACH,
+        _no_needless_braking("r3"),
+        parameters="fixed",
+        parameters_why=_CAP_FIXED_WHY,
+        strategies=("preprocess", "default"),
+        timeout_s=20.0,
+    ),
+    Obligation(
+        "tight.no_needless_braking.r4",
+        "R4 (Table 1), DESIGN §11 (tightness)",
+        "a hazard out of reach imposes nothing: the bound is exactly 1 (an always-brake rule fails here)",
+        "a standing pedestrian straight ahead with v_ego + v_comfort <= v_stop(d, a_ped)" + _OUT_OF_REACH,
+        _no_needless_braking("r4"),
+        parameters="fixed",
+        parameters_why=_CAP_FIXED_WHY,
+        strategies=("preprocess", "default"),
+        timeout_s=20.0,
+    ),
+    Obligation(
+        "step.invariant.r1",
+        "R1 in discrete time with actuation delay (DESIGN §7, §11)",
+        "J holds after the step: h_act >= 0 for the obstacle's stopping point after the period, "
+        "and it is not passed within the period",
+        _IN_FLIGHT + "; a lead obstacle at gap d moving away or braking at up to a_obs (its stopping "
+        "point gap + v_obs²/(2 a_obs) is the hazard); R1's composition as the rule runs it; " + _EXECUTED,
+        _step_invariant("r1"),
+        lemmas=_STEP_LEMMAS,
         parameters="fixed",
         parameters_why=_SAMPLED_WHY,
         timeout_s=20.0,
         findings=MappingProxyType(
             {
                 "paper": "Eq. 7's v_allow uses the comfortable a_ego and Eq. 8 maps the speed error to "
-                "only part of full brake, so just outside the emergency gap a car at the edge of "
-                "the brake-safe set brakes too gently to stay in it for one period.",
+                "only part of full brake, and neither sees the commands in flight: a car at the edge "
+                "of the brake-safe set brakes too gently to stay in it.",
+                "rss": "Eq. 7's v_allow (RSS form) and Eq. 8 do not see the commands in flight: a car "
+                "at the edge of the brake-safe set can still be allowed too much.",
             }
         ),
-        pins=MappingProxyType({"paper": -0.0704}),
+        pins=MappingProxyType({"paper": -0.2321, "rss": -0.1751}),
         replay="r1",
     ),
     Obligation(
-        "sampled.brake_feasible.r3",
-        "R3 in discrete time (DESIGN §7)",
-        "h(v', d') >= 0 after one period under the executed command",
-        _PREMISE + "; a red light with confidence P = 1 at R3's hazard distance d (stop line - front "
-        "overhang - buffer; R3's composition)",
-        _brake_feasible("r3"),
+        "step.invariant.r3",
+        "R3 in discrete time with actuation delay (DESIGN §7, §11)",
+        "J holds after the step for the stop point (stop line - front overhang - buffer)",
+        _IN_FLIGHT + "; a red light with confidence P in [P_cap, 1] (the light at least that sure); "
+        "R3's composition as the rule runs it; " + _EXECUTED,
+        _step_invariant("r3"),
+        lemmas=_STEP_LEMMAS,
         parameters="fixed",
         parameters_why=_SAMPLED_WHY,
         timeout_s=20.0,
@@ -940,16 +1184,37 @@ CATALOGUE: tuple[Obligation, ...] = (
                 "brake-safe set (1 s delay under rss) the red-light bound can still allow throttle.",
             }
         ),
-        pins=MappingProxyType({"paper": -0.2405, "rss": -0.8203}),
+        pins=MappingProxyType({"paper": -0.435, "rss": -1.4922}),
         replay="r3",
     ),
     Obligation(
-        "sampled.brake_feasible.r4",
-        "R4 in discrete time (DESIGN §7)",
-        "h(v', d') >= 0 after one period under the executed command",
-        _PREMISE + "; a standing pedestrian straight ahead at R4's hazard distance d (x - front "
-        "overhang - buffer; R4's composition)",
-        _brake_feasible("r4"),
+        "step.invariant.r3_uncertain",
+        "R3 with P < P_cap under sampled: the class limit for uncertain lights (DESIGN §11)",
+        "J holds after the step for a light below the cap's confidence P_cap",
+        _IN_FLIGHT + "; a red light with confidence P < P_cap (the graded template alone, no cap); "
+        "R3's composition; " + _EXECUTED,
+        _step_invariant("r3_uncertain"),
+        profiles=("sampled",),
+        parameters="fixed",
+        parameters_why=_SAMPLED_WHY,
+        timeout_s=20.0,
+        findings=MappingProxyType(
+            {
+                "sampled": "Below P_cap the light is graded, not capped: at the edge of the brake-safe "
+                "set a car may be allowed throttle toward a light that may be red.",
+            }
+        ),
+        pins=MappingProxyType({"sampled": -1.5193}),
+        replay="r3",
+    ),
+    Obligation(
+        "step.invariant.r4",
+        "R4 in discrete time with actuation delay (DESIGN §7, §11)",
+        "J holds after the step for the stop point before the pedestrian (x - front overhang - buffer)",
+        _IN_FLIGHT + "; a pedestrian straight ahead, standing or walking away (v_toward <= 0; one "
+        "walking toward the car is outside the class, docs/proofs.md); R4's composition; " + _EXECUTED,
+        _step_invariant("r4"),
+        lemmas=_STEP_LEMMAS,
         parameters="fixed",
         parameters_why=_SAMPLED_WHY,
         timeout_s=20.0,
@@ -961,34 +1226,8 @@ CATALOGUE: tuple[Obligation, ...] = (
                 "brake-safe set (1 s delay under rss) the pedestrian bound can still allow throttle.",
             }
         ),
-        pins=MappingProxyType({"paper": -0.2405, "rss": -0.8203}),
+        pins=MappingProxyType({"paper": -0.44, "rss": -1.4922}),
         replay="r4",
-    ),
-    Obligation(
-        "sampled.cap_sound",
-        "DESIGN §5 (the sampled cap u_cap, any parameters)",
-        "holding u_cap(v, d) for one period keeps h >= 0",
-        "state in S; every numeric parameter over its valid range; stopping inside the period",
-        _cap_sound(half_period_delay=False),
-        profiles=("sampled",),
-        findings=MappingProxyType(
-            {
-                "sampled": "u_cap is derived for a car still moving at the end of the period; when "
-                "the delay is shorter than half a period (delta_brake < dt/2, not the shipped values) "
-                "the cap can ask for a brake that stops the car inside the period beyond the hazard.",
-            }
-        ),
-        pins=MappingProxyType({"sampled": "sampled.cap_sound_half_period_delay"}),
-        replay="cap",
-    ),
-    Obligation(
-        "sampled.cap_sound_half_period_delay",
-        "DESIGN §5 (the sampled cap u_cap)",
-        "holding u_cap(v, d) for one period keeps h >= 0",
-        "as sampled.cap_sound, and an actuation delay of at least half a period "
-        "(2 delta_brake >= dt; the shipped 0.3 s >= 0.025 s)",
-        _cap_sound(half_period_delay=True),
-        profiles=("sampled",),
     ),
 )
 """Every obligation, in report order."""
