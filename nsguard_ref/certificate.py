@@ -22,11 +22,13 @@ Complementarity is a disjunction rather than :math:`\lambda_i (b_i - A_i x) = 0`
 condition, but linear in :math:`\lambda` once the row value is known, which keeps the z3 queries
 linear where they can be.
 
-Coefficients that are literal rationals (``int`` or :class:`~fractions.Fraction`) equal to 0 or
-±1 are folded — no product is formed — so an axis-aligned row costs no rational multiplication at
-runtime. Folding never changes a value; z3 terms are never folded, and the shipped rules table's
-coefficients reach the obligations as :class:`~fractions.Fraction` s, so the folded form is also
-the proved form.
+Row coefficients that are the literal ``int`` s 0 or ±1 are folded (no product is formed), and a
+row whose multiplier is the literal ``int`` 0 pulls nothing and satisfies its complementarity
+disjunction: an axis-aligned row then costs no rational multiplication at runtime, where
+:func:`nsguard_ref.projection.augmented_rows` gives integral entries as ``int`` s and inactive rows
+a multiplier of ``0``. Folding never changes a value. z3 terms are never folded; the obligations
+read the shipped rows through the same :func:`~nsguard_ref.projection.augmented_rows`, so the
+folded form of a row is also its proved form.
 
 Examples
 --------
