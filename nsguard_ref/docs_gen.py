@@ -1201,6 +1201,26 @@ def render_proofs(src: DocSources) -> str:
                 f"{'—' if t is None else f'{t:.2f}'} |"
             )
         lines.append("")
+    from nsguard_ref.obligations.catalogue import CLASS_LIMITS, INVARIANT
+
+    lines += ["## The whole-step invariant", "", INVARIANT, ""]
+    lines += ["Proved compositionally; each obligation with the lemmas it assumes:", ""]
+    for ob in CATALOGUE:
+        if ob.name.startswith("step.invariant") and "sampled" in ob.profiles:
+            lemmas = ", ".join(f"`{lem}`" for lem in ob.lemmas) or "none"
+            times = [
+                f"{recorded[(lem, 'sampled')]:.2f} s" for lem in ob.lemmas if (lem, "sampled") in recorded
+            ]
+            own = recorded.get((ob.name, "sampled"))
+            took = "" if own is None else f" ({own:.2f} s"
+            took += "" if not times else f"; lemmas {', '.join(times)}"
+            took += ")" if took else ""
+            lines.append(f"- `{ob.name}`{took} — lemmas {lemmas}")
+    lines += ["", "## Where the class stops", ""]
+    for what, why, where in CLASS_LIMITS:
+        ref = f" Counterexample: `{where}` below." if where else ""
+        lines += [f"- **{what}.** {why}{ref}"]
+    lines.append("")
     findings = [r for r in results if r.status == "finding"]
     lines += ["## Findings and their counterexamples", ""]
     if not findings:
@@ -1208,6 +1228,11 @@ def render_proofs(src: DocSources) -> str:
     for r in findings:
         key = f"{r.name}@{r.profile}"
         lines += [f"### `{key}`", "", by_name[r.name].findings.get(r.profile, r.reason or ""), ""]
+        pin = by_name[r.name].pins.get(r.profile)
+        if isinstance(pin, str):
+            lines += [f"Pinned by region: outside it `{pin}` is proved.", ""]
+        elif pin is not None:
+            lines += [f"Pinned: h′ never below {pin:g} m (a change that makes it worse fails `prove`).", ""]
         cex = root / "counterexamples" / f"{key}.json"
         if not cex.is_file():
             lines += [f"No counterexample file (`proofs/counterexamples/{key}.json`) is recorded.", ""]
@@ -1221,8 +1246,8 @@ def render_proofs(src: DocSources) -> str:
             "",
             f"Replay: `{data.get('replay', '')}` "
             f"(scene `proofs/counterexamples/{data.get('scene_file', '')}`)"
-            f" — the guard executes u = {exp.get('command_u')!r}; the brake-safe margin goes from "
-            f"h = {exp.get('h_m')!r} m to h′ = {exp.get('h_next_m')!r} m after one period.",
+            f" — the guard executes u = {exp.get('command_u')!r}; from the worst case of the delay the "
+            f"margin goes from h = {exp.get('h_m')!r} m to h′ = {exp.get('h_next_m')!r} m after one period.",
             "",
         ]
     return "\n".join(lines).rstrip() + "\n"

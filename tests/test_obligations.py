@@ -194,9 +194,9 @@ REQUIRED = {
     "qp.only_slows",
     "qp.non_expansive",
     "qp.clamp_equals_projection",
-    "sampled.brake_feasible.r1",
-    "sampled.brake_feasible.r3",
-    "sampled.brake_feasible.r4",
+    "step.invariant.r1",
+    "step.invariant.r3",
+    "step.invariant.r4",
 }
 
 
@@ -224,7 +224,7 @@ def test_every_obligation_says_what_it_covers_and_its_findings_are_for_its_profi
 def test_the_sampled_data_obligation_fails_only_as_documented_under_paper() -> None:
     """DESIGN §7: brake feasibility in discrete time fails under paper and holds under sampled."""
     for rule in ("r1", "r3", "r4"):
-        ob = obligation(f"sampled.brake_feasible.{rule}")
+        ob = obligation(f"step.invariant.{rule}")
         assert "paper" in ob.findings and "sampled" not in ob.findings
 
 
@@ -335,7 +335,7 @@ def test_the_z3_lowering_of_r5_gives_the_guards_steering_cap(v_mps: float) -> No
 
 
 def _results() -> list:
-    pairs = [(obligation("template.slack"), "paper"), (obligation("sampled.brake_feasible.r3"), "paper")]
+    pairs = [(obligation("template.slack"), "paper"), (obligation("step.invariant.r3"), "paper")]
     bad = Obligation("t.bad", "test", "-", "-", lambda b: _x(b, 0.0) > 1)
     return [*run(pairs), discharge(bad, "paper")]
 
@@ -347,7 +347,7 @@ def test_junit_passes_proofs_and_findings_and_fails_counterexamples() -> None:
     assert root.get("tests") == "3" and root.get("failures") == "1"
     cases = {c.get("name"): c for c in root.iter("testcase")}
     assert list(cases["template.slack"]) == []
-    finding = cases["sampled.brake_feasible.r3"]
+    finding = cases["step.invariant.r3"]
     assert finding.find("failure") is None and "documented finding" in (finding.findtext("system-out") or "")
     fail = cases["t.bad"].find("failure")
     assert fail is not None and fail.get("type") == "counterexample" and "x = " in (fail.text or "")

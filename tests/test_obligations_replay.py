@@ -29,7 +29,7 @@ FILES = sorted(p for p in FOLDER.glob("*.json") if not p.name.endswith(".scene.j
 
 def test_there_is_a_counterexample_for_each_paper_rule() -> None:
     stems = {p.stem for p in FILES}
-    assert {f"sampled.brake_feasible.{r}@paper" for r in ("r1", "r3", "r4")} <= stems
+    assert {f"step.invariant.{r}@paper" for r in ("r1", "r3", "r4")} <= stems
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: p.stem)
@@ -56,26 +56,28 @@ def test_each_scene_file_runs_through_the_guard_command(
 
 
 def test_the_r1_paper_counterexample_by_hand() -> None:
-    """v = 3 m/s, gap 1.502 m under paper (a_ego 4, δ 0.3, v_comfort 2, a_brk 8, dt 0.05):
-    v_allow = 4(−0.3 + sqrt(0.09 + 1.502/2)) = 2.46824, u = (2.46824 − 3)/2 = −0.26588,
-    a = 8u = −2.12703; v' = 3 − 0.05·2.12703 = 2.89365, d' = 1.502 − 0.15 + 2.12703·0.0025/2 = 1.35466;
-    h = 1.502 − 0.9 − 9/16 = 0.0395 and h' = 1.35466 − 0.3·2.89365 − 2.89365²/16 = −0.03676."""
-    ce = load(FOLDER / "sampled.brake_feasible.r1@paper.json")
-    assert ce.scene["ego"]["speed_mps"] == 3.0
+    """v = 2.81 m/s, a static car at gap 2 m under paper (a_ego 4, δ 0.3, v_comfort 2, a_thr 3.5,
+    a_brk 8, dt 0.05): v_allow = −1.2 + sqrt(1.44 + 16) = 2.97612, template (2.97612 − 2.81)/2 =
+    0.0831, but the throttle block (0 − 2.81 <= 1) caps it: u = 0. The commands in flight may be
+    full throttle for δ: v_δ = 2.81 + 1.05 = 3.86, d_δ = 2 − 0.843 − 0.1575 = 0.9995, so
+    h = 0.9995 − 3.86²/16 = 0.068275 >= 0. Coasting (u = 0) for a period from there: d' = 0.9995 −
+    0.193 = 0.8065 and h' = 0.8065 − 0.931225 = −0.124725: paper's R1 lets the car leave."""
+    ce = load(FOLDER / "step.invariant.r1@paper.json")
+    assert ce.scene["ego"]["speed_mps"] == 2.81
     rep = replay_counterexample(ce)
-    assert math.isclose(float(rep.d_m), 1.502, abs_tol=1e-12)
-    assert math.isclose(float(rep.u), -0.26588, abs_tol=5e-5)
-    assert math.isclose(float(rep.h_m), 0.0395, abs_tol=1e-12)
-    assert math.isclose(float(rep.h_next_m), -0.03676, abs_tol=5e-5)
+    assert math.isclose(float(rep.d_m), 2.0, abs_tol=1e-12)
+    assert rep.u == 0
+    assert math.isclose(float(rep.h_m), 0.068275, abs_tol=1e-12)
+    assert math.isclose(float(rep.h_next_m), -0.124725, abs_tol=1e-12)
 
 
 @pytest.mark.parametrize("rule", ["r1", "r3", "r4"])
 def test_the_sampled_guard_keeps_the_paper_counterexample_brake_safe(rule: str) -> None:
     """The same scene under the sampled profile: the cap binds and the period ends on the edge of
-    the brake-safe set instead of 1 cm or more outside it (sampled.brake_feasible.* proves h' >= 0
+    the brake-safe set instead of 1 cm or more outside it (step.invariant.* proves h' >= 0
     in exact arithmetic). The guard computes u_cap in floats, exactly on that edge, so its h' may
     be below 0 by rounding (1e-16 m scale): the bound allows 1 nm."""
-    ce = load(FOLDER / f"sampled.brake_feasible.{rule}@paper.json")
+    ce = load(FOLDER / f"step.invariant.{rule}@paper.json")
     rep = replay(rule, ce.scene, load_params("sampled"))
     paper = replay_counterexample(ce)
     assert rep.h_m >= 0 and rep.h_next_m > Fraction(-1, 10**9)
@@ -110,12 +112,12 @@ def test_prove_writes_a_replayable_counterexample(tmp_path: Path, capsys: pytest
             "--profile",
             "paper",
             "--only",
-            "sampled.brake_feasible.r3",
+            "step.invariant.r3",
             "--counterexamples",
             str(tmp_path),
         ]
     )
     assert code == 0 and "finding" in capsys.readouterr().out
-    stem = "sampled.brake_feasible.r3@paper"
+    stem = "step.invariant.r3@paper"
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"{stem}.json", f"{stem}.scene.json"]
     assert replay_counterexample(load(tmp_path / f"{stem}.json")).violated

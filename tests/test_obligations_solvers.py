@@ -55,8 +55,8 @@ def test_the_sampled_profile_proves_what_paper_does_not(results: list[Result]) -
     """DESIGN §7's expectation, exactly: brake-feasible in discrete time under sampled, not paper."""
     status = {(r.name, r.profile): r.status for r in results}
     for rule in ("r1", "r3", "r4"):
-        assert status[(f"sampled.brake_feasible.{rule}", "paper")] == "finding"
-        assert status[(f"sampled.brake_feasible.{rule}", "sampled")] == "proved"
+        assert status[(f"step.invariant.{rule}", "paper")] == "finding"
+        assert status[(f"step.invariant.{rule}", "sampled")] == "proved"
 
 
 def test_the_checked_in_snapshot_covers_the_catalogue(results: list[Result]) -> None:

@@ -36,9 +36,10 @@ WITNESS_PREMISE_M = 1e-3
 WITNESS_VIOLATION_M = 1e-2
 """A replayable counterexample ends the period with h' <= −this (clearly outside), m."""
 PIN_SPEED_MPS = 20.0
-"""A documented finding's figure is measured up to this ego speed (urban driving, m/s), a static
-obstacle, a certain light and a standing pedestrian: beyond, the paper's graded or uncapped bounds
-let h' fall without limit (full throttle at any speed), so no single figure would pin it."""
+"""A documented finding's figure is measured as its replay runs — full throttle proposed, no other
+rule binding, the worst case of the delay — up to this ego speed (urban driving, m/s), with a
+static obstacle, a certain light and a standing pedestrian: beyond, the paper's graded or uncapped
+bounds let h' fall without limit (full throttle at any speed), so no single figure would pin it."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -419,8 +420,10 @@ def _executed(b: Builder, own: dict[str, z3.ArithRef]) -> tuple[z3.ArithRef, z3.
             low = 0.0 if name == "lat" else -1.0
             bounds[name] = b.var(b.scene(f"g_{name}", low, 1.0, strict_low=name == "lat"))
             b.witness(bounds[name] == 1)  # a replayed scene has no other rule binding
+            b.pin_domain(bounds[name] == 1)
     x0 = _x0(b)
     b.witness(z3.And(x0[0] == 1, x0[1] == 0))  # ... and proposes full throttle, straight
+    b.pin_domain(z3.And(x0[0] == 1, x0[1] == 0))
     return qp.kkt(b, x0, qp.rhs(bounds), "")
 
 
@@ -433,7 +436,7 @@ def _step_respects_every_rule(b: Builder) -> z3.BoolRef:
 
 def _step_emergency(b: Builder) -> z3.BoolRef:
     v, gap, vo = b.scene("v_ego_mps", 0.0), b.scene("gap_m"), b.scene("v_obs_mps")
-    g = b.var(_r1(b, v, gap, vo)["g_coll"])
+    g = b.var(_r1(b, v, gap, vo, abstract=_CAPPED)["g_coll"])
     b.assume(b.var(gap) <= b.var(S.d_emergency.symbol))
     u, _ = _executed(b, {"coll": g})
     return u == -1
@@ -441,7 +444,7 @@ def _step_emergency(b: Builder) -> z3.BoolRef:
 
 def _step_throttle_block(b: Builder) -> z3.BoolRef:
     v, gap, vo = b.scene("v_ego_mps", 0.0), b.scene("gap_m"), b.scene("v_obs_mps")
-    g = b.var(_r1(b, v, gap, vo)["g_coll"])
+    g = b.var(_r1(b, v, gap, vo, abstract=_CAPPED)["g_coll"])
     b.assume(b.var(vo) - b.var(v) <= b.var(S.v_pull_away.symbol))
     u, _ = _executed(b, {"coll": g})
     return u <= 0
@@ -463,8 +466,11 @@ def _red_ahead(b: Builder) -> tuple[sp.Symbol, sp.Symbol, z3.ArithRef]:
     b.assume(b.lower(line) >= -b.var(S.tl_buffer.symbol))
     if b.params.dilemma_zone:
         b.assume(b.var(v) <= b.lower(_v_stop(b, line, S.a_brake_max)))
-    g = b.var(_r3_at(b, v, d, 1)["g_red"])
-    return v, d, g
+    stages = _r3_at(b, v, d, 1, abstract=("u_cap",))
+    if "u_cap" in stages:
+        cap = b.var(stages["u_cap"])
+        b.lemma("sampled.cap_range", z3.And(cap >= -1, cap <= 1))
+    return v, d, b.var(stages["g_red"])
 
 
 def _step_red_brakes(b: Builder) -> z3.BoolRef:
@@ -484,7 +490,7 @@ def _step_red_full_brake(b: Builder) -> z3.BoolRef:
 def _step_ped_brakes(b: Builder) -> z3.BoolRef:
     v, d, toward = b.scene("v_ego_mps", 0.0), b.scene("d_m"), b.scene("v_toward_mps")
     b.assume(b.lower(d + S.front_overhang.symbol + S.ped_buffer.symbol) > 0)  # ahead: a candidate
-    g = b.var(_r4_at(b, v, d, 0, toward)["g_ped"])
+    g = b.var(_r4_at(b, v, d, 0, toward, abstract=("u_cap",))["g_ped"])
     closing = b.var(v) + z3.If(b.var(toward) > 0, b.var(toward), 0)
     b.assume(closing > b.lower(_v_stop(b, d, S.a_ped)))
     u, _ = _executed(b, {"ped": g})
@@ -547,6 +553,7 @@ def _in_flight(b: Builder, v: sp.Symbol, d: sp.Symbol) -> tuple[sp.Symbol, sp.Sy
     h = b.lower(_margin_act(b, vp, dp))
     b.assume(h >= 0)
     b.witness(z3.And(b.var(vp) == v_worst, b.var(dp) == d_worst, h >= WITNESS_PREMISE_M))
+    b.pin_domain(z3.And(b.var(vp) == v_worst, b.var(dp) == d_worst))
     return vp, dp
 
 
@@ -1029,6 +1036,7 @@ CATALOGUE: tuple[Obligation, ...] = (
         "any proposal; the stop line not passed and (dilemma option) stoppable before it; R3's "
         "composition; every other bound free in its range",
         _step_red_brakes,
+        lemmas=("sampled.cap_range",),
     ),
     Obligation(
         "step.red_full_brake",
@@ -1036,6 +1044,7 @@ CATALOGUE: tuple[Obligation, ...] = (
         "a certain red light with v_ego - v_stop(d, a_red) >= v_comfort implies u* = -1",
         "as step.red_brakes",
         _step_red_full_brake,
+        lemmas=("sampled.cap_range",),
     ),
     Obligation(
         "step.ped_brakes",
@@ -1184,7 +1193,7 @@ CATALOGUE: tuple[Obligation, ...] = (
                 "brake-safe set (1 s delay under rss) the red-light bound can still allow throttle.",
             }
         ),
-        pins=MappingProxyType({"paper": -0.435, "rss": -1.4922}),
+        pins=MappingProxyType({"paper": -0.4221, "rss": -1.4922}),
         replay="r3",
     ),
     Obligation(
@@ -1205,7 +1214,7 @@ CATALOGUE: tuple[Obligation, ...] = (
             }
         ),
         pins=MappingProxyType({"sampled": -1.5193}),
-        replay="r3",
+        replay="r3_uncertain",
     ),
     Obligation(
         "step.invariant.r4",
@@ -1226,7 +1235,7 @@ CATALOGUE: tuple[Obligation, ...] = (
                 "brake-safe set (1 s delay under rss) the pedestrian bound can still allow throttle.",
             }
         ),
-        pins=MappingProxyType({"paper": -0.44, "rss": -1.4922}),
+        pins=MappingProxyType({"paper": -0.4221, "rss": -1.4922}),
         replay="r4",
     ),
 )
@@ -1239,3 +1248,61 @@ def obligation(name: str) -> Obligation:
         if ob.name == name:
             return ob
     raise KeyError(f"no obligation {name!r}; known: {', '.join(o.name for o in CATALOGUE)}")
+
+
+INVARIANT = (
+    "Under `sampled`, for every scene in the class below and every proposal x0 in U: if the state "
+    "when this step's command acts — after the commands in flight, any state the delay can reach "
+    "from the measured (v, d): v_act <= v + a_thr·δ, d − v·δ − a_thr·δ²/2 <= d_act <= d — satisfies "
+    "J: h_act(v_act, d_act) = d_act − v_act²/(2 a_brk) >= 0 for the hazard, then after executing x* "
+    "(the certified projection of x0 onto C(g), g from the composed rules) for one period, J holds "
+    "again and d >= 0 at every instant of the period. J at decision time, for the worst case of the "
+    "delay, is the RSS-form margin h(v, d) >= 0; a command in flight is a command this invariant "
+    "already cleared, so J carries from step to step."
+)
+"""The whole-step invariant in words (printed in docs/proofs.md)."""
+
+CLASS_LIMITS: tuple[tuple[str, str, str | None], ...] = (
+    (
+        "Uncertain red lights (P < P_cap)",
+        "Under sampled the cap applies in full to a light at least P_cap sure (p_cap_min, 0.5 "
+        "shipped); below it R3 is the graded template alone, so P = 0 stays 'no rule', and the "
+        "invariant fails for such a light.",
+        "step.invariant.r3_uncertain",
+    ),
+    (
+        "A pedestrian walking toward the car",
+        "A hazard that keeps closing at w > 0 reaches even a stopped car: no command keeps J. The "
+        "invariant covers a pedestrian standing or walking away (and any lateral motion, which does "
+        "not change d); R4's template still charges the worst-case approach (v_ref = v_ego + approach).",
+        None,
+    ),
+    (
+        "Oncoming vehicles (v_obs < 0)",
+        "The same: a vehicle closing on the ego cannot be avoided by braking alone. R1's template "
+        "uses the closing speed (Eq. 7's approaching case); the invariant covers a lead obstacle "
+        "moving away or braking at up to a_obs, whose stopping point is the hazard.",
+        None,
+    ),
+    (
+        "Crossing traffic and objects off the path",
+        "R1 reads obstacles through the path gate only; a vehicle crossing the path enters the class "
+        "once it is on the path (then as a static obstacle at its gap).",
+        None,
+    ),
+    (
+        "Coast and recovery",
+        "A coasted obstacle's gap shrinks by v_ego·dt per step with its last v_obs: covered as long as "
+        "the coasted gap is at most the true one (a static or receding obstacle), not for one that "
+        "approaches unseen.",
+        None,
+    ),
+    (
+        "Parameters",
+        "The cap lemmas and the step invariants are proved at each profile's values; with every "
+        "parameter free the nonlinear queries do not finish (nlsat ran out of 300 s on "
+        "sampled.cap_sound).",
+        None,
+    ),
+)
+"""Where the invariant's scene class stops: (what, why, the obligation holding its counterexample)."""

@@ -40,13 +40,15 @@ from nsguard_ref.obligations.sources import Sources
 from nsguard_ref.params import Params, load_params, parameter_info
 from nsguard_ref.scene import Scene
 
-RULE_OF_REPLAY: dict[str, str] = {"r1": "R1", "r3": "R3", "r4": "R4", "cap": "R3"}
+RULE_OF_REPLAY: dict[str, str] = {"r1": "R1", "r3": "R3", "r3_uncertain": "R3", "r4": "R4", "cap": "R3"}
 """Which rule's hazard a replay kind reads."""
 
 _DIGITS = (3, 4, 6, 9, 12, 17)
 WITNESS_STRATEGIES = ("default", "preprocess", "nlsat")
 """z3 strategies tried, in order, for a witness (each with the witness timeout)."""
 _OBSTACLE_LENGTH_M = 1.0
+_SCENE_INPUTS = ("v_mps", "d_m")
+"""The model's inputs a replay scene carries (with the free parameters): ego speed, hazard distance."""
 
 
 @dataclass(frozen=True)
@@ -171,8 +173,12 @@ def witness(ob: Obligation, profile: str, timeout_s: float = 8.0) -> dict[str, F
             f"{ob.name}@{profile}: no counterexample with margin ({verdict}: {check.reason})"
         )
     model = solver.model()
+    # Only what the scene holds is pinned (the state and free parameters); the rest of the model
+    # (the projection's multipliers, the state after the delay, ...) follows from it.
+    info = parameter_info()
+    scene_inputs = {k: v for k, v in q.inputs.items() if k in _SCENE_INPUTS or k in info}
     for digits in _DIGITS:
-        pins = _pinned(q.inputs, model, digits)
+        pins = _pinned(scene_inputs, model, digits)
         verdict, _ = check([*base, *[q.inputs[k] == exact(v) for k, v in pins.items()]])
         if verdict == z3.sat:
             return pins
@@ -206,9 +212,10 @@ def scene_for(kind: str, v_mps: float, d_m: float, params: Params) -> dict[str, 
                 "width_m": 1.0,
             }
         ]
-    elif kind in ("r3", "cap"):
+    elif kind in ("r3", "cap", "r3_uncertain"):
         x = d_m + params.front_overhang_m + params.tl_buffer_m
-        out["traffic_light"] = {"state": "red", "stop_line_m": x, "confidence_bev": 1.0}
+        confidence = 0.0 if kind == "r3_uncertain" else 1.0  # below p_cap_min: graded, no cap
+        out["traffic_light"] = {"state": "red", "stop_line_m": x, "confidence_bev": confidence}
     elif kind == "r4":
         x = d_m + params.front_overhang_m + params.ped_buffer_m
         out["detections"] = [

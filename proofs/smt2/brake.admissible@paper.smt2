@@ -3,153 +3,41 @@
 (set-option :produce-models true)
 (set-logic ALL)
 (set-info :status unknown)
-(declare-fun v_ego_mps () Real)
-(declare-fun approach_mps () Real)
-(declare-fun v_limit_mps () Real)
-(declare-fun a_ego_mps2 () Real)
-(declare-fun a_obs_mps2 () Real)
-(declare-fun delta_brake_s () Real)
-(declare-fun v_comfort_mps () Real)
-(declare-fun v_pull_away_mps () Real)
-(declare-fun d_emergency_m () Real)
-(declare-fun g_speed_min () Real)
-(declare-fun a_red_mps2 () Real)
-(declare-fun a_ped_mps2 () Real)
-(declare-fun sqrt4_0 () Real)
-(declare-fun d_red_m () Real)
-(declare-fun sqrt5_0 () Real)
-(declare-fun d_ped_m () Real)
-(declare-fun a_lat_max_mps2 () Real)
-(declare-fun wheelbase_m () Real)
-(declare-fun steer_gain_rad () Real)
+(declare-fun g_coll () Real)
+(declare-fun g_speed () Real)
+(declare-fun g_red () Real)
+(declare-fun g_ped () Real)
 (declare-fun s_floor () Real)
-(declare-fun sqrt1_0 () Real)
-(declare-fun gap_m () Real)
-(declare-fun v_obs_mps () Real)
-(declare-fun sqrt1_1 () Real)
-(declare-fun sqrt1_2 () Real)
-(declare-fun sqrt1_3 () Real)
-(declare-fun g_template () Real)
+(declare-fun g_lat () Real)
 (assert
- (<= 0.0 v_ego_mps))
+ (let (($x26 (<= g_coll 1.0)))
+ (let (($x167 (>= g_coll (- 1.0))))
+ (and $x167 $x26))))
 (assert
- (<= 0.0 approach_mps))
+ (let (($x37 (<= g_speed 1.0)))
+ (let (($x15 (>= g_speed (- 1.0))))
+ (and $x15 $x37))))
 (assert
- (< 0.0 v_limit_mps))
+ (let (($x129 (<= g_red 1.0)))
+ (let (($x232 (>= g_red (- 1.0))))
+ (and $x232 $x129))))
 (assert
- (<= (/ 1.0 2.0) a_ego_mps2))
-(assert
- (>= 12.0 a_ego_mps2))
-(assert
- (<= (/ 1.0 2.0) a_obs_mps2))
-(assert
- (>= 12.0 a_obs_mps2))
-(assert
- (<= 0.0 delta_brake_s))
-(assert
- (>= 3.0 delta_brake_s))
-(assert
- (<= (/ 3602879701896397.0 36028797018963968.0) v_comfort_mps))
-(assert
- (>= 20.0 v_comfort_mps))
-(assert
- (<= 0.0 v_pull_away_mps))
-(assert
- (>= 10.0 v_pull_away_mps))
-(assert
- (<= 0.0 d_emergency_m))
-(assert
- (>= 10.0 d_emergency_m))
-(assert
- (<= (- 1.0) g_speed_min))
-(assert
- (>= 0.0 g_speed_min))
-(assert
- (<= (/ 1.0 2.0) a_red_mps2))
-(assert
- (>= 12.0 a_red_mps2))
-(assert
- (<= (/ 1.0 2.0) a_ped_mps2))
-(assert
- (>= 12.0 a_ped_mps2))
-(assert
- (>= sqrt4_0 0.0))
-(assert
- (let ((?x37 (* (* 2.0 a_red_mps2) (ite (< 0.0 d_red_m) d_red_m 0.0))))
- (= (* sqrt4_0 sqrt4_0) ?x37)))
-(assert
- (>= sqrt5_0 0.0))
-(assert
- (let ((?x221 (* (* 2.0 a_ped_mps2) (ite (< 0.0 d_ped_m) d_ped_m 0.0))))
- (= (* sqrt5_0 sqrt5_0) ?x221)))
-(assert
- (<= (/ 1.0 2.0) a_lat_max_mps2))
-(assert
- (>= 12.0 a_lat_max_mps2))
-(assert
- (<= (/ 1.0 2.0) wheelbase_m))
-(assert
- (>= 10.0 wheelbase_m))
-(assert
- (<= (/ 3602879701896397.0 72057594037927936.0) steer_gain_rad))
-(assert
- (>= (/ 3.0 2.0) steer_gain_rad))
+ (let (($x114 (<= g_ped 1.0)))
+ (let (($x148 (>= g_ped (- 1.0))))
+ (and $x148 $x114))))
 (assert
  (<= (/ 1152921504606847.0 1152921504606846976.0) s_floor))
 (assert
  (>= 1.0 s_floor))
 (assert
- (>= sqrt1_0 0.0))
+ (let (($x233 (<= g_lat 1.0)))
+ (and (>= g_lat s_floor) $x233)))
 (assert
- (let ((?x275 (+ (* v_obs_mps v_obs_mps) (* (* 2.0 a_obs_mps2) (ite (< 0.0 gap_m) gap_m 0.0)))))
- (let ((?x63 (+ ?x275 (* (* a_ego_mps2 a_obs_mps2) (* delta_brake_s delta_brake_s)))))
- (= (* sqrt1_0 sqrt1_0) ?x63))))
-(assert
- (>= sqrt1_1 0.0))
-(assert
- (let ((?x293 (* a_ego_mps2 a_obs_mps2)))
- (= (* sqrt1_1 sqrt1_1) ?x293)))
-(assert
- (>= sqrt1_2 0.0))
-(assert
- (let ((?x43 (+ (* 2.0 (ite (< 0.0 gap_m) gap_m 0.0)) (* a_ego_mps2 (* delta_brake_s delta_brake_s)))))
- (= (* sqrt1_2 sqrt1_2) ?x43)))
-(assert
- (>= sqrt1_3 0.0))
-(assert
- (let ((?x100 (* sqrt1_3 sqrt1_3)))
- (= ?x100 a_ego_mps2)))
-(assert
- (let ((?x60 (* (- 1.0) delta_brake_s)))
- (let ((?x204 (+ ?x60 (* sqrt1_2 (/ 1.0 sqrt1_3)))))
- (let ((?x277 (+ v_obs_mps (* a_ego_mps2 ?x204))))
- (let ((?x290 (+ ?x60 (* sqrt1_0 (/ 1.0 sqrt1_1)))))
- (let ((?x59 (* a_ego_mps2 ?x290)))
- (let (($x12 (<= 0.0 v_obs_mps)))
- (let ((?x22 (ite $x12 (ite (< 0.0 ?x59) ?x59 0.0) (ite (< 0.0 ?x277) ?x277 0.0))))
- (let ((?x32 (* (- 1.0) v_ego_mps)))
- (let ((?x31 (/ 1.0 v_comfort_mps)))
- (let ((?x98 (* ?x31 (+ ?x32 ?x22))))
- (let ((?x205 (ite (< (- 1.0) ?x98) ?x98 (- 1.0))))
- (= g_template (ite (> 1.0 ?x205) ?x205 1.0))))))))))))))
-(assert
- (let ((?x107 (* a_lat_max_mps2 wheelbase_m)))
-(let ((?x195 (* (* ?x107 (/ 1.0 (* v_ego_mps v_ego_mps))) (/ 1.0 steer_gain_rad))))
-(let ((?x139 (ite (>= ?x107 (* steer_gain_rad (* v_ego_mps v_ego_mps))) 1.0 (ite (> ?x195 s_floor) ?x195 s_floor))))
-(let ((?x252 (+ 0.0 (* 1.0 ?x139))))
-(let ((?x225 (* 0.0 (- 1.0))))
-(let ((?x169 (+ ?x225 (* (- 1.0) 0.0))))
-(let ((?x31 (/ 1.0 v_comfort_mps)))
-(let ((?x110 (* ?x31 (+ (+ (* (- 1.0) approach_mps) (* (- 1.0) v_ego_mps)) sqrt5_0))))
-(let ((?x153 (ite (< (- 1.0) ?x110) ?x110 (- 1.0))))
-(let ((?x215 (* 0.0 0.0)))
-(let ((?x264 (+ (* 1.0 (- 1.0)) ?x215)))
-(let ((?x150 (* ?x31 (+ (* (- 1.0) v_ego_mps) sqrt4_0))))
-(let ((?x15 (ite (< (- 1.0) ?x150) ?x150 (- 1.0))))
-(let ((?x207 (* ?x31 (+ v_limit_mps (* (- 1.0) v_ego_mps)))))
-(let ((?x292 (ite (> ?x207 g_speed_min) ?x207 g_speed_min)))
-(let ((?x76 (ite (>= v_pull_away_mps (+ v_obs_mps (* (- 1.0) v_ego_mps))) (ite (> 0.0 g_template) g_template 0.0) g_template)))
-(let (($x129 (<= ?x264 (+ 0.0 (* 1.0 (ite (>= d_emergency_m gap_m) (- 1.0) ?x76))))))
-(let (($x154 (and $x129 (<= ?x264 (+ 0.0 (* 1.0 (ite (> 1.0 ?x292) ?x292 1.0)))) (<= ?x264 (+ 0.0 (* 1.0 (ite (> 1.0 ?x15) ?x15 1.0)))) (<= ?x264 (+ 0.0 (* 1.0 (ite (> 1.0 ?x153) ?x153 1.0)))) (<= (+ ?x225 (* 1.0 0.0)) ?x252) (<= ?x169 ?x252) (>= 1.0 ?x264) (>= 1.0 (+ ?x225 (* 1.0 0.0))) (>= 1.0 (+ (* (- 1.0) (- 1.0)) ?x215)) (>= 1.0 ?x169))))
-(not $x154))))))))))))))))))))
+ (let ((?x135 (+ 0.0 (* 1.0 g_lat))))
+(let ((?x294 (* 0.0 (- 1.0))))
+(let ((?x223 (+ ?x294 (* (- 1.0) 0.0))))
+(let ((?x71 (* 0.0 0.0)))
+(let ((?x36 (+ (* 1.0 (- 1.0)) ?x71)))
+(let (($x237 (and (<= ?x36 (+ 0.0 (* 1.0 g_coll))) (<= ?x36 (+ 0.0 (* 1.0 g_speed))) (<= ?x36 (+ 0.0 (* 1.0 g_red))) (<= ?x36 (+ 0.0 (* 1.0 g_ped))) (<= (+ ?x294 (* 1.0 0.0)) ?x135) (<= ?x223 ?x135) (<= ?x36 1.0) (<= (+ ?x294 (* 1.0 0.0)) 1.0) (<= (+ (* (- 1.0) (- 1.0)) ?x71) 1.0) (<= ?x223 1.0))))
+(not $x237))))))))
 (check-sat)

@@ -3,160 +3,41 @@
 (set-option :produce-models true)
 (set-logic ALL)
 (set-info :status unknown)
-(declare-fun v_ego_mps () Real)
-(declare-fun approach_mps () Real)
-(declare-fun v_limit_mps () Real)
-(declare-fun rss_accel_max_mps2 () Real)
-(declare-fun a_ego_mps2 () Real)
-(declare-fun a_obs_mps2 () Real)
-(declare-fun delta_brake_s () Real)
-(declare-fun v_comfort_mps () Real)
-(declare-fun v_pull_away_mps () Real)
-(declare-fun d_emergency_m () Real)
-(declare-fun g_speed_min () Real)
-(declare-fun a_red_mps2 () Real)
-(declare-fun a_ped_mps2 () Real)
-(declare-fun sqrt4_0 () Real)
-(declare-fun d_red_m () Real)
-(declare-fun sqrt5_0 () Real)
-(declare-fun d_ped_m () Real)
-(declare-fun a_lat_max_mps2 () Real)
-(declare-fun wheelbase_m () Real)
-(declare-fun steer_gain_rad () Real)
+(declare-fun g_coll () Real)
+(declare-fun g_speed () Real)
+(declare-fun g_red () Real)
+(declare-fun g_ped () Real)
 (declare-fun s_floor () Real)
-(declare-fun sqrt1_0 () Real)
-(declare-fun gap_m () Real)
-(declare-fun v_obs_mps () Real)
-(declare-fun sqrt1_1 () Real)
-(declare-fun sqrt1_2 () Real)
-(declare-fun sqrt1_3 () Real)
-(declare-fun g_template () Real)
+(declare-fun g_lat () Real)
 (assert
- (<= 0.0 v_ego_mps))
+ (let (($x544 (<= g_coll 1.0)))
+ (let (($x1803 (>= g_coll (- 1.0))))
+ (and $x1803 $x544))))
 (assert
- (<= 0.0 approach_mps))
+ (let (($x225 (<= g_speed 1.0)))
+ (let (($x514 (>= g_speed (- 1.0))))
+ (and $x514 $x225))))
 (assert
- (< 0.0 v_limit_mps))
+ (let (($x1317 (<= g_red 1.0)))
+ (let (($x666 (>= g_red (- 1.0))))
+ (and $x666 $x1317))))
 (assert
- (<= 0.0 rss_accel_max_mps2))
-(assert
- (>= 10.0 rss_accel_max_mps2))
-(assert
- (<= (/ 1.0 2.0) a_ego_mps2))
-(assert
- (>= 12.0 a_ego_mps2))
-(assert
- (<= (/ 1.0 2.0) a_obs_mps2))
-(assert
- (>= 12.0 a_obs_mps2))
-(assert
- (<= 0.0 delta_brake_s))
-(assert
- (>= 3.0 delta_brake_s))
-(assert
- (<= (/ 3602879701896397.0 36028797018963968.0) v_comfort_mps))
-(assert
- (>= 20.0 v_comfort_mps))
-(assert
- (<= 0.0 v_pull_away_mps))
-(assert
- (>= 10.0 v_pull_away_mps))
-(assert
- (<= 0.0 d_emergency_m))
-(assert
- (>= 10.0 d_emergency_m))
-(assert
- (<= (- 1.0) g_speed_min))
-(assert
- (>= 0.0 g_speed_min))
-(assert
- (<= (/ 1.0 2.0) a_red_mps2))
-(assert
- (>= 12.0 a_red_mps2))
-(assert
- (<= (/ 1.0 2.0) a_ped_mps2))
-(assert
- (>= 12.0 a_ped_mps2))
-(assert
- (>= sqrt4_0 0.0))
-(assert
- (let ((?x591 (* (* 2.0 a_red_mps2) (ite (< 0.0 d_red_m) d_red_m 0.0))))
- (= (* sqrt4_0 sqrt4_0) ?x591)))
-(assert
- (>= sqrt5_0 0.0))
-(assert
- (let ((?x410 (* (* 2.0 a_ped_mps2) (ite (< 0.0 d_ped_m) d_ped_m 0.0))))
- (= (* sqrt5_0 sqrt5_0) ?x410)))
-(assert
- (<= (/ 1.0 2.0) a_lat_max_mps2))
-(assert
- (>= 12.0 a_lat_max_mps2))
-(assert
- (<= (/ 1.0 2.0) wheelbase_m))
-(assert
- (>= 10.0 wheelbase_m))
-(assert
- (<= (/ 3602879701896397.0 72057594037927936.0) steer_gain_rad))
-(assert
- (>= (/ 3.0 2.0) steer_gain_rad))
+ (let (($x1716 (<= g_ped 1.0)))
+ (let (($x1469 (>= g_ped (- 1.0))))
+ (and $x1469 $x1716))))
 (assert
  (<= (/ 1152921504606847.0 1152921504606846976.0) s_floor))
 (assert
  (>= 1.0 s_floor))
 (assert
- (>= sqrt1_0 0.0))
+ (let (($x1288 (<= g_lat 1.0)))
+ (and (>= g_lat s_floor) $x1288)))
 (assert
- (let ((?x920 (* delta_brake_s delta_brake_s)))
- (let ((?x786 (+ (* v_obs_mps v_obs_mps) (* (* 2.0 a_obs_mps2) (ite (< 0.0 gap_m) gap_m 0.0)))))
- (let ((?x98 (+ (+ ?x786 (* (* rss_accel_max_mps2 a_obs_mps2) ?x920)) (* (* a_ego_mps2 a_obs_mps2) ?x920))))
- (= (* sqrt1_0 sqrt1_0) ?x98)))))
-(assert
- (>= sqrt1_1 0.0))
-(assert
- (let ((?x242 (* a_ego_mps2 a_obs_mps2)))
- (= (* sqrt1_1 sqrt1_1) ?x242)))
-(assert
- (>= sqrt1_2 0.0))
-(assert
- (let ((?x320 (+ (* 2.0 (ite (< 0.0 gap_m) gap_m 0.0)) (* rss_accel_max_mps2 (* delta_brake_s delta_brake_s)))))
- (let ((?x205 (+ ?x320 (* a_ego_mps2 (* delta_brake_s delta_brake_s)))))
- (= (* sqrt1_2 sqrt1_2) ?x205))))
-(assert
- (>= sqrt1_3 0.0))
-(assert
- (let ((?x828 (* sqrt1_3 sqrt1_3)))
- (= ?x828 a_ego_mps2)))
-(assert
- (let ((?x972 (+ (* rss_accel_max_mps2 delta_brake_s) (* delta_brake_s a_ego_mps2))))
- (let ((?x834 (* (* (- 1.0) (/ 1.0 a_ego_mps2)) ?x972)))
- (let ((?x1090 (* sqrt1_2 (/ 1.0 sqrt1_3))))
- (let ((?x137 (+ v_obs_mps (* a_ego_mps2 (+ ?x1090 ?x834)))))
- (let ((?x437 (* a_ego_mps2 (+ ?x834 (* sqrt1_0 (/ 1.0 sqrt1_1))))))
- (let (($x759 (<= 0.0 v_obs_mps)))
- (let ((?x438 (ite $x759 (ite (< 0.0 ?x437) ?x437 0.0) (ite (< 0.0 ?x137) ?x137 0.0))))
- (let ((?x363 (* (- 1.0) v_ego_mps)))
- (let ((?x1078 (/ 1.0 v_comfort_mps)))
- (let ((?x549 (* ?x1078 (+ ?x363 ?x438))))
- (let ((?x41 (ite (< (- 1.0) ?x549) ?x549 (- 1.0))))
- (= g_template (ite (> 1.0 ?x41) ?x41 1.0))))))))))))))
-(assert
- (let ((?x209 (* a_lat_max_mps2 wheelbase_m)))
-(let ((?x214 (* (* ?x209 (/ 1.0 (* v_ego_mps v_ego_mps))) (/ 1.0 steer_gain_rad))))
-(let ((?x529 (ite (>= ?x209 (* steer_gain_rad (* v_ego_mps v_ego_mps))) 1.0 (ite (> ?x214 s_floor) ?x214 s_floor))))
-(let ((?x936 (+ 0.0 (* 1.0 ?x529))))
-(let ((?x1091 (* 0.0 (- 1.0))))
-(let ((?x803 (+ ?x1091 (* (- 1.0) 0.0))))
-(let ((?x1078 (/ 1.0 v_comfort_mps)))
-(let ((?x337 (* ?x1078 (+ (+ (* (- 1.0) approach_mps) (* (- 1.0) v_ego_mps)) sqrt5_0))))
-(let ((?x250 (ite (< (- 1.0) ?x337) ?x337 (- 1.0))))
-(let ((?x36 (* 0.0 0.0)))
-(let ((?x775 (+ (* 1.0 (- 1.0)) ?x36)))
-(let ((?x1059 (* ?x1078 (+ (* (- 1.0) v_ego_mps) sqrt4_0))))
-(let ((?x812 (ite (< (- 1.0) ?x1059) ?x1059 (- 1.0))))
-(let ((?x620 (* ?x1078 (+ v_limit_mps (* (- 1.0) v_ego_mps)))))
-(let ((?x453 (ite (> ?x620 g_speed_min) ?x620 g_speed_min)))
-(let ((?x62 (ite (>= v_pull_away_mps (+ v_obs_mps (* (- 1.0) v_ego_mps))) (ite (> 0.0 g_template) g_template 0.0) g_template)))
-(let (($x935 (<= ?x775 (+ 0.0 (* 1.0 (ite (>= d_emergency_m gap_m) (- 1.0) ?x62))))))
-(let (($x910 (and $x935 (<= ?x775 (+ 0.0 (* 1.0 (ite (> 1.0 ?x453) ?x453 1.0)))) (<= ?x775 (+ 0.0 (* 1.0 (ite (> 1.0 ?x812) ?x812 1.0)))) (<= ?x775 (+ 0.0 (* 1.0 (ite (> 1.0 ?x250) ?x250 1.0)))) (<= (+ ?x1091 (* 1.0 0.0)) ?x936) (<= ?x803 ?x936) (>= 1.0 ?x775) (>= 1.0 (+ ?x1091 (* 1.0 0.0))) (>= 1.0 (+ (* (- 1.0) (- 1.0)) ?x36)) (>= 1.0 ?x803))))
-(not $x910))))))))))))))))))))
+ (let ((?x325 (+ 0.0 (* 1.0 g_lat))))
+(let ((?x1211 (* 0.0 (- 1.0))))
+(let ((?x1251 (+ ?x1211 (* (- 1.0) 0.0))))
+(let ((?x1328 (* 0.0 0.0)))
+(let ((?x543 (+ (* 1.0 (- 1.0)) ?x1328)))
+(let (($x475 (and (<= ?x543 (+ 0.0 (* 1.0 g_coll))) (<= ?x543 (+ 0.0 (* 1.0 g_speed))) (<= ?x543 (+ 0.0 (* 1.0 g_red))) (<= ?x543 (+ 0.0 (* 1.0 g_ped))) (<= (+ ?x1211 (* 1.0 0.0)) ?x325) (<= ?x1251 ?x325) (<= ?x543 1.0) (<= (+ ?x1211 (* 1.0 0.0)) 1.0) (<= (+ (* (- 1.0) (- 1.0)) ?x1328) 1.0) (<= ?x1251 1.0))))
+(not $x475))))))))
 (check-sat)

@@ -3,215 +3,41 @@
 (set-option :produce-models true)
 (set-logic ALL)
 (set-info :status unknown)
-(declare-fun v_ego_mps () Real)
-(declare-fun approach_mps () Real)
-(declare-fun v_limit_mps () Real)
-(declare-fun a_ego_mps2 () Real)
-(declare-fun a_obs_mps2 () Real)
-(declare-fun delta_brake_s () Real)
-(declare-fun v_comfort_mps () Real)
-(declare-fun v_pull_away_mps () Real)
-(declare-fun d_emergency_m () Real)
-(declare-fun g_speed_min () Real)
-(declare-fun a_red_mps2 () Real)
-(declare-fun a_ped_mps2 () Real)
-(declare-fun a_brake_max_mps2 () Real)
-(declare-fun a_throttle_max_mps2 () Real)
-(declare-fun dt_s () Real)
-(declare-fun sqrt2_0 () Real)
-(declare-fun gap_m () Real)
-(declare-fun sqrt4_0 () Real)
-(declare-fun d_red_m () Real)
-(declare-fun sqrt4_1 () Real)
-(declare-fun sqrt5_0 () Real)
-(declare-fun d_ped_m () Real)
-(declare-fun sqrt5_1 () Real)
-(declare-fun a_lat_max_mps2 () Real)
-(declare-fun wheelbase_m () Real)
-(declare-fun steer_gain_rad () Real)
+(declare-fun g_coll () Real)
+(declare-fun g_speed () Real)
+(declare-fun g_red () Real)
+(declare-fun g_ped () Real)
 (declare-fun s_floor () Real)
-(declare-fun sqrt1_0 () Real)
-(declare-fun v_obs_mps () Real)
-(declare-fun sqrt1_1 () Real)
-(declare-fun sqrt1_2 () Real)
-(declare-fun sqrt1_3 () Real)
-(declare-fun g_template () Real)
+(declare-fun g_lat () Real)
 (assert
- (<= 0.0 v_ego_mps))
+ (let (($x173 (<= g_coll 1.0)))
+ (let (($x1035 (>= g_coll (- 1.0))))
+ (and $x1035 $x173))))
 (assert
- (<= 0.0 approach_mps))
+ (let (($x78 (<= g_speed 1.0)))
+ (let (($x1093 (>= g_speed (- 1.0))))
+ (and $x1093 $x78))))
 (assert
- (< 0.0 v_limit_mps))
+ (let (($x1062 (<= g_red 1.0)))
+ (let (($x48 (>= g_red (- 1.0))))
+ (and $x48 $x1062))))
 (assert
- (<= (/ 1.0 2.0) a_ego_mps2))
-(assert
- (>= 12.0 a_ego_mps2))
-(assert
- (<= (/ 1.0 2.0) a_obs_mps2))
-(assert
- (>= 12.0 a_obs_mps2))
-(assert
- (<= 0.0 delta_brake_s))
-(assert
- (>= 3.0 delta_brake_s))
-(assert
- (<= (/ 3602879701896397.0 36028797018963968.0) v_comfort_mps))
-(assert
- (>= 20.0 v_comfort_mps))
-(assert
- (<= 0.0 v_pull_away_mps))
-(assert
- (>= 10.0 v_pull_away_mps))
-(assert
- (<= 0.0 d_emergency_m))
-(assert
- (>= 10.0 d_emergency_m))
-(assert
- (<= (- 1.0) g_speed_min))
-(assert
- (>= 0.0 g_speed_min))
-(assert
- (<= (/ 1.0 2.0) a_red_mps2))
-(assert
- (>= 12.0 a_red_mps2))
-(assert
- (<= (/ 1.0 2.0) a_ped_mps2))
-(assert
- (>= 12.0 a_ped_mps2))
-(assert
- (<= 1.0 a_brake_max_mps2))
-(assert
- (>= 12.0 a_brake_max_mps2))
-(assert
- (<= (/ 3602879701896397.0 36028797018963968.0) a_throttle_max_mps2))
-(assert
- (>= 10.0 a_throttle_max_mps2))
-(assert
- (<= (/ 1152921504606847.0 1152921504606846976.0) dt_s))
-(assert
- (>= 1.0 dt_s))
-(assert
- (>= sqrt2_0 0.0))
-(assert
- (let ((?x579 (* dt_s dt_s)))
- (let ((?x109 (* ?x579 dt_s)))
- (let ((?x297 (+ (+ (* (/ 1.0 4.0) (* ?x109 dt_s)) (* delta_brake_s ?x109)) (* (* delta_brake_s delta_brake_s) ?x579))))
- (let ((?x521 (+ ?x297 (* (* (* (- 1.0) v_ego_mps) (/ 1.0 a_brake_max_mps2)) ?x109))))
- (let ((?x65 (+ ?x521 (* (* (* 2.0 gap_m) (/ 1.0 a_brake_max_mps2)) ?x579))))
- (let ((?x214 (ite (< 0.0 ?x65) ?x65 0.0)))
- (= (* sqrt2_0 sqrt2_0) ?x214))))))))
-(assert
- (>= sqrt4_0 0.0))
-(assert
- (let ((?x493 (* (* 2.0 a_red_mps2) (ite (< 0.0 d_red_m) d_red_m 0.0))))
- (= (* sqrt4_0 sqrt4_0) ?x493)))
-(assert
- (>= sqrt4_1 0.0))
-(assert
- (let ((?x579 (* dt_s dt_s)))
- (let ((?x109 (* ?x579 dt_s)))
- (let ((?x297 (+ (+ (* (/ 1.0 4.0) (* ?x109 dt_s)) (* delta_brake_s ?x109)) (* (* delta_brake_s delta_brake_s) ?x579))))
- (let ((?x521 (+ ?x297 (* (* (* (- 1.0) v_ego_mps) (/ 1.0 a_brake_max_mps2)) ?x109))))
- (let ((?x50 (+ ?x521 (* (* (* 2.0 d_red_m) (/ 1.0 a_brake_max_mps2)) ?x579))))
- (let ((?x299 (ite (< 0.0 ?x50) ?x50 0.0)))
- (= (* sqrt4_1 sqrt4_1) ?x299))))))))
-(assert
- (>= sqrt5_0 0.0))
-(assert
- (let ((?x533 (* (* 2.0 a_ped_mps2) (ite (< 0.0 d_ped_m) d_ped_m 0.0))))
- (= (* sqrt5_0 sqrt5_0) ?x533)))
-(assert
- (>= sqrt5_1 0.0))
-(assert
- (let ((?x579 (* dt_s dt_s)))
- (let ((?x109 (* ?x579 dt_s)))
- (let ((?x297 (+ (+ (* (/ 1.0 4.0) (* ?x109 dt_s)) (* delta_brake_s ?x109)) (* (* delta_brake_s delta_brake_s) ?x579))))
- (let ((?x521 (+ ?x297 (* (* (* (- 1.0) v_ego_mps) (/ 1.0 a_brake_max_mps2)) ?x109))))
- (let ((?x672 (+ ?x521 (* (* (* 2.0 d_ped_m) (/ 1.0 a_brake_max_mps2)) ?x579))))
- (let ((?x239 (ite (< 0.0 ?x672) ?x672 0.0)))
- (= (* sqrt5_1 sqrt5_1) ?x239))))))))
-(assert
- (<= (/ 1.0 2.0) a_lat_max_mps2))
-(assert
- (>= 12.0 a_lat_max_mps2))
-(assert
- (<= (/ 1.0 2.0) wheelbase_m))
-(assert
- (>= 10.0 wheelbase_m))
-(assert
- (<= (/ 3602879701896397.0 72057594037927936.0) steer_gain_rad))
-(assert
- (>= (/ 3.0 2.0) steer_gain_rad))
+ (let (($x1459 (<= g_ped 1.0)))
+ (let (($x413 (>= g_ped (- 1.0))))
+ (and $x413 $x1459))))
 (assert
  (<= (/ 1152921504606847.0 1152921504606846976.0) s_floor))
 (assert
  (>= 1.0 s_floor))
 (assert
- (>= sqrt1_0 0.0))
+ (let (($x640 (<= g_lat 1.0)))
+ (and (>= g_lat s_floor) $x640)))
 (assert
- (let ((?x428 (+ (* v_obs_mps v_obs_mps) (* (* 2.0 a_obs_mps2) (ite (< 0.0 gap_m) gap_m 0.0)))))
- (let ((?x246 (+ ?x428 (* (* a_ego_mps2 a_obs_mps2) (* delta_brake_s delta_brake_s)))))
- (= (* sqrt1_0 sqrt1_0) ?x246))))
-(assert
- (>= sqrt1_1 0.0))
-(assert
- (let ((?x642 (* a_ego_mps2 a_obs_mps2)))
- (= (* sqrt1_1 sqrt1_1) ?x642)))
-(assert
- (>= sqrt1_2 0.0))
-(assert
- (let ((?x413 (+ (* 2.0 (ite (< 0.0 gap_m) gap_m 0.0)) (* a_ego_mps2 (* delta_brake_s delta_brake_s)))))
- (= (* sqrt1_2 sqrt1_2) ?x413)))
-(assert
- (>= sqrt1_3 0.0))
-(assert
- (let ((?x177 (* sqrt1_3 sqrt1_3)))
- (= ?x177 a_ego_mps2)))
-(assert
- (let ((?x202 (* (- 1.0) delta_brake_s)))
- (let ((?x587 (+ ?x202 (* sqrt1_2 (/ 1.0 sqrt1_3)))))
- (let ((?x430 (+ v_obs_mps (* a_ego_mps2 ?x587))))
- (let ((?x132 (+ ?x202 (* sqrt1_0 (/ 1.0 sqrt1_1)))))
- (let ((?x69 (* a_ego_mps2 ?x132)))
- (let (($x514 (<= 0.0 v_obs_mps)))
- (let ((?x178 (ite $x514 (ite (< 0.0 ?x69) ?x69 0.0) (ite (< 0.0 ?x430) ?x430 0.0))))
- (let ((?x63 (* (- 1.0) v_ego_mps)))
- (let ((?x518 (/ 1.0 v_comfort_mps)))
- (let ((?x671 (* ?x518 (+ ?x63 ?x178))))
- (let ((?x586 (ite (< (- 1.0) ?x671) ?x671 (- 1.0))))
- (= g_template (ite (> 1.0 ?x586) ?x586 1.0))))))))))))))
-(assert
- (let ((?x166 (* a_lat_max_mps2 wheelbase_m)))
-(let ((?x732 (* (* ?x166 (/ 1.0 (* v_ego_mps v_ego_mps))) (/ 1.0 steer_gain_rad))))
-(let ((?x296 (ite (>= ?x166 (* steer_gain_rad (* v_ego_mps v_ego_mps))) 1.0 (ite (> ?x732 s_floor) ?x732 s_floor))))
-(let ((?x718 (+ 0.0 (* 1.0 ?x296))))
-(let ((?x386 (* 0.0 (- 1.0))))
-(let ((?x367 (+ ?x386 (* (- 1.0) 0.0))))
-(let ((?x518 (/ 1.0 v_comfort_mps)))
-(let ((?x354 (* ?x518 (+ (+ (* (- 1.0) approach_mps) (* (- 1.0) v_ego_mps)) sqrt5_0))))
-(let ((?x816 (+ (* a_brake_max_mps2 (* dt_s dt_s)) (* (* 2.0 v_ego_mps) dt_s))))
-(let ((?x746 (* (* (- (/ 1.0 2.0)) (/ 1.0 a_brake_max_mps2)) (+ ?x816 (* (* (* 2.0 delta_brake_s) a_brake_max_mps2) dt_s)))))
-(let ((?x767 (+ sqrt5_1 ?x746)))
-(let ((?x579 (* dt_s dt_s)))
-(let ((?x747 (/ 1.0 ?x579)))
-(let ((?x55 (* (* a_brake_max_mps2 (/ 1.0 a_throttle_max_mps2)) ?x747)))
-(let ((?x58 (ite (<= 0.0 (* (* a_brake_max_mps2 ?x747) ?x767)) (* ?x55 ?x767) (* ?x747 ?x767))))
-(let ((?x343 (ite (< ?x58 ?x354) ?x58 ?x354)))
-(let ((?x131 (ite (< (- 1.0) ?x343) ?x343 (- 1.0))))
-(let ((?x802 (* 0.0 0.0)))
-(let ((?x513 (+ (* 1.0 (- 1.0)) ?x802)))
-(let ((?x373 (* ?x518 (+ (* (- 1.0) v_ego_mps) sqrt4_0))))
-(let ((?x763 (ite (<= 0.0 (* (* a_brake_max_mps2 ?x747) (+ sqrt4_1 ?x746))) (* ?x55 (+ sqrt4_1 ?x746)) (* ?x747 (+ sqrt4_1 ?x746)))))
-(let ((?x196 (ite (< ?x763 ?x373) ?x763 ?x373)))
-(let ((?x221 (ite (< (- 1.0) ?x196) ?x196 (- 1.0))))
-(let ((?x474 (* ?x518 (+ v_limit_mps (* (- 1.0) v_ego_mps)))))
-(let ((?x149 (ite (> ?x474 g_speed_min) ?x474 g_speed_min)))
-(let ((?x765 (ite (> 1.0 g_template) g_template 1.0)))
-(let ((?x565 (ite (<= 0.0 (* (* a_brake_max_mps2 ?x747) (+ sqrt2_0 ?x746))) (* ?x55 (+ sqrt2_0 ?x746)) (* ?x747 (+ sqrt2_0 ?x746)))))
-(let ((?x761 (ite (< (- 1.0) ?x565) ?x565 (- 1.0))))
-(let ((?x644 (ite (> 0.0 g_template) g_template 0.0)))
-(let ((?x497 (ite (>= v_pull_away_mps (+ v_obs_mps (* (- 1.0) v_ego_mps))) (ite (< ?x761 ?x644) ?x761 ?x644) (ite (< ?x761 ?x765) ?x761 ?x765))))
-(let (($x275 (<= ?x513 (+ 0.0 (* 1.0 (ite (>= d_emergency_m gap_m) (- 1.0) ?x497))))))
-(let (($x689 (and $x275 (<= ?x513 (+ 0.0 (* 1.0 (ite (> 1.0 ?x149) ?x149 1.0)))) (<= ?x513 (+ 0.0 (* 1.0 (ite (> 1.0 ?x221) ?x221 1.0)))) (<= ?x513 (+ 0.0 (* 1.0 (ite (> 1.0 ?x131) ?x131 1.0)))) (<= (+ ?x386 (* 1.0 0.0)) ?x718) (<= ?x367 ?x718) (>= 1.0 ?x513) (>= 1.0 (+ ?x386 (* 1.0 0.0))) (>= 1.0 (+ (* (- 1.0) (- 1.0)) ?x802)) (>= 1.0 ?x367))))
-(not $x689))))))))))))))))))))))))))))))))))
+ (let ((?x361 (+ 0.0 (* 1.0 g_lat))))
+(let ((?x912 (* 0.0 (- 1.0))))
+(let ((?x371 (+ ?x912 (* (- 1.0) 0.0))))
+(let ((?x1239 (* 0.0 0.0)))
+(let ((?x1026 (+ (* 1.0 (- 1.0)) ?x1239)))
+(let (($x364 (and (<= ?x1026 (+ 0.0 (* 1.0 g_coll))) (<= ?x1026 (+ 0.0 (* 1.0 g_speed))) (<= ?x1026 (+ 0.0 (* 1.0 g_red))) (<= ?x1026 (+ 0.0 (* 1.0 g_ped))) (<= (+ ?x912 (* 1.0 0.0)) ?x361) (<= ?x371 ?x361) (<= ?x1026 1.0) (<= (+ ?x912 (* 1.0 0.0)) 1.0) (<= (+ (* (- 1.0) (- 1.0)) ?x1239) 1.0) (<= ?x371 1.0))))
+(not $x364))))))))
 (check-sat)

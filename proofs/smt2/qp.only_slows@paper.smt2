@@ -10,18 +10,18 @@
 (declare-fun g_lat () Real)
 (declare-fun u0 () Real)
 (declare-fun s0 () Real)
-(declare-fun lambda_0 () Real)
-(declare-fun lambda_1 () Real)
-(declare-fun lambda_2 () Real)
-(declare-fun lambda_3 () Real)
-(declare-fun lambda_4 () Real)
-(declare-fun lambda_5 () Real)
-(declare-fun lambda_6 () Real)
-(declare-fun lambda_7 () Real)
-(declare-fun lambda_8 () Real)
+(declare-fun x_s () Real)
 (declare-fun lambda_9 () Real)
 (declare-fun x_u () Real)
-(declare-fun x_s () Real)
+(declare-fun lambda_8 () Real)
+(declare-fun lambda_7 () Real)
+(declare-fun lambda_6 () Real)
+(declare-fun lambda_5 () Real)
+(declare-fun lambda_4 () Real)
+(declare-fun lambda_3 () Real)
+(declare-fun lambda_2 () Real)
+(declare-fun lambda_1 () Real)
+(declare-fun lambda_0 () Real)
 (assert
  (<= (- 1.0) g_coll))
 (assert
@@ -51,97 +51,27 @@
 (assert
  (>= 1.0 s0))
 (assert
- (<= 0.0 lambda_0))
+ (let (($x165 (or (= lambda_7 0.0) (= x_s 1.0))))
+ (let (($x535 (or (= lambda_6 0.0) (= x_u 1.0))))
+ (let (($x584 (= lambda_5 0.0)))
+ (let (($x84 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x584 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x535 $x165 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
+ (let ((?x64 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
+ (let ((?x154 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
+ (let (($x184 (>= lambda_9 0.0)))
+ (let (($x380 (>= lambda_8 0.0)))
+ (let (($x443 (>= lambda_7 0.0)))
+ (let (($x453 (>= lambda_6 0.0)))
+ (let (($x277 (>= lambda_5 0.0)))
+ (let (($x235 (>= lambda_4 0.0)))
+ (let (($x50 (>= lambda_3 0.0)))
+ (let (($x307 (>= lambda_2 0.0)))
+ (let (($x547 (>= lambda_1 0.0)))
+ (let (($x489 (>= lambda_0 0.0)))
+ (let (($x241 (<= x_s 1.0)))
+ (let (($x279 (<= x_u 1.0)))
+ (let (($x475 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 g_red))) (<= x_u (+ 0.0 (* 1.0 g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x279 $x241 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
+ (and $x475 (and $x489 $x547 $x307 $x50 $x235 $x277 $x453 $x443 $x380 $x184) (and (= x_u (- ?x154 (- lambda_8))) (= x_s ?x64)) $x84)))))))))))))))))))))
 (assert
- (<= 0.0 lambda_1))
-(assert
- (<= 0.0 lambda_2))
-(assert
- (<= 0.0 lambda_3))
-(assert
- (<= 0.0 lambda_4))
-(assert
- (<= 0.0 lambda_5))
-(assert
- (<= 0.0 lambda_6))
-(assert
- (<= 0.0 lambda_7))
-(assert
- (<= 0.0 lambda_8))
-(assert
- (<= 0.0 lambda_9))
-(assert
- (let ((?x123 (* (- 1.0) lambda_8)))
- (let ((?x502 (+ (+ (+ 0.0 (* 1.0 lambda_0)) (* 1.0 lambda_1)) (* 1.0 lambda_2))))
- (let ((?x431 (+ (+ (+ ?x502 (* 1.0 lambda_3)) (* 0.0 lambda_4)) (* 0.0 lambda_5))))
- (let ((?x412 (+ (+ (+ (+ ?x431 (* 1.0 lambda_6)) (* 0.0 lambda_7)) ?x123) (* 0.0 lambda_9))))
- (= x_u (- u0 ?x412)))))))
-(assert
- (let ((?x326 (* (- 1.0) lambda_9)))
- (let ((?x58 (* (- 1.0) lambda_5)))
- (let ((?x483 (+ (+ (+ 0.0 (* 0.0 lambda_0)) (* 0.0 lambda_1)) (* 0.0 lambda_2))))
- (let ((?x242 (+ (+ (+ (+ ?x483 (* 0.0 lambda_3)) (* 1.0 lambda_4)) ?x58) (* 0.0 lambda_6))))
- (let ((?x231 (- s0 (+ (+ (+ ?x242 (* 1.0 lambda_7)) (* 0.0 lambda_8)) ?x326))))
- (= x_s ?x231)))))))
-(assert
- (let ((?x372 (+ 0.0 (* 1.0 g_lat))))
- (let ((?x128 (* (- 1.0) x_s)))
- (let ((?x148 (* 0.0 x_u)))
- (let ((?x245 (+ ?x148 ?x128)))
- (let ((?x264 (+ 0.0 (* 1.0 g_ped))))
- (let ((?x499 (* 0.0 x_s)))
- (let ((?x194 (+ (* 1.0 x_u) ?x499)))
- (and (<= ?x194 (+ 0.0 (* 1.0 g_coll))) (<= ?x194 (+ 0.0 (* 1.0 g_speed))) (<= ?x194 (+ 0.0 (* 1.0 g_red))) (<= ?x194 ?x264) (<= (+ ?x148 (* 1.0 x_s)) ?x372) (<= ?x245 ?x372) (>= 1.0 ?x194) (>= 1.0 (+ ?x148 (* 1.0 x_s))) (>= 1.0 (+ (* (- 1.0) x_u) ?x499)) (>= 1.0 ?x245))))))))))
-(assert
- (let ((?x631 (+ 0.0 (* 1.0 g_coll))))
- (let ((?x499 (* 0.0 x_s)))
- (let ((?x194 (+ (* 1.0 x_u) ?x499)))
- (let (($x214 (= lambda_0 0.0)))
- (or $x214 (= ?x194 ?x631)))))))
-(assert
- (let ((?x663 (+ 0.0 (* 1.0 g_speed))))
- (let ((?x499 (* 0.0 x_s)))
- (let ((?x194 (+ (* 1.0 x_u) ?x499)))
- (let (($x322 (= lambda_1 0.0)))
- (or $x322 (= ?x194 ?x663)))))))
-(assert
- (let ((?x36 (+ 0.0 (* 1.0 g_red))))
- (let ((?x499 (* 0.0 x_s)))
- (let ((?x194 (+ (* 1.0 x_u) ?x499)))
- (let (($x495 (= lambda_2 0.0)))
- (or $x495 (= ?x194 ?x36)))))))
-(assert
- (let ((?x264 (+ 0.0 (* 1.0 g_ped))))
- (let ((?x499 (* 0.0 x_s)))
- (let ((?x194 (+ (* 1.0 x_u) ?x499)))
- (let (($x522 (= lambda_3 0.0)))
- (or $x522 (= ?x194 ?x264)))))))
-(assert
- (let ((?x372 (+ 0.0 (* 1.0 g_lat))))
- (let ((?x148 (* 0.0 x_u)))
- (let ((?x319 (+ ?x148 (* 1.0 x_s))))
- (let (($x536 (= lambda_4 0.0)))
- (or $x536 (= ?x319 ?x372)))))))
-(assert
- (let ((?x372 (+ 0.0 (* 1.0 g_lat))))
- (let ((?x128 (* (- 1.0) x_s)))
- (let ((?x148 (* 0.0 x_u)))
- (let ((?x245 (+ ?x148 ?x128)))
- (let (($x567 (= lambda_5 0.0)))
- (or $x567 (= ?x245 ?x372))))))))
-(assert
- (let (($x161 (= lambda_6 0.0)))
- (or $x161 (= 1.0 (+ (* 1.0 x_u) (* 0.0 x_s))))))
-(assert
- (let (($x385 (= lambda_7 0.0)))
- (or $x385 (= 1.0 (+ (* 0.0 x_u) (* 1.0 x_s))))))
-(assert
- (let (($x156 (= lambda_8 0.0)))
- (or $x156 (= 1.0 (+ (* (- 1.0) x_u) (* 0.0 x_s))))))
-(assert
- (let (($x317 (= lambda_9 0.0)))
- (or $x317 (= 1.0 (+ (* 0.0 x_u) (* (- 1.0) x_s))))))
-(assert
- (let (($x409 (and (<= x_u u0) (<= (* x_s x_s) (* s0 s0)))))
-(not $x409)))
+ (let (($x302 (and (<= x_u u0) (<= (* x_s x_s) (* s0 s0)))))
+(not $x302)))
 (check-sat)

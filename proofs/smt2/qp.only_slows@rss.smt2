@@ -10,18 +10,18 @@
 (declare-fun g_lat () Real)
 (declare-fun u0 () Real)
 (declare-fun s0 () Real)
-(declare-fun lambda_0 () Real)
-(declare-fun lambda_1 () Real)
-(declare-fun lambda_2 () Real)
-(declare-fun lambda_3 () Real)
-(declare-fun lambda_4 () Real)
-(declare-fun lambda_5 () Real)
-(declare-fun lambda_6 () Real)
-(declare-fun lambda_7 () Real)
-(declare-fun lambda_8 () Real)
+(declare-fun x_s () Real)
 (declare-fun lambda_9 () Real)
 (declare-fun x_u () Real)
-(declare-fun x_s () Real)
+(declare-fun lambda_8 () Real)
+(declare-fun lambda_7 () Real)
+(declare-fun lambda_6 () Real)
+(declare-fun lambda_5 () Real)
+(declare-fun lambda_4 () Real)
+(declare-fun lambda_3 () Real)
+(declare-fun lambda_2 () Real)
+(declare-fun lambda_1 () Real)
+(declare-fun lambda_0 () Real)
 (assert
  (<= (- 1.0) g_coll))
 (assert
@@ -51,97 +51,27 @@
 (assert
  (>= 1.0 s0))
 (assert
- (<= 0.0 lambda_0))
+ (let (($x701 (or (= lambda_7 0.0) (= x_s 1.0))))
+ (let (($x1425 (or (= lambda_6 0.0) (= x_u 1.0))))
+ (let (($x886 (= lambda_5 0.0)))
+ (let (($x987 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x886 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x1425 $x701 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
+ (let ((?x1935 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
+ (let ((?x225 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
+ (let (($x435 (>= lambda_9 0.0)))
+ (let (($x1251 (>= lambda_8 0.0)))
+ (let (($x1289 (>= lambda_7 0.0)))
+ (let (($x1358 (>= lambda_6 0.0)))
+ (let (($x520 (>= lambda_5 0.0)))
+ (let (($x1375 (>= lambda_4 0.0)))
+ (let (($x1066 (>= lambda_3 0.0)))
+ (let (($x723 (>= lambda_2 0.0)))
+ (let (($x1446 (>= lambda_1 0.0)))
+ (let (($x948 (>= lambda_0 0.0)))
+ (let (($x462 (<= x_s 1.0)))
+ (let (($x190 (<= x_u 1.0)))
+ (let (($x40 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 g_red))) (<= x_u (+ 0.0 (* 1.0 g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x190 $x462 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
+ (and $x40 (and $x948 $x1446 $x723 $x1066 $x1375 $x520 $x1358 $x1289 $x1251 $x435) (and (= x_u (- ?x225 (- lambda_8))) (= x_s ?x1935)) $x987)))))))))))))))))))))
 (assert
- (<= 0.0 lambda_1))
-(assert
- (<= 0.0 lambda_2))
-(assert
- (<= 0.0 lambda_3))
-(assert
- (<= 0.0 lambda_4))
-(assert
- (<= 0.0 lambda_5))
-(assert
- (<= 0.0 lambda_6))
-(assert
- (<= 0.0 lambda_7))
-(assert
- (<= 0.0 lambda_8))
-(assert
- (<= 0.0 lambda_9))
-(assert
- (let ((?x665 (* (- 1.0) lambda_8)))
- (let ((?x936 (+ (+ (+ 0.0 (* 1.0 lambda_0)) (* 1.0 lambda_1)) (* 1.0 lambda_2))))
- (let ((?x630 (+ (+ (+ ?x936 (* 1.0 lambda_3)) (* 0.0 lambda_4)) (* 0.0 lambda_5))))
- (let ((?x508 (+ (+ (+ (+ ?x630 (* 1.0 lambda_6)) (* 0.0 lambda_7)) ?x665) (* 0.0 lambda_9))))
- (= x_u (- u0 ?x508)))))))
-(assert
- (let ((?x591 (* (- 1.0) lambda_9)))
- (let ((?x673 (* (- 1.0) lambda_5)))
- (let ((?x854 (+ (+ (+ 0.0 (* 0.0 lambda_0)) (* 0.0 lambda_1)) (* 0.0 lambda_2))))
- (let ((?x1007 (+ (+ (+ (+ ?x854 (* 0.0 lambda_3)) (* 1.0 lambda_4)) ?x673) (* 0.0 lambda_6))))
- (let ((?x974 (- s0 (+ (+ (+ ?x1007 (* 1.0 lambda_7)) (* 0.0 lambda_8)) ?x591))))
- (= x_s ?x974)))))))
-(assert
- (let ((?x363 (+ 0.0 (* 1.0 g_lat))))
- (let ((?x236 (* (- 1.0) x_s)))
- (let ((?x771 (* 0.0 x_u)))
- (let ((?x394 (+ ?x771 ?x236)))
- (let ((?x664 (+ 0.0 (* 1.0 g_ped))))
- (let ((?x46 (* 0.0 x_s)))
- (let ((?x377 (+ (* 1.0 x_u) ?x46)))
- (and (<= ?x377 (+ 0.0 (* 1.0 g_coll))) (<= ?x377 (+ 0.0 (* 1.0 g_speed))) (<= ?x377 (+ 0.0 (* 1.0 g_red))) (<= ?x377 ?x664) (<= (+ ?x771 (* 1.0 x_s)) ?x363) (<= ?x394 ?x363) (>= 1.0 ?x377) (>= 1.0 (+ ?x771 (* 1.0 x_s))) (>= 1.0 (+ (* (- 1.0) x_u) ?x46)) (>= 1.0 ?x394))))))))))
-(assert
- (let ((?x614 (+ 0.0 (* 1.0 g_coll))))
- (let ((?x46 (* 0.0 x_s)))
- (let ((?x377 (+ (* 1.0 x_u) ?x46)))
- (let (($x593 (= lambda_0 0.0)))
- (or $x593 (= ?x377 ?x614)))))))
-(assert
- (let ((?x18 (+ 0.0 (* 1.0 g_speed))))
- (let ((?x46 (* 0.0 x_s)))
- (let ((?x377 (+ (* 1.0 x_u) ?x46)))
- (let (($x144 (= lambda_1 0.0)))
- (or $x144 (= ?x377 ?x18)))))))
-(assert
- (let ((?x312 (+ 0.0 (* 1.0 g_red))))
- (let ((?x46 (* 0.0 x_s)))
- (let ((?x377 (+ (* 1.0 x_u) ?x46)))
- (let (($x1008 (= lambda_2 0.0)))
- (or $x1008 (= ?x377 ?x312)))))))
-(assert
- (let ((?x664 (+ 0.0 (* 1.0 g_ped))))
- (let ((?x46 (* 0.0 x_s)))
- (let ((?x377 (+ (* 1.0 x_u) ?x46)))
- (let (($x778 (= lambda_3 0.0)))
- (or $x778 (= ?x377 ?x664)))))))
-(assert
- (let ((?x363 (+ 0.0 (* 1.0 g_lat))))
- (let ((?x771 (* 0.0 x_u)))
- (let ((?x1077 (+ ?x771 (* 1.0 x_s))))
- (let (($x173 (= lambda_4 0.0)))
- (or $x173 (= ?x1077 ?x363)))))))
-(assert
- (let ((?x363 (+ 0.0 (* 1.0 g_lat))))
- (let ((?x236 (* (- 1.0) x_s)))
- (let ((?x771 (* 0.0 x_u)))
- (let ((?x394 (+ ?x771 ?x236)))
- (let (($x756 (= lambda_5 0.0)))
- (or $x756 (= ?x394 ?x363))))))))
-(assert
- (let (($x1080 (= lambda_6 0.0)))
- (or $x1080 (= 1.0 (+ (* 1.0 x_u) (* 0.0 x_s))))))
-(assert
- (let (($x544 (= lambda_7 0.0)))
- (or $x544 (= 1.0 (+ (* 0.0 x_u) (* 1.0 x_s))))))
-(assert
- (let (($x1065 (= lambda_8 0.0)))
- (or $x1065 (= 1.0 (+ (* (- 1.0) x_u) (* 0.0 x_s))))))
-(assert
- (let (($x567 (= lambda_9 0.0)))
- (or $x567 (= 1.0 (+ (* 0.0 x_u) (* (- 1.0) x_s))))))
-(assert
- (let (($x867 (and (<= x_u u0) (<= (* x_s x_s) (* s0 s0)))))
-(not $x867)))
+ (let (($x990 (and (<= x_u u0) (<= (* x_s x_s) (* s0 s0)))))
+(not $x990)))
 (check-sat)

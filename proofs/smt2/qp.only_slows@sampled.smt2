@@ -10,18 +10,18 @@
 (declare-fun g_lat () Real)
 (declare-fun u0 () Real)
 (declare-fun s0 () Real)
-(declare-fun lambda_0 () Real)
-(declare-fun lambda_1 () Real)
-(declare-fun lambda_2 () Real)
-(declare-fun lambda_3 () Real)
-(declare-fun lambda_4 () Real)
-(declare-fun lambda_5 () Real)
-(declare-fun lambda_6 () Real)
-(declare-fun lambda_7 () Real)
-(declare-fun lambda_8 () Real)
+(declare-fun x_s () Real)
 (declare-fun lambda_9 () Real)
 (declare-fun x_u () Real)
-(declare-fun x_s () Real)
+(declare-fun lambda_8 () Real)
+(declare-fun lambda_7 () Real)
+(declare-fun lambda_6 () Real)
+(declare-fun lambda_5 () Real)
+(declare-fun lambda_4 () Real)
+(declare-fun lambda_3 () Real)
+(declare-fun lambda_2 () Real)
+(declare-fun lambda_1 () Real)
+(declare-fun lambda_0 () Real)
 (assert
  (<= (- 1.0) g_coll))
 (assert
@@ -51,97 +51,27 @@
 (assert
  (>= 1.0 s0))
 (assert
- (<= 0.0 lambda_0))
+ (let (($x349 (or (= lambda_7 0.0) (= x_s 1.0))))
+ (let (($x273 (or (= lambda_6 0.0) (= x_u 1.0))))
+ (let (($x1465 (= lambda_5 0.0)))
+ (let (($x957 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x1465 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x273 $x349 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
+ (let ((?x314 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
+ (let ((?x585 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
+ (let (($x897 (>= lambda_9 0.0)))
+ (let (($x76 (>= lambda_8 0.0)))
+ (let (($x251 (>= lambda_7 0.0)))
+ (let (($x93 (>= lambda_6 0.0)))
+ (let (($x984 (>= lambda_5 0.0)))
+ (let (($x303 (>= lambda_4 0.0)))
+ (let (($x1337 (>= lambda_3 0.0)))
+ (let (($x496 (>= lambda_2 0.0)))
+ (let (($x687 (>= lambda_1 0.0)))
+ (let (($x419 (>= lambda_0 0.0)))
+ (let (($x469 (<= x_s 1.0)))
+ (let (($x800 (<= x_u 1.0)))
+ (let (($x1086 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 g_red))) (<= x_u (+ 0.0 (* 1.0 g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x800 $x469 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
+ (and $x1086 (and $x419 $x687 $x496 $x1337 $x303 $x984 $x93 $x251 $x76 $x897) (and (= x_u (- ?x585 (- lambda_8))) (= x_s ?x314)) $x957)))))))))))))))))))))
 (assert
- (<= 0.0 lambda_1))
-(assert
- (<= 0.0 lambda_2))
-(assert
- (<= 0.0 lambda_3))
-(assert
- (<= 0.0 lambda_4))
-(assert
- (<= 0.0 lambda_5))
-(assert
- (<= 0.0 lambda_6))
-(assert
- (<= 0.0 lambda_7))
-(assert
- (<= 0.0 lambda_8))
-(assert
- (<= 0.0 lambda_9))
-(assert
- (let ((?x778 (* (- 1.0) lambda_8)))
- (let ((?x47 (+ (+ (+ 0.0 (* 1.0 lambda_0)) (* 1.0 lambda_1)) (* 1.0 lambda_2))))
- (let ((?x898 (+ (+ (+ ?x47 (* 1.0 lambda_3)) (* 0.0 lambda_4)) (* 0.0 lambda_5))))
- (let ((?x584 (+ (+ (+ (+ ?x898 (* 1.0 lambda_6)) (* 0.0 lambda_7)) ?x778) (* 0.0 lambda_9))))
- (= x_u (- u0 ?x584)))))))
-(assert
- (let ((?x389 (* (- 1.0) lambda_9)))
- (let ((?x693 (* (- 1.0) lambda_5)))
- (let ((?x245 (+ (+ (+ 0.0 (* 0.0 lambda_0)) (* 0.0 lambda_1)) (* 0.0 lambda_2))))
- (let ((?x125 (+ (+ (+ (+ ?x245 (* 0.0 lambda_3)) (* 1.0 lambda_4)) ?x693) (* 0.0 lambda_6))))
- (let ((?x673 (- s0 (+ (+ (+ ?x125 (* 1.0 lambda_7)) (* 0.0 lambda_8)) ?x389))))
- (= x_s ?x673)))))))
-(assert
- (let ((?x416 (+ 0.0 (* 1.0 g_lat))))
- (let ((?x288 (* (- 1.0) x_s)))
- (let ((?x294 (* 0.0 x_u)))
- (let ((?x60 (+ ?x294 ?x288)))
- (let ((?x591 (+ 0.0 (* 1.0 g_ped))))
- (let ((?x46 (* 0.0 x_s)))
- (let ((?x270 (+ (* 1.0 x_u) ?x46)))
- (and (<= ?x270 (+ 0.0 (* 1.0 g_coll))) (<= ?x270 (+ 0.0 (* 1.0 g_speed))) (<= ?x270 (+ 0.0 (* 1.0 g_red))) (<= ?x270 ?x591) (<= (+ ?x294 (* 1.0 x_s)) ?x416) (<= ?x60 ?x416) (>= 1.0 ?x270) (>= 1.0 (+ ?x294 (* 1.0 x_s))) (>= 1.0 (+ (* (- 1.0) x_u) ?x46)) (>= 1.0 ?x60))))))))))
-(assert
- (let ((?x849 (+ 0.0 (* 1.0 g_coll))))
- (let ((?x46 (* 0.0 x_s)))
- (let ((?x270 (+ (* 1.0 x_u) ?x46)))
- (let (($x531 (= lambda_0 0.0)))
- (or $x531 (= ?x270 ?x849)))))))
-(assert
- (let ((?x911 (+ 0.0 (* 1.0 g_speed))))
- (let ((?x46 (* 0.0 x_s)))
- (let ((?x270 (+ (* 1.0 x_u) ?x46)))
- (let (($x242 (= lambda_1 0.0)))
- (or $x242 (= ?x270 ?x911)))))))
-(assert
- (let ((?x802 (+ 0.0 (* 1.0 g_red))))
- (let ((?x46 (* 0.0 x_s)))
- (let ((?x270 (+ (* 1.0 x_u) ?x46)))
- (let (($x139 (= lambda_2 0.0)))
- (or $x139 (= ?x270 ?x802)))))))
-(assert
- (let ((?x591 (+ 0.0 (* 1.0 g_ped))))
- (let ((?x46 (* 0.0 x_s)))
- (let ((?x270 (+ (* 1.0 x_u) ?x46)))
- (let (($x683 (= lambda_3 0.0)))
- (or $x683 (= ?x270 ?x591)))))))
-(assert
- (let ((?x416 (+ 0.0 (* 1.0 g_lat))))
- (let ((?x294 (* 0.0 x_u)))
- (let ((?x8 (+ ?x294 (* 1.0 x_s))))
- (let (($x28 (= lambda_4 0.0)))
- (or $x28 (= ?x8 ?x416)))))))
-(assert
- (let ((?x416 (+ 0.0 (* 1.0 g_lat))))
- (let ((?x288 (* (- 1.0) x_s)))
- (let ((?x294 (* 0.0 x_u)))
- (let ((?x60 (+ ?x294 ?x288)))
- (let (($x298 (= lambda_5 0.0)))
- (or $x298 (= ?x60 ?x416))))))))
-(assert
- (let (($x234 (= lambda_6 0.0)))
- (or $x234 (= 1.0 (+ (* 1.0 x_u) (* 0.0 x_s))))))
-(assert
- (let (($x78 (= lambda_7 0.0)))
- (or $x78 (= 1.0 (+ (* 0.0 x_u) (* 1.0 x_s))))))
-(assert
- (let (($x299 (= lambda_8 0.0)))
- (or $x299 (= 1.0 (+ (* (- 1.0) x_u) (* 0.0 x_s))))))
-(assert
- (let (($x103 (= lambda_9 0.0)))
- (or $x103 (= 1.0 (+ (* 0.0 x_u) (* (- 1.0) x_s))))))
-(assert
- (let (($x853 (and (<= x_u u0) (<= (* x_s x_s) (* s0 s0)))))
-(not $x853)))
+ (let (($x778 (and (<= x_u u0) (<= (* x_s x_s) (* s0 s0)))))
+(not $x778)))
 (check-sat)

@@ -17,7 +17,7 @@
 (assert
  (>= 3.0 delta_brake_s))
 (assert
- (let ((?x326 (+ (* v_ego_mps delta_brake_s) (* (* (/ 1.0 2.0) (* v_ego_mps v_ego_mps)) (/ 1.0 a_ego_mps2)))))
-(let (($x153 (and (= ?x326 ?x326))))
-(not $x153))))
+ (let ((?x292 (+ (* v_ego_mps delta_brake_s) (* (* (/ 1.0 2.0) (* v_ego_mps v_ego_mps)) (/ 1.0 a_ego_mps2)))))
+(let (($x215 (and (= ?x292 ?x292))))
+(not $x215))))
 (check-sat)

@@ -22,11 +22,9 @@
 (assert
  (>= 3.0 delta_brake_s))
 (assert
- (let ((?x999 (* rss_accel_max_mps2 delta_brake_s)))
-(let ((?x304 (+ v_ego_mps ?x999)))
-(let ((?x935 (* v_ego_mps delta_brake_s)))
-(let ((?x736 (+ ?x935 (* (* (/ 1.0 2.0) rss_accel_max_mps2) (* delta_brake_s delta_brake_s)))))
-(let ((?x671 (+ ?x736 (* (* (/ 1.0 2.0) (/ 1.0 a_ego_mps2)) (* ?x304 ?x304)))))
-(let (($x469 (and (= ?x671 ?x671))))
-(not $x469))))))))
+ (let ((?x283 (+ v_ego_mps (* rss_accel_max_mps2 delta_brake_s))))
+(let ((?x1062 (+ (* v_ego_mps delta_brake_s) (* (* (/ 1.0 2.0) rss_accel_max_mps2) (* delta_brake_s delta_brake_s)))))
+(let ((?x1114 (+ ?x1062 (* (* (/ 1.0 2.0) (/ 1.0 a_ego_mps2)) (* ?x283 ?x283)))))
+(let (($x948 (and (= ?x1114 ?x1114))))
+(not $x948))))))
 (check-sat)

@@ -3,25 +3,31 @@
 (set-option :produce-models true)
 (set-logic ALL)
 (set-info :status unknown)
-(declare-fun v_ego_mps () Real)
 (declare-fun gap_2_m () Real)
 (declare-fun gap_1_m () Real)
+(declare-fun v_ego_mps () Real)
 (declare-fun rss_accel_max_mps2 () Real)
 (declare-fun a_ego_mps2 () Real)
 (declare-fun a_obs_mps2 () Real)
 (declare-fun delta_brake_s () Real)
 (declare-fun v_comfort_mps () Real)
-(declare-fun v_allow_2 () Real)
-(declare-fun v_allow_1 () Real)
-(declare-fun g_template_2 () Real)
-(declare-fun g_template_1 () Real)
 (declare-fun v_pull_away_mps () Real)
 (declare-fun d_emergency_m () Real)
+(declare-fun r1_v_allow_2 () Real)
+(declare-fun r1_v_allow_1 () Real)
+(declare-fun r1_g_template_2 () Real)
+(declare-fun r1_g_template_1 () Real)
 (declare-fun v_obs_mps () Real)
-(assert
- (<= 0.0 v_ego_mps))
+(declare-fun r1_blocked_1 () Bool)
+(declare-fun r1_emergency_1 () Bool)
+(declare-fun r1_g_coll_1 () Real)
+(declare-fun r1_blocked_2 () Bool)
+(declare-fun r1_emergency_2 () Bool)
+(declare-fun r1_g_coll_2 () Real)
 (assert
  (<= gap_1_m gap_2_m))
+(assert
+ (<= 0.0 v_ego_mps))
 (assert
  (<= 0.0 rss_accel_max_mps2))
 (assert
@@ -43,18 +49,6 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let (($x846 (<= v_allow_1 v_allow_2)))
- (let ((?x718 (ite (< 0.0 gap_2_m) gap_2_m 0.0)))
- (let ((?x926 (ite (< 0.0 gap_1_m) gap_1_m 0.0)))
- (=> (<= ?x926 ?x718) $x846)))))
-(assert
- (let (($x846 (<= v_allow_1 v_allow_2)))
- (=> $x846 (<= g_template_1 g_template_2))))
-(assert
- (and (>= g_template_1 (- 1.0)) (<= g_template_1 1.0)))
-(assert
- (and (>= g_template_2 (- 1.0)) (<= g_template_2 1.0)))
-(assert
  (<= 0.0 v_pull_away_mps))
 (assert
  (>= 10.0 v_pull_away_mps))
@@ -63,9 +57,33 @@
 (assert
  (>= 10.0 d_emergency_m))
 (assert
- (let (($x405 (>= v_pull_away_mps (+ v_obs_mps (* (- 1.0) v_ego_mps)))))
-(let ((?x270 (ite $x405 (ite (> 0.0 g_template_2) g_template_2 0.0) g_template_2)))
-(let ((?x810 (ite $x405 (ite (> 0.0 g_template_1) g_template_1 0.0) g_template_1)))
-(let (($x234 (<= (ite (>= d_emergency_m gap_1_m) (- 1.0) ?x810) (ite (>= d_emergency_m gap_2_m) (- 1.0) ?x270))))
-(not $x234))))))
+ (<= r1_v_allow_1 r1_v_allow_2))
+(assert
+ (let (($x349 (<= r1_v_allow_1 r1_v_allow_2)))
+ (=> $x349 (<= r1_g_template_1 r1_g_template_2))))
+(assert
+ (and (>= r1_g_template_1 (- 1.0)) (<= r1_g_template_1 1.0)))
+(assert
+ (and (>= r1_g_template_2 (- 1.0)) (<= r1_g_template_2 1.0)))
+(assert
+ (let (($x894 (<= (+ v_obs_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
+ (= r1_blocked_1 $x894)))
+(assert
+ (let (($x83 (<= gap_1_m d_emergency_m)))
+ (= r1_emergency_1 $x83)))
+(assert
+ (let ((?x216 (ite r1_blocked_1 (ite (> 0.0 r1_g_template_1) r1_g_template_1 0.0) r1_g_template_1)))
+ (= r1_g_coll_1 (ite r1_emergency_1 (- 1.0) ?x216))))
+(assert
+ (let (($x894 (<= (+ v_obs_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
+ (= r1_blocked_2 $x894)))
+(assert
+ (let (($x158 (<= gap_2_m d_emergency_m)))
+ (= r1_emergency_2 $x158)))
+(assert
+ (let ((?x524 (ite r1_blocked_2 (ite (> 0.0 r1_g_template_2) r1_g_template_2 0.0) r1_g_template_2)))
+ (= r1_g_coll_2 (ite r1_emergency_2 (- 1.0) ?x524))))
+(assert
+ (let (($x601 (<= r1_g_coll_1 r1_g_coll_2)))
+(not $x601)))
 (check-sat)

@@ -3,9 +3,9 @@
 (set-option :produce-models true)
 (set-logic ALL)
 (set-info :status unknown)
-(declare-fun v_ego_mps () Real)
 (declare-fun gap_2_m () Real)
 (declare-fun gap_1_m () Real)
+(declare-fun v_ego_mps () Real)
 (declare-fun a_ego_mps2 () Real)
 (declare-fun a_obs_mps2 () Real)
 (declare-fun delta_brake_s () Real)
@@ -13,19 +13,27 @@
 (declare-fun a_brake_max_mps2 () Real)
 (declare-fun a_throttle_max_mps2 () Real)
 (declare-fun dt_s () Real)
-(declare-fun v_allow_2 () Real)
-(declare-fun v_allow_1 () Real)
-(declare-fun g_template_2 () Real)
-(declare-fun g_template_1 () Real)
-(declare-fun u_cap_2 () Real)
-(declare-fun u_cap_1 () Real)
 (declare-fun v_pull_away_mps () Real)
 (declare-fun d_emergency_m () Real)
+(declare-fun r1_v_allow_2 () Real)
+(declare-fun r1_v_allow_1 () Real)
+(declare-fun r1_g_template_2 () Real)
+(declare-fun r1_g_template_1 () Real)
+(declare-fun r1_u_cap_2 () Real)
+(declare-fun r1_u_cap_1 () Real)
+(declare-fun r1_g_capped_1 () Real)
 (declare-fun v_obs_mps () Real)
-(assert
- (<= 0.0 v_ego_mps))
+(declare-fun r1_blocked_1 () Bool)
+(declare-fun r1_emergency_1 () Bool)
+(declare-fun r1_g_coll_1 () Real)
+(declare-fun r1_g_capped_2 () Real)
+(declare-fun r1_blocked_2 () Bool)
+(declare-fun r1_emergency_2 () Bool)
+(declare-fun r1_g_coll_2 () Real)
 (assert
  (<= gap_1_m gap_2_m))
+(assert
+ (<= 0.0 v_ego_mps))
 (assert
  (<= (/ 1.0 2.0) a_ego_mps2))
 (assert
@@ -55,24 +63,6 @@
 (assert
  (>= 1.0 dt_s))
 (assert
- (let (($x356 (<= v_allow_1 v_allow_2)))
- (let ((?x118 (ite (< 0.0 gap_2_m) gap_2_m 0.0)))
- (let ((?x846 (ite (< 0.0 gap_1_m) gap_1_m 0.0)))
- (=> (<= ?x846 ?x118) $x356)))))
-(assert
- (let (($x356 (<= v_allow_1 v_allow_2)))
- (=> $x356 (<= g_template_1 g_template_2))))
-(assert
- (and (>= g_template_1 (- 1.0)) (<= g_template_1 1.0)))
-(assert
- (and (>= g_template_2 (- 1.0)) (<= g_template_2 1.0)))
-(assert
- (<= u_cap_1 u_cap_2))
-(assert
- (and (>= u_cap_1 (- 1.0)) (<= u_cap_1 1.0)))
-(assert
- (and (>= u_cap_2 (- 1.0)) (<= u_cap_2 1.0)))
-(assert
  (<= 0.0 v_pull_away_mps))
 (assert
  (>= 10.0 v_pull_away_mps))
@@ -81,11 +71,43 @@
 (assert
  (>= 10.0 d_emergency_m))
 (assert
- (let ((?x377 (ite (> 0.0 g_template_2) g_template_2 0.0)))
-(let (($x467 (>= v_pull_away_mps (+ v_obs_mps (* (- 1.0) v_ego_mps)))))
-(let ((?x77 (ite $x467 (ite (< u_cap_2 ?x377) u_cap_2 ?x377) (ite (< u_cap_2 g_template_2) u_cap_2 g_template_2))))
-(let ((?x577 (ite (> 0.0 g_template_1) g_template_1 0.0)))
-(let ((?x66 (ite $x467 (ite (< u_cap_1 ?x577) u_cap_1 ?x577) (ite (< u_cap_1 g_template_1) u_cap_1 g_template_1))))
-(let (($x428 (<= (ite (>= d_emergency_m gap_1_m) (- 1.0) ?x66) (ite (>= d_emergency_m gap_2_m) (- 1.0) ?x77))))
-(not $x428))))))))
+ (<= r1_v_allow_1 r1_v_allow_2))
+(assert
+ (let (($x1342 (<= r1_v_allow_1 r1_v_allow_2)))
+ (=> $x1342 (<= r1_g_template_1 r1_g_template_2))))
+(assert
+ (and (>= r1_g_template_1 (- 1.0)) (<= r1_g_template_1 1.0)))
+(assert
+ (and (>= r1_g_template_2 (- 1.0)) (<= r1_g_template_2 1.0)))
+(assert
+ (<= r1_u_cap_1 r1_u_cap_2))
+(assert
+ (and (>= r1_u_cap_1 (- 1.0)) (<= r1_u_cap_1 1.0)))
+(assert
+ (and (>= r1_u_cap_2 (- 1.0)) (<= r1_u_cap_2 1.0)))
+(assert
+ (= r1_g_capped_1 (ite (< r1_u_cap_1 r1_g_template_1) r1_u_cap_1 r1_g_template_1)))
+(assert
+ (let (($x886 (<= (+ v_obs_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
+ (= r1_blocked_1 $x886)))
+(assert
+ (let (($x881 (<= gap_1_m d_emergency_m)))
+ (= r1_emergency_1 $x881)))
+(assert
+ (let ((?x707 (ite r1_blocked_1 (ite (> 0.0 r1_g_capped_1) r1_g_capped_1 0.0) r1_g_capped_1)))
+ (= r1_g_coll_1 (ite r1_emergency_1 (- 1.0) ?x707))))
+(assert
+ (= r1_g_capped_2 (ite (< r1_u_cap_2 r1_g_template_2) r1_u_cap_2 r1_g_template_2)))
+(assert
+ (let (($x886 (<= (+ v_obs_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
+ (= r1_blocked_2 $x886)))
+(assert
+ (let (($x506 (<= gap_2_m d_emergency_m)))
+ (= r1_emergency_2 $x506)))
+(assert
+ (let ((?x112 (ite r1_blocked_2 (ite (> 0.0 r1_g_capped_2) r1_g_capped_2 0.0) r1_g_capped_2)))
+ (= r1_g_coll_2 (ite r1_emergency_2 (- 1.0) ?x112))))
+(assert
+ (let (($x68 (<= r1_g_coll_1 r1_g_coll_2)))
+(not $x68)))
 (check-sat)

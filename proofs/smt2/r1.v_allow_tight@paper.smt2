@@ -5,10 +5,11 @@
 (set-info :status unknown)
 (declare-fun gap_m () Real)
 (declare-fun v_mps () Real)
+(declare-fun v_ego_mps () Real)
 (declare-fun a_ego_mps2 () Real)
 (declare-fun a_obs_mps2 () Real)
 (declare-fun delta_brake_s () Real)
-(declare-fun v_allow_mps () Real)
+(declare-fun r1_v_allow () Real)
 (declare-fun sqrt1_0 () Real)
 (declare-fun v_obs_mps () Real)
 (declare-fun sqrt1_1 () Real)
@@ -18,6 +19,8 @@
  (<= 0.0 gap_m))
 (assert
  (<= 0.0 v_mps))
+(assert
+ (<= 0.0 v_ego_mps))
 (assert
  (<= (/ 1.0 2.0) a_ego_mps2))
 (assert
@@ -31,45 +34,46 @@
 (assert
  (>= 3.0 delta_brake_s))
 (assert
- (> v_mps v_allow_mps))
+ (> v_mps r1_v_allow))
 (assert
  (>= sqrt1_0 0.0))
 (assert
- (let ((?x214 (+ (+ (* v_obs_mps v_obs_mps) (* (* 2.0 gap_m) a_obs_mps2)) (* (* a_ego_mps2 a_obs_mps2) (* delta_brake_s delta_brake_s)))))
- (let ((?x328 (* sqrt1_0 sqrt1_0)))
- (= ?x328 ?x214))))
+ (let ((?x297 (* v_obs_mps v_obs_mps)))
+ (let ((?x167 (+ ?x297 (* (* 2.0 a_obs_mps2) (ite (< 0.0 gap_m) gap_m 0.0)))))
+ (let ((?x247 (+ ?x167 (* (* a_ego_mps2 a_obs_mps2) (* delta_brake_s delta_brake_s)))))
+ (let ((?x417 (* sqrt1_0 sqrt1_0)))
+ (= ?x417 ?x247))))))
 (assert
  (>= sqrt1_1 0.0))
 (assert
- (let ((?x224 (* a_ego_mps2 a_obs_mps2)))
- (let ((?x320 (* sqrt1_1 sqrt1_1)))
- (= ?x320 ?x224))))
+ (let ((?x14 (* a_ego_mps2 a_obs_mps2)))
+ (let ((?x340 (* sqrt1_1 sqrt1_1)))
+ (= ?x340 ?x14))))
 (assert
  (>= sqrt1_2 0.0))
 (assert
- (let ((?x373 (* 2.0 gap_m)))
- (let ((?x141 (+ ?x373 (* a_ego_mps2 (* delta_brake_s delta_brake_s)))))
- (let ((?x472 (* sqrt1_2 sqrt1_2)))
- (= ?x472 ?x141)))))
+ (let ((?x236 (+ (* 2.0 (ite (< 0.0 gap_m) gap_m 0.0)) (* a_ego_mps2 (* delta_brake_s delta_brake_s)))))
+ (let ((?x307 (* sqrt1_2 sqrt1_2)))
+ (= ?x307 ?x236))))
 (assert
  (>= sqrt1_3 0.0))
 (assert
- (let ((?x522 (* sqrt1_3 sqrt1_3)))
- (= ?x522 a_ego_mps2)))
+ (let ((?x121 (* sqrt1_3 sqrt1_3)))
+ (= ?x121 a_ego_mps2)))
 (assert
- (let ((?x319 (* a_ego_mps2 (+ (* (- 1.0) delta_brake_s) (* sqrt1_2 (/ 1.0 sqrt1_3))))))
- (let ((?x216 (+ v_obs_mps ?x319)))
- (let ((?x55 (* a_ego_mps2 (+ (* (- 1.0) delta_brake_s) (* sqrt1_0 (/ 1.0 sqrt1_1))))))
- (let (($x368 (<= 0.0 v_obs_mps)))
- (let ((?x471 (ite $x368 (ite (< 0.0 ?x55) ?x55 0.0) (ite (< 0.0 ?x216) ?x216 0.0))))
- (= v_allow_mps ?x471)))))))
+ (let ((?x400 (* a_ego_mps2 (+ (* (- 1.0) delta_brake_s) (* sqrt1_2 (/ 1.0 sqrt1_3))))))
+ (let ((?x401 (+ v_obs_mps ?x400)))
+ (let ((?x154 (* a_ego_mps2 (+ (* (- 1.0) delta_brake_s) (* sqrt1_0 (/ 1.0 sqrt1_1))))))
+ (let (($x113 (<= 0.0 v_obs_mps)))
+ (let ((?x179 (ite $x113 (ite (< 0.0 ?x154) ?x154 0.0) (ite (< 0.0 ?x401) ?x401 0.0))))
+ (= r1_v_allow ?x179)))))))
 (assert
- (let ((?x120 (* (- 1.0) v_obs_mps)))
-(let ((?x491 (+ v_mps ?x120)))
-(let ((?x93 (+ (* delta_brake_s ?x491) (* (* (/ 1.0 2.0) (/ 1.0 a_ego_mps2)) (* ?x491 ?x491)))))
-(let ((?x367 (+ (* v_mps delta_brake_s) (* (* (/ 1.0 2.0) (* v_mps v_mps)) (/ 1.0 a_ego_mps2)))))
-(let ((?x523 (+ ?x367 (* (* (- (/ 1.0 2.0)) (* v_obs_mps v_obs_mps)) (/ 1.0 a_obs_mps2)))))
-(let (($x368 (<= 0.0 v_obs_mps)))
-(let (($x217 (> (ite $x368 ?x523 ?x93) gap_m)))
-(not $x217)))))))))
+ (let ((?x36 (* (- 1.0) v_obs_mps)))
+(let ((?x191 (+ v_mps ?x36)))
+(let ((?x395 (+ (* delta_brake_s ?x191) (* (* (/ 1.0 2.0) (/ 1.0 a_ego_mps2)) (* ?x191 ?x191)))))
+(let ((?x398 (+ (* v_mps delta_brake_s) (* (* (/ 1.0 2.0) (* v_mps v_mps)) (/ 1.0 a_ego_mps2)))))
+(let ((?x216 (+ ?x398 (* (* (- (/ 1.0 2.0)) (* v_obs_mps v_obs_mps)) (/ 1.0 a_obs_mps2)))))
+(let (($x113 (<= 0.0 v_obs_mps)))
+(let (($x262 (> (ite $x113 ?x216 ?x395) gap_m)))
+(not $x262)))))))))
 (check-sat)

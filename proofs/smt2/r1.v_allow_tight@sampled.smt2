@@ -5,10 +5,11 @@
 (set-info :status unknown)
 (declare-fun gap_m () Real)
 (declare-fun v_mps () Real)
+(declare-fun v_ego_mps () Real)
 (declare-fun a_ego_mps2 () Real)
 (declare-fun a_obs_mps2 () Real)
 (declare-fun delta_brake_s () Real)
-(declare-fun v_allow_mps () Real)
+(declare-fun r1_v_allow () Real)
 (declare-fun sqrt1_0 () Real)
 (declare-fun v_obs_mps () Real)
 (declare-fun sqrt1_1 () Real)
@@ -18,6 +19,8 @@
  (<= 0.0 gap_m))
 (assert
  (<= 0.0 v_mps))
+(assert
+ (<= 0.0 v_ego_mps))
 (assert
  (<= (/ 1.0 2.0) a_ego_mps2))
 (assert
@@ -31,45 +34,46 @@
 (assert
  (>= 3.0 delta_brake_s))
 (assert
- (> v_mps v_allow_mps))
+ (> v_mps r1_v_allow))
 (assert
  (>= sqrt1_0 0.0))
 (assert
- (let ((?x667 (+ (+ (* v_obs_mps v_obs_mps) (* (* 2.0 gap_m) a_obs_mps2)) (* (* a_ego_mps2 a_obs_mps2) (* delta_brake_s delta_brake_s)))))
- (let ((?x329 (* sqrt1_0 sqrt1_0)))
- (= ?x329 ?x667))))
+ (let ((?x1289 (* v_obs_mps v_obs_mps)))
+ (let ((?x67 (+ ?x1289 (* (* 2.0 a_obs_mps2) (ite (< 0.0 gap_m) gap_m 0.0)))))
+ (let ((?x640 (+ ?x67 (* (* a_ego_mps2 a_obs_mps2) (* delta_brake_s delta_brake_s)))))
+ (let ((?x751 (* sqrt1_0 sqrt1_0)))
+ (= ?x751 ?x640))))))
 (assert
  (>= sqrt1_1 0.0))
 (assert
- (let ((?x814 (* a_ego_mps2 a_obs_mps2)))
- (let ((?x53 (* sqrt1_1 sqrt1_1)))
- (= ?x53 ?x814))))
+ (let ((?x765 (* a_ego_mps2 a_obs_mps2)))
+ (let ((?x711 (* sqrt1_1 sqrt1_1)))
+ (= ?x711 ?x765))))
 (assert
  (>= sqrt1_2 0.0))
 (assert
- (let ((?x216 (* 2.0 gap_m)))
- (let ((?x145 (+ ?x216 (* a_ego_mps2 (* delta_brake_s delta_brake_s)))))
- (let ((?x393 (* sqrt1_2 sqrt1_2)))
- (= ?x393 ?x145)))))
+ (let ((?x529 (+ (* 2.0 (ite (< 0.0 gap_m) gap_m 0.0)) (* a_ego_mps2 (* delta_brake_s delta_brake_s)))))
+ (let ((?x415 (* sqrt1_2 sqrt1_2)))
+ (= ?x415 ?x529))))
 (assert
  (>= sqrt1_3 0.0))
 (assert
- (let ((?x285 (* sqrt1_3 sqrt1_3)))
- (= ?x285 a_ego_mps2)))
+ (let ((?x794 (* sqrt1_3 sqrt1_3)))
+ (= ?x794 a_ego_mps2)))
 (assert
- (let ((?x84 (* a_ego_mps2 (+ (* (- 1.0) delta_brake_s) (* sqrt1_2 (/ 1.0 sqrt1_3))))))
- (let ((?x108 (+ v_obs_mps ?x84)))
- (let ((?x175 (* a_ego_mps2 (+ (* (- 1.0) delta_brake_s) (* sqrt1_0 (/ 1.0 sqrt1_1))))))
- (let (($x215 (<= 0.0 v_obs_mps)))
- (let ((?x801 (ite $x215 (ite (< 0.0 ?x175) ?x175 0.0) (ite (< 0.0 ?x108) ?x108 0.0))))
- (= v_allow_mps ?x801)))))))
+ (let ((?x232 (* a_ego_mps2 (+ (* (- 1.0) delta_brake_s) (* sqrt1_2 (/ 1.0 sqrt1_3))))))
+ (let ((?x417 (+ v_obs_mps ?x232)))
+ (let ((?x451 (* a_ego_mps2 (+ (* (- 1.0) delta_brake_s) (* sqrt1_0 (/ 1.0 sqrt1_1))))))
+ (let (($x188 (<= 0.0 v_obs_mps)))
+ (let ((?x818 (ite $x188 (ite (< 0.0 ?x451) ?x451 0.0) (ite (< 0.0 ?x417) ?x417 0.0))))
+ (= r1_v_allow ?x818)))))))
 (assert
- (let ((?x432 (* (- 1.0) v_obs_mps)))
-(let ((?x101 (+ v_mps ?x432)))
-(let ((?x163 (+ (* delta_brake_s ?x101) (* (* (/ 1.0 2.0) (/ 1.0 a_ego_mps2)) (* ?x101 ?x101)))))
-(let ((?x109 (+ (* v_mps delta_brake_s) (* (* (/ 1.0 2.0) (* v_mps v_mps)) (/ 1.0 a_ego_mps2)))))
-(let ((?x282 (+ ?x109 (* (* (- (/ 1.0 2.0)) (* v_obs_mps v_obs_mps)) (/ 1.0 a_obs_mps2)))))
-(let (($x215 (<= 0.0 v_obs_mps)))
-(let (($x58 (> (ite $x215 ?x282 ?x163) gap_m)))
-(not $x58)))))))))
+ (let ((?x1347 (* (- 1.0) v_obs_mps)))
+(let ((?x1341 (+ v_mps ?x1347)))
+(let ((?x1381 (+ (* delta_brake_s ?x1341) (* (* (/ 1.0 2.0) (/ 1.0 a_ego_mps2)) (* ?x1341 ?x1341)))))
+(let ((?x73 (+ (* v_mps delta_brake_s) (* (* (/ 1.0 2.0) (* v_mps v_mps)) (/ 1.0 a_ego_mps2)))))
+(let ((?x171 (+ ?x73 (* (* (- (/ 1.0 2.0)) (* v_obs_mps v_obs_mps)) (/ 1.0 a_obs_mps2)))))
+(let (($x188 (<= 0.0 v_obs_mps)))
+(let (($x170 (> (ite $x188 ?x171 ?x1381) gap_m)))
+(not $x170)))))))))
 (check-sat)

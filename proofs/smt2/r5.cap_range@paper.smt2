@@ -8,6 +8,7 @@
 (declare-fun wheelbase_m () Real)
 (declare-fun steer_gain_rad () Real)
 (declare-fun s_floor () Real)
+(declare-fun r5_g_lat () Real)
 (assert
  (<= 0.0 v_ego_mps))
 (assert
@@ -27,12 +28,15 @@
 (assert
  (>= 1.0 s_floor))
 (assert
- (let ((?x146 (/ 1.0 steer_gain_rad)))
-(let ((?x514 (* v_ego_mps v_ego_mps)))
-(let ((?x323 (/ 1.0 ?x514)))
-(let ((?x320 (* a_lat_max_mps2 wheelbase_m)))
-(let ((?x299 (* (* ?x320 ?x323) ?x146)))
-(let ((?x522 (ite (>= ?x320 (* steer_gain_rad ?x514)) 1.0 (ite (> ?x299 s_floor) ?x299 s_floor))))
-(let (($x187 (and (>= ?x522 s_floor) (<= ?x522 1.0))))
-(not $x187)))))))))
+ (let ((?x345 (/ 1.0 steer_gain_rad)))
+ (let ((?x65 (* v_ego_mps v_ego_mps)))
+ (let ((?x175 (/ 1.0 ?x65)))
+ (let ((?x234 (* a_lat_max_mps2 wheelbase_m)))
+ (let ((?x166 (* (* ?x234 ?x175) ?x345)))
+ (let ((?x124 (ite (>= ?x234 (* steer_gain_rad ?x65)) 1.0 (ite (> ?x166 s_floor) ?x166 s_floor))))
+ (= r5_g_lat ?x124))))))))
+(assert
+ (let (($x260 (<= r5_g_lat 1.0)))
+(let (($x143 (and (>= r5_g_lat s_floor) $x260)))
+(not $x143))))
 (check-sat)

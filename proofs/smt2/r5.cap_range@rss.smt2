@@ -8,6 +8,7 @@
 (declare-fun wheelbase_m () Real)
 (declare-fun steer_gain_rad () Real)
 (declare-fun s_floor () Real)
+(declare-fun r5_g_lat () Real)
 (assert
  (<= 0.0 v_ego_mps))
 (assert
@@ -27,12 +28,15 @@
 (assert
  (>= 1.0 s_floor))
 (assert
- (let ((?x480 (/ 1.0 steer_gain_rad)))
-(let ((?x108 (* v_ego_mps v_ego_mps)))
-(let ((?x508 (/ 1.0 ?x108)))
-(let ((?x778 (* a_lat_max_mps2 wheelbase_m)))
-(let ((?x1070 (* (* ?x778 ?x508) ?x480)))
-(let ((?x80 (ite (>= ?x778 (* steer_gain_rad ?x108)) 1.0 (ite (> ?x1070 s_floor) ?x1070 s_floor))))
-(let (($x324 (and (>= ?x80 s_floor) (<= ?x80 1.0))))
-(not $x324)))))))))
+ (let ((?x921 (/ 1.0 steer_gain_rad)))
+ (let ((?x1952 (* v_ego_mps v_ego_mps)))
+ (let ((?x139 (/ 1.0 ?x1952)))
+ (let ((?x34 (* a_lat_max_mps2 wheelbase_m)))
+ (let ((?x871 (* (* ?x34 ?x139) ?x921)))
+ (let ((?x553 (ite (>= ?x34 (* steer_gain_rad ?x1952)) 1.0 (ite (> ?x871 s_floor) ?x871 s_floor))))
+ (= r5_g_lat ?x553))))))))
+(assert
+ (let (($x1559 (<= r5_g_lat 1.0)))
+(let (($x772 (and (>= r5_g_lat s_floor) $x1559)))
+(not $x772))))
 (check-sat)

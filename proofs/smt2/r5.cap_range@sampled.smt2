@@ -8,6 +8,7 @@
 (declare-fun wheelbase_m () Real)
 (declare-fun steer_gain_rad () Real)
 (declare-fun s_floor () Real)
+(declare-fun r5_g_lat () Real)
 (assert
  (<= 0.0 v_ego_mps))
 (assert
@@ -27,12 +28,15 @@
 (assert
  (>= 1.0 s_floor))
 (assert
- (let ((?x968 (/ 1.0 steer_gain_rad)))
-(let ((?x47 (* v_ego_mps v_ego_mps)))
-(let ((?x494 (/ 1.0 ?x47)))
-(let ((?x683 (* a_lat_max_mps2 wheelbase_m)))
-(let ((?x83 (* (* ?x683 ?x494) ?x968)))
-(let ((?x820 (ite (>= ?x683 (* steer_gain_rad ?x47)) 1.0 (ite (> ?x83 s_floor) ?x83 s_floor))))
-(let (($x391 (and (>= ?x820 s_floor) (<= ?x820 1.0))))
-(not $x391)))))))))
+ (let ((?x941 (/ 1.0 steer_gain_rad)))
+ (let ((?x298 (* v_ego_mps v_ego_mps)))
+ (let ((?x1173 (/ 1.0 ?x298)))
+ (let ((?x29 (* a_lat_max_mps2 wheelbase_m)))
+ (let ((?x68 (* (* ?x29 ?x1173) ?x941)))
+ (let ((?x130 (ite (>= ?x29 (* steer_gain_rad ?x298)) 1.0 (ite (> ?x68 s_floor) ?x68 s_floor))))
+ (= r5_g_lat ?x130))))))))
+(assert
+ (let (($x53 (<= r5_g_lat 1.0)))
+(let (($x1185 (and (>= r5_g_lat s_floor) $x53)))
+(not $x1185))))
 (check-sat)

@@ -8,7 +8,7 @@
 (declare-fun wheelbase_m () Real)
 (declare-fun steer_gain_rad () Real)
 (declare-fun s_floor () Real)
-(declare-fun s_max () Real)
+(declare-fun r5_g_lat () Real)
 (assert
  (<= 0.0 v_ego_mps))
 (assert
@@ -28,20 +28,20 @@
 (assert
  (>= 1.0 s_floor))
 (assert
- (> s_max s_floor))
+ (> r5_g_lat s_floor))
 (assert
- (let ((?x146 (/ 1.0 steer_gain_rad)))
- (let ((?x514 (* v_ego_mps v_ego_mps)))
- (let ((?x323 (/ 1.0 ?x514)))
- (let ((?x320 (* a_lat_max_mps2 wheelbase_m)))
- (let ((?x299 (* (* ?x320 ?x323) ?x146)))
- (let ((?x522 (ite (>= ?x320 (* steer_gain_rad ?x514)) 1.0 (ite (> ?x299 s_floor) ?x299 s_floor))))
- (= s_max ?x522))))))))
+ (let ((?x347 (/ 1.0 steer_gain_rad)))
+ (let ((?x113 (* v_ego_mps v_ego_mps)))
+ (let ((?x126 (/ 1.0 ?x113)))
+ (let ((?x142 (* a_lat_max_mps2 wheelbase_m)))
+ (let ((?x461 (* (* ?x142 ?x126) ?x347)))
+ (let ((?x312 (ite (>= ?x142 (* steer_gain_rad ?x113)) 1.0 (ite (> ?x461 s_floor) ?x461 s_floor))))
+ (= r5_g_lat ?x312))))))))
 (assert
- (let ((?x267 (- a_lat_max_mps2)))
-(let ((?x152 (/ 1.0 wheelbase_m)))
-(let ((?x319 (* (* (* (* (- 1.0) s_max) steer_gain_rad) (* v_ego_mps v_ego_mps)) ?x152)))
-(let ((?x198 (* (* (* s_max steer_gain_rad) (* v_ego_mps v_ego_mps)) ?x152)))
-(let (($x177 (and (<= ?x198 a_lat_max_mps2) (>= ?x198 ?x267) (<= ?x319 a_lat_max_mps2) (>= ?x319 ?x267))))
-(not $x177)))))))
+ (let ((?x440 (- a_lat_max_mps2)))
+(let ((?x53 (/ 1.0 wheelbase_m)))
+(let ((?x113 (* v_ego_mps v_ego_mps)))
+(let ((?x475 (* (* (* (* (- 1.0) r5_g_lat) steer_gain_rad) ?x113) ?x53)))
+(let (($x211 (and (<= (* (* (* r5_g_lat steer_gain_rad) ?x113) ?x53) a_lat_max_mps2) (>= (* (* (* r5_g_lat steer_gain_rad) ?x113) ?x53) ?x440) (<= ?x475 a_lat_max_mps2) (>= ?x475 ?x440))))
+(not $x211)))))))
 (check-sat)

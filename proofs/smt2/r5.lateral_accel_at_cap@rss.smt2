@@ -8,7 +8,7 @@
 (declare-fun wheelbase_m () Real)
 (declare-fun steer_gain_rad () Real)
 (declare-fun s_floor () Real)
-(declare-fun s_max () Real)
+(declare-fun r5_g_lat () Real)
 (assert
  (<= 0.0 v_ego_mps))
 (assert
@@ -28,20 +28,20 @@
 (assert
  (>= 1.0 s_floor))
 (assert
- (> s_max s_floor))
+ (> r5_g_lat s_floor))
 (assert
- (let ((?x480 (/ 1.0 steer_gain_rad)))
- (let ((?x108 (* v_ego_mps v_ego_mps)))
- (let ((?x508 (/ 1.0 ?x108)))
- (let ((?x778 (* a_lat_max_mps2 wheelbase_m)))
- (let ((?x1070 (* (* ?x778 ?x508) ?x480)))
- (let ((?x80 (ite (>= ?x778 (* steer_gain_rad ?x108)) 1.0 (ite (> ?x1070 s_floor) ?x1070 s_floor))))
- (= s_max ?x80))))))))
+ (let ((?x1935 (/ 1.0 steer_gain_rad)))
+ (let ((?x261 (* v_ego_mps v_ego_mps)))
+ (let ((?x210 (/ 1.0 ?x261)))
+ (let ((?x831 (* a_lat_max_mps2 wheelbase_m)))
+ (let ((?x660 (* (* ?x831 ?x210) ?x1935)))
+ (let ((?x542 (ite (>= ?x831 (* steer_gain_rad ?x261)) 1.0 (ite (> ?x660 s_floor) ?x660 s_floor))))
+ (= r5_g_lat ?x542))))))))
 (assert
- (let ((?x542 (- a_lat_max_mps2)))
-(let ((?x555 (/ 1.0 wheelbase_m)))
-(let ((?x999 (* (* (* (* (- 1.0) s_max) steer_gain_rad) (* v_ego_mps v_ego_mps)) ?x555)))
-(let ((?x496 (* (* (* s_max steer_gain_rad) (* v_ego_mps v_ego_mps)) ?x555)))
-(let (($x1090 (and (<= ?x496 a_lat_max_mps2) (>= ?x496 ?x542) (<= ?x999 a_lat_max_mps2) (>= ?x999 ?x542))))
-(not $x1090)))))))
+ (let ((?x2010 (- a_lat_max_mps2)))
+(let ((?x238 (/ 1.0 wheelbase_m)))
+(let ((?x261 (* v_ego_mps v_ego_mps)))
+(let ((?x1793 (* (* (* (* (- 1.0) r5_g_lat) steer_gain_rad) ?x261) ?x238)))
+(let (($x570 (and (<= (* (* (* r5_g_lat steer_gain_rad) ?x261) ?x238) a_lat_max_mps2) (>= (* (* (* r5_g_lat steer_gain_rad) ?x261) ?x238) ?x2010) (<= ?x1793 a_lat_max_mps2) (>= ?x1793 ?x2010))))
+(not $x570)))))))
 (check-sat)

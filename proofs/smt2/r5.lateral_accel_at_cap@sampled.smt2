@@ -8,7 +8,7 @@
 (declare-fun wheelbase_m () Real)
 (declare-fun steer_gain_rad () Real)
 (declare-fun s_floor () Real)
-(declare-fun s_max () Real)
+(declare-fun r5_g_lat () Real)
 (assert
  (<= 0.0 v_ego_mps))
 (assert
@@ -28,20 +28,20 @@
 (assert
  (>= 1.0 s_floor))
 (assert
- (> s_max s_floor))
+ (> r5_g_lat s_floor))
 (assert
- (let ((?x968 (/ 1.0 steer_gain_rad)))
- (let ((?x47 (* v_ego_mps v_ego_mps)))
- (let ((?x494 (/ 1.0 ?x47)))
- (let ((?x683 (* a_lat_max_mps2 wheelbase_m)))
- (let ((?x83 (* (* ?x683 ?x494) ?x968)))
- (let ((?x820 (ite (>= ?x683 (* steer_gain_rad ?x47)) 1.0 (ite (> ?x83 s_floor) ?x83 s_floor))))
- (= s_max ?x820))))))))
+ (let ((?x984 (/ 1.0 steer_gain_rad)))
+ (let ((?x719 (* v_ego_mps v_ego_mps)))
+ (let ((?x1202 (/ 1.0 ?x719)))
+ (let ((?x667 (* a_lat_max_mps2 wheelbase_m)))
+ (let ((?x385 (* (* ?x667 ?x1202) ?x984)))
+ (let ((?x378 (ite (>= ?x667 (* steer_gain_rad ?x719)) 1.0 (ite (> ?x385 s_floor) ?x385 s_floor))))
+ (= r5_g_lat ?x378))))))))
 (assert
- (let ((?x5 (- a_lat_max_mps2)))
-(let ((?x201 (/ 1.0 wheelbase_m)))
-(let ((?x288 (* (* (* (* (- 1.0) s_max) steer_gain_rad) (* v_ego_mps v_ego_mps)) ?x201)))
-(let ((?x73 (* (* (* s_max steer_gain_rad) (* v_ego_mps v_ego_mps)) ?x201)))
-(let (($x257 (and (<= ?x73 a_lat_max_mps2) (>= ?x73 ?x5) (<= ?x288 a_lat_max_mps2) (>= ?x288 ?x5))))
-(not $x257)))))))
+ (let ((?x1035 (- a_lat_max_mps2)))
+(let ((?x625 (/ 1.0 wheelbase_m)))
+(let ((?x719 (* v_ego_mps v_ego_mps)))
+(let ((?x772 (* (* (* (* (- 1.0) r5_g_lat) steer_gain_rad) ?x719) ?x625)))
+(let (($x1462 (and (<= (* (* (* r5_g_lat steer_gain_rad) ?x719) ?x625) a_lat_max_mps2) (>= (* (* (* r5_g_lat steer_gain_rad) ?x719) ?x625) ?x1035) (<= ?x772 a_lat_max_mps2) (>= ?x772 ?x1035))))
+(not $x1462)))))))
 (check-sat)

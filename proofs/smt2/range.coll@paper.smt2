@@ -16,7 +16,11 @@
 (declare-fun sqrt1_1 () Real)
 (declare-fun sqrt1_2 () Real)
 (declare-fun sqrt1_3 () Real)
-(declare-fun g_template () Real)
+(declare-fun r1_v_allow () Real)
+(declare-fun r1_g_template () Real)
+(declare-fun r1_blocked () Bool)
+(declare-fun r1_emergency () Bool)
+(declare-fun r1_g_coll () Real)
 (assert
  (<= 0.0 v_ego_mps))
 (assert
@@ -46,40 +50,48 @@
 (assert
  (>= sqrt1_0 0.0))
 (assert
- (let ((?x44 (+ (* v_obs_mps v_obs_mps) (* (* 2.0 a_obs_mps2) (ite (< 0.0 gap_m) gap_m 0.0)))))
- (let ((?x45 (+ ?x44 (* (* a_ego_mps2 a_obs_mps2) (* delta_brake_s delta_brake_s)))))
- (= (* sqrt1_0 sqrt1_0) ?x45))))
+ (let ((?x37 (+ (* v_obs_mps v_obs_mps) (* (* 2.0 a_obs_mps2) (ite (< 0.0 gap_m) gap_m 0.0)))))
+ (let ((?x38 (+ ?x37 (* (* a_ego_mps2 a_obs_mps2) (* delta_brake_s delta_brake_s)))))
+ (= (* sqrt1_0 sqrt1_0) ?x38))))
 (assert
  (>= sqrt1_1 0.0))
 (assert
- (let ((?x42 (* a_ego_mps2 a_obs_mps2)))
- (= (* sqrt1_1 sqrt1_1) ?x42)))
+ (let ((?x35 (* a_ego_mps2 a_obs_mps2)))
+ (= (* sqrt1_1 sqrt1_1) ?x35)))
 (assert
  (>= sqrt1_2 0.0))
 (assert
- (let ((?x62 (+ (* 2.0 (ite (< 0.0 gap_m) gap_m 0.0)) (* a_ego_mps2 (* delta_brake_s delta_brake_s)))))
- (= (* sqrt1_2 sqrt1_2) ?x62)))
+ (let ((?x55 (+ (* 2.0 (ite (< 0.0 gap_m) gap_m 0.0)) (* a_ego_mps2 (* delta_brake_s delta_brake_s)))))
+ (= (* sqrt1_2 sqrt1_2) ?x55)))
 (assert
  (>= sqrt1_3 0.0))
 (assert
- (let ((?x68 (* sqrt1_3 sqrt1_3)))
- (= ?x68 a_ego_mps2)))
+ (let ((?x61 (* sqrt1_3 sqrt1_3)))
+ (= ?x61 a_ego_mps2)))
 (assert
- (let ((?x34 (* (- 1.0) delta_brake_s)))
- (let ((?x72 (+ ?x34 (* sqrt1_2 (/ 1.0 sqrt1_3)))))
- (let ((?x74 (+ v_obs_mps (* a_ego_mps2 ?x72))))
- (let ((?x55 (+ ?x34 (* sqrt1_0 (/ 1.0 sqrt1_1)))))
- (let ((?x56 (* a_ego_mps2 ?x55)))
- (let (($x33 (<= 0.0 v_obs_mps)))
- (let ((?x77 (ite $x33 (ite (< 0.0 ?x56) ?x56 0.0) (ite (< 0.0 ?x74) ?x74 0.0))))
- (let ((?x32 (* (- 1.0) v_ego_mps)))
- (let ((?x31 (/ 1.0 v_comfort_mps)))
- (let ((?x79 (* ?x31 (+ ?x32 ?x77))))
- (let ((?x81 (ite (< (- 1.0) ?x79) ?x79 (- 1.0))))
- (= g_template (ite (> 1.0 ?x81) ?x81 1.0))))))))))))))
+ (let ((?x27 (* (- 1.0) delta_brake_s)))
+ (let ((?x65 (+ ?x27 (* sqrt1_2 (/ 1.0 sqrt1_3)))))
+ (let ((?x67 (+ v_obs_mps (* a_ego_mps2 ?x65))))
+ (let ((?x48 (+ ?x27 (* sqrt1_0 (/ 1.0 sqrt1_1)))))
+ (let ((?x49 (* a_ego_mps2 ?x48)))
+ (let (($x25 (<= 0.0 v_obs_mps)))
+ (let ((?x70 (ite $x25 (ite (< 0.0 ?x49) ?x49 0.0) (ite (< 0.0 ?x67) ?x67 0.0))))
+ (= r1_v_allow ?x70)))))))))
 (assert
- (let ((?x97 (ite (>= v_pull_away_mps (+ v_obs_mps (* (- 1.0) v_ego_mps))) (ite (> 0.0 g_template) g_template 0.0) g_template)))
-(let ((?x98 (ite (>= d_emergency_m gap_m) (- 1.0) ?x97)))
-(let (($x101 (and (>= ?x98 (- 1.0)) (<= ?x98 1.0))))
-(not $x101)))))
+ (let ((?x78 (/ 1.0 v_comfort_mps)))
+ (let ((?x81 (* ?x78 (+ r1_v_allow (* (- 1.0) v_ego_mps)))))
+ (let ((?x83 (ite (< (- 1.0) ?x81) ?x81 (- 1.0))))
+ (= r1_g_template (ite (> 1.0 ?x83) ?x83 1.0))))))
+(assert
+ (let (($x93 (<= (+ v_obs_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
+ (= r1_blocked $x93)))
+(assert
+ (let (($x99 (<= gap_m d_emergency_m)))
+ (= r1_emergency $x99)))
+(assert
+ (let ((?x104 (ite r1_blocked (ite (> 0.0 r1_g_template) r1_g_template 0.0) r1_g_template)))
+ (= r1_g_coll (ite r1_emergency (- 1.0) ?x104))))
+(assert
+ (let (($x109 (and (>= r1_g_coll (- 1.0)) (<= r1_g_coll 1.0))))
+(not $x109)))
 (check-sat)

@@ -17,7 +17,11 @@
 (declare-fun sqrt1_1 () Real)
 (declare-fun sqrt1_2 () Real)
 (declare-fun sqrt1_3 () Real)
-(declare-fun g_template () Real)
+(declare-fun r1_v_allow () Real)
+(declare-fun r1_g_template () Real)
+(declare-fun r1_blocked () Bool)
+(declare-fun r1_emergency () Bool)
+(declare-fun r1_g_coll () Real)
 (assert
  (<= 0.0 v_ego_mps))
 (assert
@@ -51,42 +55,50 @@
 (assert
  (>= sqrt1_0 0.0))
 (assert
- (let ((?x1090 (* delta_brake_s delta_brake_s)))
- (let ((?x1007 (+ (* v_obs_mps v_obs_mps) (* (* 2.0 a_obs_mps2) (ite (< 0.0 gap_m) gap_m 0.0)))))
- (let ((?x1356 (+ (+ ?x1007 (* (* rss_accel_max_mps2 a_obs_mps2) ?x1090)) (* (* a_ego_mps2 a_obs_mps2) ?x1090))))
- (= (* sqrt1_0 sqrt1_0) ?x1356)))))
+ (let ((?x1148 (* delta_brake_s delta_brake_s)))
+ (let ((?x285 (+ (* v_obs_mps v_obs_mps) (* (* 2.0 a_obs_mps2) (ite (< 0.0 gap_m) gap_m 0.0)))))
+ (let ((?x636 (+ (+ ?x285 (* (* rss_accel_max_mps2 a_obs_mps2) ?x1148)) (* (* a_ego_mps2 a_obs_mps2) ?x1148))))
+ (= (* sqrt1_0 sqrt1_0) ?x636)))))
 (assert
  (>= sqrt1_1 0.0))
 (assert
- (let ((?x9 (* a_ego_mps2 a_obs_mps2)))
- (= (* sqrt1_1 sqrt1_1) ?x9)))
+ (let ((?x1733 (* a_ego_mps2 a_obs_mps2)))
+ (= (* sqrt1_1 sqrt1_1) ?x1733)))
 (assert
  (>= sqrt1_2 0.0))
 (assert
- (let ((?x225 (+ (* 2.0 (ite (< 0.0 gap_m) gap_m 0.0)) (* rss_accel_max_mps2 (* delta_brake_s delta_brake_s)))))
- (let ((?x475 (+ ?x225 (* a_ego_mps2 (* delta_brake_s delta_brake_s)))))
- (= (* sqrt1_2 sqrt1_2) ?x475))))
+ (let ((?x562 (+ (* 2.0 (ite (< 0.0 gap_m) gap_m 0.0)) (* rss_accel_max_mps2 (* delta_brake_s delta_brake_s)))))
+ (let ((?x667 (+ ?x562 (* a_ego_mps2 (* delta_brake_s delta_brake_s)))))
+ (= (* sqrt1_2 sqrt1_2) ?x667))))
 (assert
  (>= sqrt1_3 0.0))
 (assert
  (let ((?x750 (* sqrt1_3 sqrt1_3)))
  (= ?x750 a_ego_mps2)))
 (assert
- (let ((?x994 (+ (* rss_accel_max_mps2 delta_brake_s) (* delta_brake_s a_ego_mps2))))
- (let ((?x914 (* (* (- 1.0) (/ 1.0 a_ego_mps2)) ?x994)))
- (let ((?x112 (* sqrt1_2 (/ 1.0 sqrt1_3))))
- (let ((?x640 (+ v_obs_mps (* a_ego_mps2 (+ ?x112 ?x914)))))
- (let ((?x1066 (* a_ego_mps2 (+ ?x914 (* sqrt1_0 (/ 1.0 sqrt1_1))))))
- (let (($x149 (<= 0.0 v_obs_mps)))
- (let ((?x97 (ite $x149 (ite (< 0.0 ?x1066) ?x1066 0.0) (ite (< 0.0 ?x640) ?x640 0.0))))
- (let ((?x363 (* (- 1.0) v_ego_mps)))
- (let ((?x1078 (/ 1.0 v_comfort_mps)))
- (let ((?x406 (* ?x1078 (+ ?x363 ?x97))))
- (let ((?x999 (ite (< (- 1.0) ?x406) ?x406 (- 1.0))))
- (= g_template (ite (> 1.0 ?x999) ?x999 1.0))))))))))))))
+ (let ((?x1930 (+ (* rss_accel_max_mps2 delta_brake_s) (* delta_brake_s a_ego_mps2))))
+ (let ((?x1576 (* (* (- 1.0) (/ 1.0 a_ego_mps2)) ?x1930)))
+ (let ((?x1251 (* sqrt1_2 (/ 1.0 sqrt1_3))))
+ (let ((?x390 (+ v_obs_mps (* a_ego_mps2 (+ ?x1251 ?x1576)))))
+ (let ((?x1328 (* a_ego_mps2 (+ ?x1576 (* sqrt1_0 (/ 1.0 sqrt1_1))))))
+ (let (($x732 (<= 0.0 v_obs_mps)))
+ (let ((?x64 (ite $x732 (ite (< 0.0 ?x1328) ?x1328 0.0) (ite (< 0.0 ?x390) ?x390 0.0))))
+ (= r1_v_allow ?x64)))))))))
 (assert
- (let ((?x72 (ite (>= v_pull_away_mps (+ v_obs_mps (* (- 1.0) v_ego_mps))) (ite (> 0.0 g_template) g_template 0.0) g_template)))
-(let ((?x920 (ite (>= d_emergency_m gap_m) (- 1.0) ?x72)))
-(let (($x436 (and (>= ?x920 (- 1.0)) (<= ?x920 1.0))))
-(not $x436)))))
+ (let ((?x613 (/ 1.0 v_comfort_mps)))
+ (let ((?x985 (* ?x613 (+ r1_v_allow (* (- 1.0) v_ego_mps)))))
+ (let ((?x1870 (ite (< (- 1.0) ?x985) ?x985 (- 1.0))))
+ (= r1_g_template (ite (> 1.0 ?x1870) ?x1870 1.0))))))
+(assert
+ (let (($x674 (<= (+ v_obs_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
+ (= r1_blocked $x674)))
+(assert
+ (let (($x1395 (<= gap_m d_emergency_m)))
+ (= r1_emergency $x1395)))
+(assert
+ (let ((?x1051 (ite r1_blocked (ite (> 0.0 r1_g_template) r1_g_template 0.0) r1_g_template)))
+ (= r1_g_coll (ite r1_emergency (- 1.0) ?x1051))))
+(assert
+ (let (($x1208 (and (>= r1_g_coll (- 1.0)) (<= r1_g_coll 1.0))))
+(not $x1208)))
 (check-sat)

@@ -4,15 +4,46 @@
 (set-logic ALL)
 (set-info :status unknown)
 (declare-fun v_ego_mps () Real)
-(declare-fun approach_mps () Real)
+(declare-fun ped_t_reach_max_s () Real)
+(declare-fun omega_ped_m () Real)
+(declare-fun v_ped_max_mps () Real)
+(declare-fun ped_buffer_m () Real)
+(declare-fun front_overhang_m () Real)
 (declare-fun a_ped_mps2 () Real)
 (declare-fun v_comfort_mps () Real)
-(declare-fun sqrt1_0 () Real)
-(declare-fun d_m () Real)
+(declare-fun x_m () Real)
+(declare-fun r4_t_reach () Real)
+(declare-fun r4_corridor () Real)
+(declare-fun y_m () Real)
+(declare-fun r4_inside () Bool)
+(declare-fun v_toward_mps () Real)
+(declare-fun r4_v_ref () Real)
+(declare-fun r4_d () Real)
+(declare-fun sqrt6_0 () Real)
+(declare-fun r4_g_template () Real)
+(declare-fun r4_g_ped () Real)
 (assert
  (<= 0.0 v_ego_mps))
 (assert
- (<= 0.0 approach_mps))
+ (<= 0.0 ped_t_reach_max_s))
+(assert
+ (>= 30.0 ped_t_reach_max_s))
+(assert
+ (<= 0.0 omega_ped_m))
+(assert
+ (>= 10.0 omega_ped_m))
+(assert
+ (<= 0.0 v_ped_max_mps))
+(assert
+ (>= 5.0 v_ped_max_mps))
+(assert
+ (<= 0.0 ped_buffer_m))
+(assert
+ (>= 20.0 ped_buffer_m))
+(assert
+ (<= 0.0 front_overhang_m))
+(assert
+ (>= 5.0 front_overhang_m))
 (assert
  (<= (/ 1.0 2.0) a_ped_mps2))
 (assert
@@ -22,16 +53,33 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (>= sqrt1_0 0.0))
+ (let ((?x311 (* x_m (/ 1.0 v_ego_mps))))
+ (let ((?x135 (ite (< 0.0 v_ego_mps) (ite (< ?x311 ped_t_reach_max_s) ?x311 ped_t_reach_max_s) ped_t_reach_max_s)))
+ (= r4_t_reach ?x135))))
 (assert
- (let ((?x289 (* (* 2.0 a_ped_mps2) (ite (< 0.0 d_m) d_m 0.0))))
- (let ((?x89 (* sqrt1_0 sqrt1_0)))
- (= ?x89 ?x289))))
+ (= r4_corridor (+ omega_ped_m (* r4_t_reach v_ped_max_mps))))
 (assert
- (let ((?x31 (/ 1.0 v_comfort_mps)))
-(let ((?x273 (* ?x31 (+ (+ (* (- 1.0) approach_mps) (* (- 1.0) v_ego_mps)) sqrt1_0))))
-(let ((?x95 (ite (< (- 1.0) ?x273) ?x273 (- 1.0))))
-(let ((?x85 (ite (> 1.0 ?x95) ?x95 1.0)))
-(let (($x62 (and (>= ?x85 (- 1.0)) (<= ?x85 1.0))))
-(not $x62)))))))
+ (= r4_inside (<= (ite (>= y_m 0.0) y_m (- y_m)) r4_corridor)))
+(assert
+ (= r4_v_ref (+ v_ego_mps (ite (< 0.0 v_toward_mps) v_toward_mps 0.0))))
+(assert
+ (= r4_d (+ (+ x_m (* (- 1.0) ped_buffer_m)) (* (- 1.0) front_overhang_m))))
+(assert
+ (>= sqrt6_0 0.0))
+(assert
+ (let ((?x14 (* (* 2.0 a_ped_mps2) (ite (< 0.0 r4_d) r4_d 0.0))))
+ (let ((?x34 (* sqrt6_0 sqrt6_0)))
+ (= ?x34 ?x14))))
+(assert
+ (let ((?x229 (* (- 1.0) r4_v_ref)))
+ (let ((?x61 (+ ?x229 sqrt6_0)))
+ (let ((?x78 (/ 1.0 v_comfort_mps)))
+ (let ((?x251 (* ?x78 ?x61)))
+ (let ((?x222 (ite (< (- 1.0) ?x251) ?x251 (- 1.0))))
+ (= r4_g_template (ite (> 1.0 ?x222) ?x222 1.0))))))))
+(assert
+ (= r4_g_ped (ite r4_inside r4_g_template 1.0)))
+(assert
+ (let (($x56 (and (>= r4_g_ped (- 1.0)) (<= r4_g_ped 1.0))))
+(not $x56)))
 (check-sat)

@@ -4,15 +4,46 @@
 (set-logic ALL)
 (set-info :status unknown)
 (declare-fun v_ego_mps () Real)
-(declare-fun approach_mps () Real)
+(declare-fun ped_t_reach_max_s () Real)
+(declare-fun omega_ped_m () Real)
+(declare-fun v_ped_max_mps () Real)
+(declare-fun ped_buffer_m () Real)
+(declare-fun front_overhang_m () Real)
 (declare-fun a_ped_mps2 () Real)
 (declare-fun v_comfort_mps () Real)
-(declare-fun sqrt1_0 () Real)
-(declare-fun d_m () Real)
+(declare-fun x_m () Real)
+(declare-fun r4_t_reach () Real)
+(declare-fun r4_corridor () Real)
+(declare-fun y_m () Real)
+(declare-fun r4_inside () Bool)
+(declare-fun v_toward_mps () Real)
+(declare-fun r4_v_ref () Real)
+(declare-fun r4_d () Real)
+(declare-fun sqrt6_0 () Real)
+(declare-fun r4_g_template () Real)
+(declare-fun r4_g_ped () Real)
 (assert
  (<= 0.0 v_ego_mps))
 (assert
- (<= 0.0 approach_mps))
+ (<= 0.0 ped_t_reach_max_s))
+(assert
+ (>= 30.0 ped_t_reach_max_s))
+(assert
+ (<= 0.0 omega_ped_m))
+(assert
+ (>= 10.0 omega_ped_m))
+(assert
+ (<= 0.0 v_ped_max_mps))
+(assert
+ (>= 5.0 v_ped_max_mps))
+(assert
+ (<= 0.0 ped_buffer_m))
+(assert
+ (>= 20.0 ped_buffer_m))
+(assert
+ (<= 0.0 front_overhang_m))
+(assert
+ (>= 5.0 front_overhang_m))
 (assert
  (<= (/ 1.0 2.0) a_ped_mps2))
 (assert
@@ -22,16 +53,34 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (>= sqrt1_0 0.0))
+ (let ((?x1123 (/ 1.0 v_ego_mps)))
+ (let ((?x362 (* x_m ?x1123)))
+ (let ((?x1844 (ite (< 0.0 v_ego_mps) (ite (< ?x362 ped_t_reach_max_s) ?x362 ped_t_reach_max_s) ped_t_reach_max_s)))
+ (= r4_t_reach ?x1844)))))
 (assert
- (let ((?x592 (* (* 2.0 a_ped_mps2) (ite (< 0.0 d_m) d_m 0.0))))
- (let ((?x982 (* sqrt1_0 sqrt1_0)))
- (= ?x982 ?x592))))
+ (= r4_corridor (+ omega_ped_m (* r4_t_reach v_ped_max_mps))))
 (assert
- (let ((?x1078 (/ 1.0 v_comfort_mps)))
-(let ((?x183 (* ?x1078 (+ (+ (* (- 1.0) approach_mps) (* (- 1.0) v_ego_mps)) sqrt1_0))))
-(let ((?x113 (ite (< (- 1.0) ?x183) ?x183 (- 1.0))))
-(let ((?x1084 (ite (> 1.0 ?x113) ?x113 1.0)))
-(let (($x798 (and (>= ?x1084 (- 1.0)) (<= ?x1084 1.0))))
-(not $x798)))))))
+ (= r4_inside (<= (ite (>= y_m 0.0) y_m (- y_m)) r4_corridor)))
+(assert
+ (= r4_v_ref (+ v_ego_mps (ite (< 0.0 v_toward_mps) v_toward_mps 0.0))))
+(assert
+ (= r4_d (+ (+ x_m (* (- 1.0) ped_buffer_m)) (* (- 1.0) front_overhang_m))))
+(assert
+ (>= sqrt6_0 0.0))
+(assert
+ (let ((?x456 (* (* 2.0 a_ped_mps2) (ite (< 0.0 r4_d) r4_d 0.0))))
+ (let ((?x1251 (* sqrt6_0 sqrt6_0)))
+ (= ?x1251 ?x456))))
+(assert
+ (let ((?x475 (* (- 1.0) r4_v_ref)))
+ (let ((?x1349 (+ ?x475 sqrt6_0)))
+ (let ((?x613 (/ 1.0 v_comfort_mps)))
+ (let ((?x854 (* ?x613 ?x1349)))
+ (let ((?x158 (ite (< (- 1.0) ?x854) ?x854 (- 1.0))))
+ (= r4_g_template (ite (> 1.0 ?x158) ?x158 1.0))))))))
+(assert
+ (= r4_g_ped (ite r4_inside r4_g_template 1.0)))
+(assert
+ (let (($x64 (and (>= r4_g_ped (- 1.0)) (<= r4_g_ped 1.0))))
+(not $x64)))
 (check-sat)

@@ -4,24 +4,61 @@
 (set-logic ALL)
 (set-info :status unknown)
 (declare-fun v_ego_mps () Real)
-(declare-fun approach_mps () Real)
+(declare-fun ped_t_reach_max_s () Real)
+(declare-fun omega_ped_m () Real)
+(declare-fun v_ped_max_mps () Real)
+(declare-fun ped_buffer_m () Real)
+(declare-fun front_overhang_m () Real)
 (declare-fun a_ped_mps2 () Real)
+(declare-fun v_comfort_mps () Real)
 (declare-fun a_brake_max_mps2 () Real)
 (declare-fun a_throttle_max_mps2 () Real)
 (declare-fun delta_brake_s () Real)
 (declare-fun dt_s () Real)
-(declare-fun v_comfort_mps () Real)
-(declare-fun sqrt1_0 () Real)
-(declare-fun d_m () Real)
-(declare-fun sqrt1_1 () Real)
+(declare-fun x_m () Real)
+(declare-fun r4_t_reach () Real)
+(declare-fun r4_corridor () Real)
+(declare-fun y_m () Real)
+(declare-fun r4_inside () Bool)
+(declare-fun v_toward_mps () Real)
+(declare-fun r4_v_ref () Real)
+(declare-fun r4_d () Real)
+(declare-fun sqrt6_0 () Real)
+(declare-fun r4_g_template () Real)
+(declare-fun sqrt7_0 () Real)
+(declare-fun r4_u_cap () Real)
+(declare-fun r4_g_capped () Real)
+(declare-fun r4_g_ped () Real)
 (assert
  (<= 0.0 v_ego_mps))
 (assert
- (<= 0.0 approach_mps))
+ (<= 0.0 ped_t_reach_max_s))
+(assert
+ (>= 30.0 ped_t_reach_max_s))
+(assert
+ (<= 0.0 omega_ped_m))
+(assert
+ (>= 10.0 omega_ped_m))
+(assert
+ (<= 0.0 v_ped_max_mps))
+(assert
+ (>= 5.0 v_ped_max_mps))
+(assert
+ (<= 0.0 ped_buffer_m))
+(assert
+ (>= 20.0 ped_buffer_m))
+(assert
+ (<= 0.0 front_overhang_m))
+(assert
+ (>= 5.0 front_overhang_m))
 (assert
  (<= (/ 1.0 2.0) a_ped_mps2))
 (assert
  (>= 12.0 a_ped_mps2))
+(assert
+ (<= (/ 3602879701896397.0 36028797018963968.0) v_comfort_mps))
+(assert
+ (>= 20.0 v_comfort_mps))
 (assert
  (<= 1.0 a_brake_max_mps2))
 (assert
@@ -39,39 +76,69 @@
 (assert
  (>= 1.0 dt_s))
 (assert
- (<= (/ 3602879701896397.0 36028797018963968.0) v_comfort_mps))
+ (let ((?x1114 (/ 1.0 v_ego_mps)))
+ (let ((?x629 (* x_m ?x1114)))
+ (let ((?x1021 (ite (< 0.0 v_ego_mps) (ite (< ?x629 ped_t_reach_max_s) ?x629 ped_t_reach_max_s) ped_t_reach_max_s)))
+ (= r4_t_reach ?x1021)))))
 (assert
- (>= 20.0 v_comfort_mps))
+ (= r4_corridor (+ omega_ped_m (* r4_t_reach v_ped_max_mps))))
 (assert
- (>= sqrt1_0 0.0))
+ (= r4_inside (<= (ite (>= y_m 0.0) y_m (- y_m)) r4_corridor)))
 (assert
- (let ((?x517 (* (* 2.0 a_ped_mps2) (ite (< 0.0 d_m) d_m 0.0))))
- (let ((?x641 (* sqrt1_0 sqrt1_0)))
- (= ?x641 ?x517))))
+ (= r4_v_ref (+ v_ego_mps (ite (< 0.0 v_toward_mps) v_toward_mps 0.0))))
 (assert
- (>= sqrt1_1 0.0))
+ (= r4_d (+ (+ x_m (* (- 1.0) ped_buffer_m)) (* (- 1.0) front_overhang_m))))
 (assert
- (let ((?x579 (* dt_s dt_s)))
- (let ((?x109 (* ?x579 dt_s)))
- (let ((?x297 (+ (+ (* (/ 1.0 4.0) (* ?x109 dt_s)) (* delta_brake_s ?x109)) (* (* delta_brake_s delta_brake_s) ?x579))))
- (let ((?x521 (+ ?x297 (* (* (* (- 1.0) v_ego_mps) (/ 1.0 a_brake_max_mps2)) ?x109))))
- (let ((?x276 (+ ?x521 (* (* (* 2.0 d_m) (/ 1.0 a_brake_max_mps2)) ?x579))))
- (let ((?x54 (ite (< 0.0 ?x276) ?x276 0.0)))
- (let ((?x322 (* sqrt1_1 sqrt1_1)))
- (= ?x322 ?x54)))))))))
+ (>= sqrt6_0 0.0))
 (assert
- (let ((?x518 (/ 1.0 v_comfort_mps)))
-(let ((?x651 (* ?x518 (+ (+ (* (- 1.0) approach_mps) (* (- 1.0) v_ego_mps)) sqrt1_0))))
-(let ((?x816 (+ (* a_brake_max_mps2 (* dt_s dt_s)) (* (* 2.0 v_ego_mps) dt_s))))
-(let ((?x746 (* (* (- (/ 1.0 2.0)) (/ 1.0 a_brake_max_mps2)) (+ ?x816 (* (* (* 2.0 delta_brake_s) a_brake_max_mps2) dt_s)))))
-(let ((?x710 (+ sqrt1_1 ?x746)))
-(let ((?x579 (* dt_s dt_s)))
-(let ((?x747 (/ 1.0 ?x579)))
-(let ((?x705 (* (* (* a_brake_max_mps2 (/ 1.0 a_throttle_max_mps2)) ?x747) ?x710)))
-(let ((?x615 (ite (<= 0.0 (* (* a_brake_max_mps2 ?x747) ?x710)) ?x705 (* ?x747 ?x710))))
-(let ((?x676 (ite (< ?x615 ?x651) ?x615 ?x651)))
-(let ((?x266 (ite (< (- 1.0) ?x676) ?x676 (- 1.0))))
-(let ((?x372 (ite (> 1.0 ?x266) ?x266 1.0)))
-(let (($x33 (and (>= ?x372 (- 1.0)) (<= ?x372 1.0))))
-(not $x33)))))))))))))))
+ (let ((?x308 (* (* 2.0 a_ped_mps2) (ite (< 0.0 r4_d) r4_d 0.0))))
+ (let ((?x718 (* sqrt6_0 sqrt6_0)))
+ (= ?x718 ?x308))))
+(assert
+ (let ((?x1362 (* (- 1.0) r4_v_ref)))
+ (let ((?x611 (+ ?x1362 sqrt6_0)))
+ (let ((?x953 (/ 1.0 v_comfort_mps)))
+ (let ((?x158 (* ?x953 ?x611)))
+ (let ((?x423 (ite (< (- 1.0) ?x158) ?x158 (- 1.0))))
+ (= r4_g_template (ite (> 1.0 ?x423) ?x423 1.0))))))))
+(assert
+ (>= sqrt7_0 0.0))
+(assert
+ (let ((?x405 (* dt_s dt_s)))
+ (let ((?x227 (/ 1.0 a_brake_max_mps2)))
+ (let ((?x213 (* (* (* (- 1.0) a_throttle_max_mps2) (* delta_brake_s delta_brake_s)) ?x227)))
+ (let ((?x1328 (* ?x405 dt_s)))
+ (let ((?x1459 (+ (* (/ 1.0 4.0) (* ?x1328 dt_s)) (* (* (* (- 1.0) v_ego_mps) ?x227) ?x1328))))
+ (let ((?x381 (+ (+ ?x1459 (* (* (* 2.0 r4_d) ?x227) ?x405)) (* (* (* (* (- 1.0) delta_brake_s) a_throttle_max_mps2) ?x227) ?x1328))))
+ (let ((?x228 (+ (+ ?x381 (* ?x213 ?x405)) (* (* (* (* (- 2.0) v_ego_mps) delta_brake_s) ?x227) ?x405))))
+ (let ((?x909 (ite (< 0.0 ?x228) ?x228 0.0)))
+ (let ((?x315 (* sqrt7_0 sqrt7_0)))
+ (= ?x315 ?x909)))))))))))
+(assert
+ (let ((?x1289 (+ (+ r4_d (* (* (- 1.0) v_ego_mps) delta_brake_s)) (* (* (- (/ 1.0 2.0)) a_throttle_max_mps2) (* delta_brake_s delta_brake_s)))))
+ (let ((?x529 (* delta_brake_s a_throttle_max_mps2)))
+ (let ((?x1285 (+ v_ego_mps ?x529)))
+ (let ((?x227 (/ 1.0 a_brake_max_mps2)))
+ (let ((?x87 (* (- (/ 1.0 2.0)) ?x227)))
+ (let ((?x42 (+ (+ (* (- 1.0) r4_d) (* v_ego_mps delta_brake_s)) (* (* (/ 1.0 2.0) a_throttle_max_mps2) (* delta_brake_s delta_brake_s)))))
+ (let ((?x347 (ite (> 0.0 ?x42) (* (* ?x87 (* ?x1285 ?x1285)) (/ 1.0 ?x1289)) (- 1.0))))
+ (let ((?x405 (* dt_s dt_s)))
+ (let ((?x371 (* a_brake_max_mps2 ?x405)))
+ (let ((?x1309 (+ sqrt7_0 (* ?x87 (+ ?x371 (* (* 2.0 dt_s) ?x1285))))))
+ (let ((?x402 (/ 1.0 ?x405)))
+ (let (($x260 (<= 0.0 (+ ?x1285 (* (* a_brake_max_mps2 (/ 1.0 dt_s)) ?x1309)))))
+ (let ((?x216 (+ (+ (* 8.0 r4_d) ?x371) (* (* (- 8.0) v_ego_mps) delta_brake_s))))
+ (let ((?x995 (+ ?x216 (* (* (- 4.0) a_throttle_max_mps2) (* delta_brake_s delta_brake_s)))))
+ (let (($x880 (<= 0.0 (* (* ?x227 ?x405) (+ ?x995 (* (* (- 4.0) dt_s) ?x1285))))))
+ (let ((?x850 (* (* (* a_brake_max_mps2 (/ 1.0 a_throttle_max_mps2)) ?x402) ?x1309)))
+ (let ((?x772 (ite (and $x880 (<= 0.0 (* (* a_brake_max_mps2 ?x402) ?x1309)) $x260) ?x850 (ite (and $x880 $x260) (* ?x402 ?x1309) ?x347))))
+ (let ((?x965 (ite (< (- 1.0) ?x772) ?x772 (- 1.0))))
+ (= r4_u_cap (ite (> 1.0 ?x965) ?x965 1.0)))))))))))))))))))))
+(assert
+ (= r4_g_capped (ite (< r4_u_cap r4_g_template) r4_u_cap r4_g_template)))
+(assert
+ (= r4_g_ped (ite r4_inside r4_g_capped 1.0)))
+(assert
+ (let (($x153 (and (>= r4_g_ped (- 1.0)) (<= r4_g_ped 1.0))))
+(not $x153)))
 (check-sat)

@@ -4,12 +4,32 @@
 (set-logic ALL)
 (set-info :status unknown)
 (declare-fun v_ego_mps () Real)
+(declare-fun confidence () Real)
+(declare-fun tl_buffer_m () Real)
+(declare-fun front_overhang_m () Real)
 (declare-fun a_red_mps2 () Real)
 (declare-fun v_comfort_mps () Real)
-(declare-fun sqrt1_0 () Real)
-(declare-fun d_m () Real)
+(declare-fun stop_line_m () Real)
+(declare-fun r3_d () Real)
+(declare-fun sqrt2_0 () Real)
+(declare-fun r3_g_template () Real)
+(declare-fun r3_g_graded () Real)
+(declare-fun r3_passed () Bool)
+(declare-fun r3_g_red () Real)
 (assert
  (<= 0.0 v_ego_mps))
+(assert
+ (<= 0.0 confidence))
+(assert
+ (>= 1.0 confidence))
+(assert
+ (<= 0.0 tl_buffer_m))
+(assert
+ (>= 20.0 tl_buffer_m))
+(assert
+ (<= 0.0 front_overhang_m))
+(assert
+ (>= 5.0 front_overhang_m))
 (assert
  (<= (/ 1.0 2.0) a_red_mps2))
 (assert
@@ -19,18 +39,29 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (>= sqrt1_0 0.0))
+ (let ((?x86 (* (- 1.0) front_overhang_m)))
+ (= r3_d (+ (+ stop_line_m (* (- 1.0) tl_buffer_m)) ?x86))))
 (assert
- (let ((?x271 (* (* 2.0 a_red_mps2) (ite (< 0.0 d_m) d_m 0.0))))
- (let ((?x89 (* sqrt1_0 sqrt1_0)))
- (= ?x89 ?x271))))
+ (>= sqrt2_0 0.0))
 (assert
- (let ((?x32 (* (- 1.0) v_ego_mps)))
-(let ((?x71 (+ ?x32 sqrt1_0)))
-(let ((?x31 (/ 1.0 v_comfort_mps)))
-(let ((?x54 (* ?x31 ?x71)))
-(let ((?x58 (ite (< (- 1.0) ?x54) ?x54 (- 1.0))))
-(let ((?x76 (ite (> 1.0 ?x58) ?x58 1.0)))
-(let (($x72 (and (>= ?x76 (- 1.0)) (<= ?x76 1.0))))
-(not $x72)))))))))
+ (let ((?x52 (* (* 2.0 a_red_mps2) (ite (< 0.0 r3_d) r3_d 0.0))))
+ (let ((?x49 (* sqrt2_0 sqrt2_0)))
+ (= ?x49 ?x52))))
+(assert
+ (let ((?x79 (* (- 1.0) v_ego_mps)))
+ (let ((?x92 (+ ?x79 sqrt2_0)))
+ (let ((?x78 (/ 1.0 v_comfort_mps)))
+ (let ((?x88 (* ?x78 ?x92)))
+ (let ((?x84 (ite (< (- 1.0) ?x88) ?x88 (- 1.0))))
+ (= r3_g_template (ite (> 1.0 ?x84) ?x84 1.0))))))))
+(assert
+ (let ((?x103 (+ 1.0 (* (* (- 1.0) confidence) (+ 1.0 (* (- 1.0) r3_g_template))))))
+ (= r3_g_graded ?x103)))
+(assert
+ (= r3_passed (< stop_line_m (* (- 1.0) tl_buffer_m))))
+(assert
+ (= r3_g_red (ite r3_passed 1.0 r3_g_graded)))
+(assert
+ (let (($x87 (and (>= r3_g_red (- 1.0)) (<= r3_g_red 1.0))))
+(not $x87)))
 (check-sat)

@@ -4,12 +4,32 @@
 (set-logic ALL)
 (set-info :status unknown)
 (declare-fun v_ego_mps () Real)
+(declare-fun confidence () Real)
+(declare-fun tl_buffer_m () Real)
+(declare-fun front_overhang_m () Real)
 (declare-fun a_red_mps2 () Real)
 (declare-fun v_comfort_mps () Real)
-(declare-fun sqrt1_0 () Real)
-(declare-fun d_m () Real)
+(declare-fun stop_line_m () Real)
+(declare-fun r3_d () Real)
+(declare-fun sqrt2_0 () Real)
+(declare-fun r3_g_template () Real)
+(declare-fun r3_g_graded () Real)
+(declare-fun r3_passed () Bool)
+(declare-fun r3_g_red () Real)
 (assert
  (<= 0.0 v_ego_mps))
+(assert
+ (<= 0.0 confidence))
+(assert
+ (>= 1.0 confidence))
+(assert
+ (<= 0.0 tl_buffer_m))
+(assert
+ (>= 20.0 tl_buffer_m))
+(assert
+ (<= 0.0 front_overhang_m))
+(assert
+ (>= 5.0 front_overhang_m))
 (assert
  (<= (/ 1.0 2.0) a_red_mps2))
 (assert
@@ -19,18 +39,29 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (>= sqrt1_0 0.0))
+ (let ((?x1795 (* (- 1.0) front_overhang_m)))
+ (= r3_d (+ (+ stop_line_m (* (- 1.0) tl_buffer_m)) ?x1795))))
 (assert
- (let ((?x294 (* (* 2.0 a_red_mps2) (ite (< 0.0 d_m) d_m 0.0))))
- (let ((?x982 (* sqrt1_0 sqrt1_0)))
- (= ?x982 ?x294))))
+ (>= sqrt2_0 0.0))
 (assert
- (let ((?x363 (* (- 1.0) v_ego_mps)))
-(let ((?x518 (+ ?x363 sqrt1_0)))
-(let ((?x1078 (/ 1.0 v_comfort_mps)))
-(let ((?x902 (* ?x1078 ?x518)))
-(let ((?x955 (ite (< (- 1.0) ?x902) ?x902 (- 1.0))))
-(let ((?x182 (ite (> 1.0 ?x955) ?x955 1.0)))
-(let (($x640 (and (>= ?x182 (- 1.0)) (<= ?x182 1.0))))
-(not $x640)))))))))
+ (let ((?x1573 (* (* 2.0 a_red_mps2) (ite (< 0.0 r3_d) r3_d 0.0))))
+ (let ((?x495 (* sqrt2_0 sqrt2_0)))
+ (= ?x495 ?x1573))))
+(assert
+ (let ((?x619 (* (- 1.0) v_ego_mps)))
+ (let ((?x279 (+ ?x619 sqrt2_0)))
+ (let ((?x613 (/ 1.0 v_comfort_mps)))
+ (let ((?x732 (* ?x613 ?x279)))
+ (let ((?x1423 (ite (< (- 1.0) ?x732) ?x732 (- 1.0))))
+ (= r3_g_template (ite (> 1.0 ?x1423) ?x1423 1.0))))))))
+(assert
+ (let ((?x589 (+ 1.0 (* (* (- 1.0) confidence) (+ 1.0 (* (- 1.0) r3_g_template))))))
+ (= r3_g_graded ?x589)))
+(assert
+ (= r3_passed (< stop_line_m (* (- 1.0) tl_buffer_m))))
+(assert
+ (= r3_g_red (ite r3_passed 1.0 r3_g_graded)))
+(assert
+ (let (($x1869 (and (>= r3_g_red (- 1.0)) (<= r3_g_red 1.0))))
+(not $x1869)))
 (check-sat)

@@ -4,21 +4,49 @@
 (set-logic ALL)
 (set-info :status unknown)
 (declare-fun v_ego_mps () Real)
+(declare-fun confidence () Real)
+(declare-fun tl_buffer_m () Real)
+(declare-fun front_overhang_m () Real)
 (declare-fun a_red_mps2 () Real)
+(declare-fun v_comfort_mps () Real)
 (declare-fun a_brake_max_mps2 () Real)
 (declare-fun a_throttle_max_mps2 () Real)
 (declare-fun delta_brake_s () Real)
 (declare-fun dt_s () Real)
-(declare-fun v_comfort_mps () Real)
-(declare-fun sqrt1_0 () Real)
-(declare-fun d_m () Real)
-(declare-fun sqrt1_1 () Real)
+(declare-fun p_cap_min () Real)
+(declare-fun stop_line_m () Real)
+(declare-fun r3_d () Real)
+(declare-fun sqrt2_0 () Real)
+(declare-fun r3_g_template () Real)
+(declare-fun r3_g_graded () Real)
+(declare-fun sqrt4_0 () Real)
+(declare-fun r3_u_cap () Real)
+(declare-fun r3_g_capped () Real)
+(declare-fun r3_sure () Bool)
+(declare-fun r3_passed () Bool)
+(declare-fun r3_g_red () Real)
 (assert
  (<= 0.0 v_ego_mps))
+(assert
+ (<= 0.0 confidence))
+(assert
+ (>= 1.0 confidence))
+(assert
+ (<= 0.0 tl_buffer_m))
+(assert
+ (>= 20.0 tl_buffer_m))
+(assert
+ (<= 0.0 front_overhang_m))
+(assert
+ (>= 5.0 front_overhang_m))
 (assert
  (<= (/ 1.0 2.0) a_red_mps2))
 (assert
  (>= 12.0 a_red_mps2))
+(assert
+ (<= (/ 3602879701896397.0 36028797018963968.0) v_comfort_mps))
+(assert
+ (>= 20.0 v_comfort_mps))
 (assert
  (<= 1.0 a_brake_max_mps2))
 (assert
@@ -36,41 +64,71 @@
 (assert
  (>= 1.0 dt_s))
 (assert
- (<= (/ 3602879701896397.0 36028797018963968.0) v_comfort_mps))
+ (<= 0.0 p_cap_min))
 (assert
- (>= 20.0 v_comfort_mps))
+ (>= 1.0 p_cap_min))
 (assert
- (>= sqrt1_0 0.0))
+ (let ((?x1028 (* (- 1.0) front_overhang_m)))
+ (= r3_d (+ (+ stop_line_m (* (- 1.0) tl_buffer_m)) ?x1028))))
 (assert
- (let ((?x147 (* (* 2.0 a_red_mps2) (ite (< 0.0 d_m) d_m 0.0))))
- (let ((?x641 (* sqrt1_0 sqrt1_0)))
- (= ?x641 ?x147))))
+ (>= sqrt2_0 0.0))
 (assert
- (>= sqrt1_1 0.0))
+ (let ((?x15 (* (* 2.0 a_red_mps2) (ite (< 0.0 r3_d) r3_d 0.0))))
+ (let ((?x456 (* sqrt2_0 sqrt2_0)))
+ (= ?x456 ?x15))))
 (assert
- (let ((?x579 (* dt_s dt_s)))
- (let ((?x109 (* ?x579 dt_s)))
- (let ((?x297 (+ (+ (* (/ 1.0 4.0) (* ?x109 dt_s)) (* delta_brake_s ?x109)) (* (* delta_brake_s delta_brake_s) ?x579))))
- (let ((?x521 (+ ?x297 (* (* (* (- 1.0) v_ego_mps) (/ 1.0 a_brake_max_mps2)) ?x109))))
- (let ((?x276 (+ ?x521 (* (* (* 2.0 d_m) (/ 1.0 a_brake_max_mps2)) ?x579))))
- (let ((?x54 (ite (< 0.0 ?x276) ?x276 0.0)))
- (let ((?x322 (* sqrt1_1 sqrt1_1)))
- (= ?x322 ?x54)))))))))
+ (let ((?x24 (* (- 1.0) v_ego_mps)))
+ (let ((?x998 (+ ?x24 sqrt2_0)))
+ (let ((?x953 (/ 1.0 v_comfort_mps)))
+ (let ((?x98 (* ?x953 ?x998)))
+ (let ((?x293 (ite (< (- 1.0) ?x98) ?x98 (- 1.0))))
+ (= r3_g_template (ite (> 1.0 ?x293) ?x293 1.0))))))))
 (assert
- (let ((?x63 (* (- 1.0) v_ego_mps)))
-(let ((?x178 (+ ?x63 sqrt1_0)))
-(let ((?x518 (/ 1.0 v_comfort_mps)))
-(let ((?x413 (* ?x518 ?x178)))
-(let ((?x816 (+ (* a_brake_max_mps2 (* dt_s dt_s)) (* (* 2.0 v_ego_mps) dt_s))))
-(let ((?x746 (* (* (- (/ 1.0 2.0)) (/ 1.0 a_brake_max_mps2)) (+ ?x816 (* (* (* 2.0 delta_brake_s) a_brake_max_mps2) dt_s)))))
-(let ((?x710 (+ sqrt1_1 ?x746)))
-(let ((?x579 (* dt_s dt_s)))
-(let ((?x747 (/ 1.0 ?x579)))
-(let ((?x705 (* (* (* a_brake_max_mps2 (/ 1.0 a_throttle_max_mps2)) ?x747) ?x710)))
-(let ((?x615 (ite (<= 0.0 (* (* a_brake_max_mps2 ?x747) ?x710)) ?x705 (* ?x747 ?x710))))
-(let ((?x176 (ite (< ?x615 ?x413) ?x615 ?x413)))
-(let ((?x605 (ite (< (- 1.0) ?x176) ?x176 (- 1.0))))
-(let ((?x776 (ite (> 1.0 ?x605) ?x605 1.0)))
-(let (($x754 (and (>= ?x776 (- 1.0)) (<= ?x776 1.0))))
-(not $x754)))))))))))))))))
+ (let ((?x618 (+ 1.0 (* (* (- 1.0) confidence) (+ 1.0 (* (- 1.0) r3_g_template))))))
+ (= r3_g_graded ?x618)))
+(assert
+ (>= sqrt4_0 0.0))
+(assert
+ (let ((?x405 (* dt_s dt_s)))
+ (let ((?x227 (/ 1.0 a_brake_max_mps2)))
+ (let ((?x213 (* (* (* (- 1.0) a_throttle_max_mps2) (* delta_brake_s delta_brake_s)) ?x227)))
+ (let ((?x1328 (* ?x405 dt_s)))
+ (let ((?x1459 (+ (* (/ 1.0 4.0) (* ?x1328 dt_s)) (* (* (* (- 1.0) v_ego_mps) ?x227) ?x1328))))
+ (let ((?x51 (+ (+ ?x1459 (* (* (* 2.0 r3_d) ?x227) ?x405)) (* (* (* (* (- 1.0) delta_brake_s) a_throttle_max_mps2) ?x227) ?x1328))))
+ (let ((?x1206 (+ (+ ?x51 (* ?x213 ?x405)) (* (* (* (* (- 2.0) v_ego_mps) delta_brake_s) ?x227) ?x405))))
+ (let ((?x598 (ite (< 0.0 ?x1206) ?x1206 0.0)))
+ (let ((?x739 (* sqrt4_0 sqrt4_0)))
+ (= ?x739 ?x598)))))))))))
+(assert
+ (let ((?x1453 (+ (+ r3_d (* (* (- 1.0) v_ego_mps) delta_brake_s)) (* (* (- (/ 1.0 2.0)) a_throttle_max_mps2) (* delta_brake_s delta_brake_s)))))
+ (let ((?x529 (* delta_brake_s a_throttle_max_mps2)))
+ (let ((?x1285 (+ v_ego_mps ?x529)))
+ (let ((?x227 (/ 1.0 a_brake_max_mps2)))
+ (let ((?x87 (* (- (/ 1.0 2.0)) ?x227)))
+ (let ((?x127 (+ (+ (* (- 1.0) r3_d) (* v_ego_mps delta_brake_s)) (* (* (/ 1.0 2.0) a_throttle_max_mps2) (* delta_brake_s delta_brake_s)))))
+ (let ((?x535 (ite (> 0.0 ?x127) (* (* ?x87 (* ?x1285 ?x1285)) (/ 1.0 ?x1453)) (- 1.0))))
+ (let ((?x405 (* dt_s dt_s)))
+ (let ((?x371 (* a_brake_max_mps2 ?x405)))
+ (let ((?x1030 (+ sqrt4_0 (* ?x87 (+ ?x371 (* (* 2.0 dt_s) ?x1285))))))
+ (let ((?x402 (/ 1.0 ?x405)))
+ (let (($x76 (<= 0.0 (+ ?x1285 (* (* a_brake_max_mps2 (/ 1.0 dt_s)) ?x1030)))))
+ (let ((?x565 (+ (+ (* 8.0 r3_d) ?x371) (* (* (- 8.0) v_ego_mps) delta_brake_s))))
+ (let ((?x744 (+ ?x565 (* (* (- 4.0) a_throttle_max_mps2) (* delta_brake_s delta_brake_s)))))
+ (let (($x1095 (<= 0.0 (* (* ?x227 ?x405) (+ ?x744 (* (* (- 4.0) dt_s) ?x1285))))))
+ (let ((?x139 (* (* (* a_brake_max_mps2 (/ 1.0 a_throttle_max_mps2)) ?x402) ?x1030)))
+ (let ((?x238 (ite (and $x1095 (<= 0.0 (* (* a_brake_max_mps2 ?x402) ?x1030)) $x76) ?x139 (ite (and $x1095 $x76) (* ?x402 ?x1030) ?x535))))
+ (let ((?x58 (ite (< (- 1.0) ?x238) ?x238 (- 1.0))))
+ (= r3_u_cap (ite (> 1.0 ?x58) ?x58 1.0)))))))))))))))))))))
+(assert
+ (= r3_g_capped (ite (< r3_u_cap r3_g_graded) r3_u_cap r3_g_graded)))
+(assert
+ (let (($x197 (>= confidence p_cap_min)))
+ (= r3_sure $x197)))
+(assert
+ (= r3_passed (< stop_line_m (* (- 1.0) tl_buffer_m))))
+(assert
+ (= r3_g_red (ite r3_passed 1.0 (ite r3_sure r3_g_capped r3_g_graded))))
+(assert
+ (let (($x411 (and (>= r3_g_red (- 1.0)) (<= r3_g_red 1.0))))
+(not $x411)))
 (check-sat)

@@ -7,6 +7,7 @@
 (declare-fun v_limit_mps () Real)
 (declare-fun g_speed_min () Real)
 (declare-fun v_comfort_mps () Real)
+(declare-fun r2_g_speed () Real)
 (assert
  (<= 0.0 v_ego_mps))
 (assert
@@ -20,12 +21,13 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x32 (* (- 1.0) v_ego_mps)))
-(let ((?x214 (+ v_limit_mps ?x32)))
-(let ((?x31 (/ 1.0 v_comfort_mps)))
-(let ((?x289 (* ?x31 ?x214)))
-(let ((?x268 (ite (> ?x289 g_speed_min) ?x289 g_speed_min)))
-(let ((?x275 (ite (> 1.0 ?x268) ?x268 1.0)))
-(let (($x277 (and (>= ?x275 (- 1.0)) (<= ?x275 1.0))))
-(not $x277)))))))))
+ (let ((?x79 (* (- 1.0) v_ego_mps)))
+ (let ((?x111 (+ v_limit_mps ?x79)))
+ (let ((?x78 (/ 1.0 v_comfort_mps)))
+ (let ((?x293 (* ?x78 ?x111)))
+ (let ((?x312 (ite (> ?x293 g_speed_min) ?x293 g_speed_min)))
+ (= r2_g_speed (ite (> 1.0 ?x312) ?x312 1.0))))))))
+(assert
+ (let (($x289 (and (>= r2_g_speed (- 1.0)) (<= r2_g_speed 1.0))))
+(not $x289)))
 (check-sat)

@@ -7,6 +7,7 @@
 (declare-fun v_limit_mps () Real)
 (declare-fun g_speed_min () Real)
 (declare-fun v_comfort_mps () Real)
+(declare-fun r2_g_speed () Real)
 (assert
  (<= 0.0 v_ego_mps))
 (assert
@@ -20,12 +21,13 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x363 (* (- 1.0) v_ego_mps)))
-(let ((?x926 (+ v_limit_mps ?x363)))
-(let ((?x1078 (/ 1.0 v_comfort_mps)))
-(let ((?x592 (* ?x1078 ?x926)))
-(let ((?x264 (ite (> ?x592 g_speed_min) ?x592 g_speed_min)))
-(let ((?x471 (ite (> 1.0 ?x264) ?x264 1.0)))
-(let (($x42 (and (>= ?x471 (- 1.0)) (<= ?x471 1.0))))
-(not $x42)))))))))
+ (let ((?x619 (* (- 1.0) v_ego_mps)))
+ (let ((?x1716 (+ v_limit_mps ?x619)))
+ (let ((?x613 (/ 1.0 v_comfort_mps)))
+ (let ((?x143 (* ?x613 ?x1716)))
+ (let ((?x190 (ite (> ?x143 g_speed_min) ?x143 g_speed_min)))
+ (= r2_g_speed (ite (> 1.0 ?x190) ?x190 1.0))))))))
+(assert
+ (let (($x1052 (and (>= r2_g_speed (- 1.0)) (<= r2_g_speed 1.0))))
+(not $x1052)))
 (check-sat)

@@ -7,6 +7,7 @@
 (declare-fun v_limit_mps () Real)
 (declare-fun g_speed_min () Real)
 (declare-fun v_comfort_mps () Real)
+(declare-fun r2_g_speed () Real)
 (assert
  (<= 0.0 v_ego_mps))
 (assert
@@ -20,12 +21,13 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x63 (* (- 1.0) v_ego_mps)))
-(let ((?x165 (+ v_limit_mps ?x63)))
-(let ((?x518 (/ 1.0 v_comfort_mps)))
-(let ((?x24 (* ?x518 ?x165)))
-(let ((?x649 (ite (> ?x24 g_speed_min) ?x24 g_speed_min)))
-(let ((?x159 (ite (> 1.0 ?x649) ?x649 1.0)))
-(let (($x386 (and (>= ?x159 (- 1.0)) (<= ?x159 1.0))))
-(not $x386)))))))))
+ (let ((?x24 (* (- 1.0) v_ego_mps)))
+ (let ((?x475 (+ v_limit_mps ?x24)))
+ (let ((?x953 (/ 1.0 v_comfort_mps)))
+ (let ((?x1022 (* ?x953 ?x475)))
+ (let ((?x120 (ite (> ?x1022 g_speed_min) ?x1022 g_speed_min)))
+ (= r2_g_speed (ite (> 1.0 ?x120) ?x120 1.0))))))))
+(assert
+ (let (($x193 (and (>= r2_g_speed (- 1.0)) (<= r2_g_speed 1.0))))
+(not $x193)))
 (check-sat)

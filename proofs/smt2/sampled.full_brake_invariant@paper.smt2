@@ -3,27 +3,22 @@
 (set-option :produce-models true)
 (set-logic ALL)
 (set-info :status unknown)
-(declare-fun v_mps () Real)
+(declare-fun v_act_mps () Real)
 (declare-fun a_brake_max_mps2 () Real)
-(declare-fun delta_brake_s () Real)
-(declare-fun d_m () Real)
+(declare-fun d_act_m () Real)
 (declare-fun dt_s () Real)
 (declare-fun a_mps2 () Real)
 (declare-fun v_next_mps () Real)
 (declare-fun d_next_m () Real)
 (assert
- (<= 0.0 v_mps))
+ (<= 0.0 v_act_mps))
 (assert
  (<= 1.0 a_brake_max_mps2))
 (assert
  (>= 12.0 a_brake_max_mps2))
 (assert
- (<= 0.0 delta_brake_s))
-(assert
- (>= 3.0 delta_brake_s))
-(assert
- (let ((?x457 (+ (+ d_m (* (* (- 1.0) v_mps) delta_brake_s)) (* (* (- (/ 1.0 2.0)) (* v_mps v_mps)) (/ 1.0 a_brake_max_mps2)))))
- (>= ?x457 0.0)))
+ (let ((?x788 (/ 1.0 a_brake_max_mps2)))
+ (>= (+ d_act_m (* (* (- (/ 1.0 2.0)) (* v_act_mps v_act_mps)) ?x788)) 0.0)))
 (assert
  (<= (/ 1152921504606847.0 1152921504606846976.0) dt_s))
 (assert
@@ -31,19 +26,18 @@
 (assert
  (= a_mps2 (* (- 1.0) a_brake_max_mps2)))
 (assert
- (let ((?x137 (+ v_mps (* a_mps2 dt_s))))
- (let (($x566 (<= 0.0 ?x137)))
- (let ((?x587 (ite $x566 ?x137 0.0)))
- (= v_next_mps ?x587)))))
+ (let ((?x391 (+ v_act_mps (* a_mps2 dt_s))))
+ (let (($x497 (<= 0.0 ?x391)))
+ (let ((?x306 (ite $x497 ?x391 0.0)))
+ (= v_next_mps ?x306)))))
 (assert
- (let ((?x575 (+ (+ d_m (* (* (- 1.0) v_mps) dt_s)) (* (* (- (/ 1.0 2.0)) a_mps2) (* dt_s dt_s)))))
- (let ((?x137 (+ v_mps (* a_mps2 dt_s))))
- (let (($x566 (<= 0.0 ?x137)))
- (let ((?x171 (ite $x566 ?x575 (+ d_m (* (* (/ 1.0 2.0) (/ 1.0 a_mps2)) (* v_mps v_mps))))))
- (= d_next_m ?x171))))))
+ (let ((?x453 (+ d_act_m (* (* (/ 1.0 2.0) (/ 1.0 a_mps2)) (* v_act_mps v_act_mps)))))
+ (let ((?x487 (+ (+ d_act_m (* (* (- 1.0) v_act_mps) dt_s)) (* (* (- (/ 1.0 2.0)) a_mps2) (* dt_s dt_s)))))
+ (let ((?x391 (+ v_act_mps (* a_mps2 dt_s))))
+ (let (($x497 (<= 0.0 ?x391)))
+ (= d_next_m (ite $x497 ?x487 ?x453)))))))
 (assert
- (let ((?x136 (/ 1.0 a_brake_max_mps2)))
-(let ((?x605 (+ (+ d_next_m (* (* (- 1.0) v_next_mps) delta_brake_s)) (* (* (- (/ 1.0 2.0)) (* v_next_mps v_next_mps)) ?x136))))
-(let (($x588 (>= ?x605 0.0)))
-(not $x588)))))
+ (let ((?x788 (/ 1.0 a_brake_max_mps2)))
+(let (($x522 (>= (+ d_next_m (* (* (- (/ 1.0 2.0)) (* v_next_mps v_next_mps)) ?x788)) 0.0)))
+(not $x522))))
 (check-sat)

@@ -3,27 +3,22 @@
 (set-option :produce-models true)
 (set-logic ALL)
 (set-info :status unknown)
-(declare-fun v_mps () Real)
+(declare-fun v_act_mps () Real)
 (declare-fun a_brake_max_mps2 () Real)
-(declare-fun delta_brake_s () Real)
-(declare-fun d_m () Real)
+(declare-fun d_act_m () Real)
 (declare-fun dt_s () Real)
 (declare-fun a_mps2 () Real)
 (declare-fun v_next_mps () Real)
 (declare-fun d_next_m () Real)
 (assert
- (<= 0.0 v_mps))
+ (<= 0.0 v_act_mps))
 (assert
  (<= 1.0 a_brake_max_mps2))
 (assert
  (>= 12.0 a_brake_max_mps2))
 (assert
- (<= 0.0 delta_brake_s))
-(assert
- (>= 3.0 delta_brake_s))
-(assert
- (let ((?x946 (+ (+ d_m (* (* (- 1.0) v_mps) delta_brake_s)) (* (* (- (/ 1.0 2.0)) (* v_mps v_mps)) (/ 1.0 a_brake_max_mps2)))))
- (>= ?x946 0.0)))
+ (let ((?x242 (/ 1.0 a_brake_max_mps2)))
+ (>= (+ d_act_m (* (* (- (/ 1.0 2.0)) (* v_act_mps v_act_mps)) ?x242)) 0.0)))
 (assert
  (<= (/ 1152921504606847.0 1152921504606846976.0) dt_s))
 (assert
@@ -31,19 +26,18 @@
 (assert
  (= a_mps2 (* (- 1.0) a_brake_max_mps2)))
 (assert
- (let ((?x855 (+ v_mps (* a_mps2 dt_s))))
- (let (($x1071 (<= 0.0 ?x855)))
- (let ((?x185 (ite $x1071 ?x855 0.0)))
- (= v_next_mps ?x185)))))
+ (let ((?x695 (+ v_act_mps (* a_mps2 dt_s))))
+ (let (($x570 (<= 0.0 ?x695)))
+ (let ((?x126 (ite $x570 ?x695 0.0)))
+ (= v_next_mps ?x126)))))
 (assert
- (let ((?x399 (+ (+ d_m (* (* (- 1.0) v_mps) dt_s)) (* (* (- (/ 1.0 2.0)) a_mps2) (* dt_s dt_s)))))
- (let ((?x855 (+ v_mps (* a_mps2 dt_s))))
- (let (($x1071 (<= 0.0 ?x855)))
- (let ((?x688 (ite $x1071 ?x399 (+ d_m (* (* (/ 1.0 2.0) (/ 1.0 a_mps2)) (* v_mps v_mps))))))
- (= d_next_m ?x688))))))
+ (let ((?x1750 (+ d_act_m (* (* (/ 1.0 2.0) (/ 1.0 a_mps2)) (* v_act_mps v_act_mps)))))
+ (let ((?x1416 (+ (+ d_act_m (* (* (- 1.0) v_act_mps) dt_s)) (* (* (- (/ 1.0 2.0)) a_mps2) (* dt_s dt_s)))))
+ (let ((?x695 (+ v_act_mps (* a_mps2 dt_s))))
+ (let (($x570 (<= 0.0 ?x695)))
+ (= d_next_m (ite $x570 ?x1416 ?x1750)))))))
 (assert
- (let ((?x524 (/ 1.0 a_brake_max_mps2)))
-(let ((?x722 (+ (+ d_next_m (* (* (- 1.0) v_next_mps) delta_brake_s)) (* (* (- (/ 1.0 2.0)) (* v_next_mps v_next_mps)) ?x524))))
-(let (($x641 (>= ?x722 0.0)))
-(not $x641)))))
+ (let ((?x242 (/ 1.0 a_brake_max_mps2)))
+(let (($x1589 (>= (+ d_next_m (* (* (- (/ 1.0 2.0)) (* v_next_mps v_next_mps)) ?x242)) 0.0)))
+(not $x1589))))
 (check-sat)

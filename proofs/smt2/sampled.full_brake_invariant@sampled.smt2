@@ -3,27 +3,22 @@
 (set-option :produce-models true)
 (set-logic ALL)
 (set-info :status unknown)
-(declare-fun v_mps () Real)
+(declare-fun v_act_mps () Real)
 (declare-fun a_brake_max_mps2 () Real)
-(declare-fun delta_brake_s () Real)
-(declare-fun d_m () Real)
+(declare-fun d_act_m () Real)
 (declare-fun dt_s () Real)
 (declare-fun a_mps2 () Real)
 (declare-fun v_next_mps () Real)
 (declare-fun d_next_m () Real)
 (assert
- (<= 0.0 v_mps))
+ (<= 0.0 v_act_mps))
 (assert
  (<= 1.0 a_brake_max_mps2))
 (assert
  (>= 12.0 a_brake_max_mps2))
 (assert
- (<= 0.0 delta_brake_s))
-(assert
- (>= 3.0 delta_brake_s))
-(assert
- (let ((?x299 (+ (+ d_m (* (* (- 1.0) v_mps) delta_brake_s)) (* (* (- (/ 1.0 2.0)) (* v_mps v_mps)) (/ 1.0 a_brake_max_mps2)))))
- (>= ?x299 0.0)))
+ (let ((?x847 (/ 1.0 a_brake_max_mps2)))
+ (>= (+ d_act_m (* (* (- (/ 1.0 2.0)) (* v_act_mps v_act_mps)) ?x847)) 0.0)))
 (assert
  (<= (/ 1152921504606847.0 1152921504606846976.0) dt_s))
 (assert
@@ -31,21 +26,18 @@
 (assert
  (= a_mps2 (* (- 1.0) a_brake_max_mps2)))
 (assert
- (let ((?x190 (* a_mps2 dt_s)))
- (let ((?x700 (+ v_mps ?x190)))
- (let (($x885 (<= 0.0 ?x700)))
- (let ((?x916 (ite $x885 ?x700 0.0)))
- (= v_next_mps ?x916))))))
+ (let ((?x883 (+ v_act_mps (* a_mps2 dt_s))))
+ (let (($x1463 (<= 0.0 ?x883)))
+ (let ((?x1488 (ite $x1463 ?x883 0.0)))
+ (= v_next_mps ?x1488)))))
 (assert
- (let ((?x992 (+ (+ d_m (* (* (- 1.0) v_mps) dt_s)) (* (* (- (/ 1.0 2.0)) a_mps2) (* dt_s dt_s)))))
- (let ((?x190 (* a_mps2 dt_s)))
- (let ((?x700 (+ v_mps ?x190)))
- (let (($x885 (<= 0.0 ?x700)))
- (let ((?x876 (ite $x885 ?x992 (+ d_m (* (* (/ 1.0 2.0) (/ 1.0 a_mps2)) (* v_mps v_mps))))))
- (= d_next_m ?x876)))))))
+ (let ((?x795 (+ d_act_m (* (* (/ 1.0 2.0) (/ 1.0 a_mps2)) (* v_act_mps v_act_mps)))))
+ (let ((?x1412 (+ (+ d_act_m (* (* (- 1.0) v_act_mps) dt_s)) (* (* (- (/ 1.0 2.0)) a_mps2) (* dt_s dt_s)))))
+ (let ((?x883 (+ v_act_mps (* a_mps2 dt_s))))
+ (let (($x1463 (<= 0.0 ?x883)))
+ (= d_next_m (ite $x1463 ?x1412 ?x795)))))))
 (assert
- (let ((?x775 (/ 1.0 a_brake_max_mps2)))
-(let ((?x771 (+ (+ d_next_m (* (* (- 1.0) v_next_mps) delta_brake_s)) (* (* (- (/ 1.0 2.0)) (* v_next_mps v_next_mps)) ?x775))))
-(let (($x251 (>= ?x771 0.0)))
-(not $x251)))))
+ (let ((?x847 (/ 1.0 a_brake_max_mps2)))
+(let (($x1925 (>= (+ d_next_m (* (* (- (/ 1.0 2.0)) (* v_next_mps v_next_mps)) ?x847)) 0.0)))
+(not $x1925))))
 (check-sat)

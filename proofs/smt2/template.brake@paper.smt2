@@ -17,11 +17,11 @@
 (assert
  (> v_ref_mps v_stop_mps))
 (assert
- (let ((?x241 (* (- 1.0) v_ref_mps)))
-(let ((?x276 (+ v_stop_mps ?x241)))
-(let ((?x31 (/ 1.0 v_comfort_mps)))
-(let ((?x277 (* ?x31 ?x276)))
-(let ((?x268 (ite (< (- 1.0) ?x277) ?x277 (- 1.0))))
-(let (($x129 (< (ite (> 1.0 ?x268) ?x268 1.0) 0.0)))
-(not $x129))))))))
+ (let ((?x234 (* (- 1.0) v_ref_mps)))
+(let ((?x321 (+ v_stop_mps ?x234)))
+(let ((?x5 (/ 1.0 v_comfort_mps)))
+(let ((?x111 (* ?x5 ?x321)))
+(let ((?x204 (ite (< (- 1.0) ?x111) ?x111 (- 1.0))))
+(let (($x272 (< (ite (> 1.0 ?x204) ?x204 1.0) 0.0)))
+(not $x272))))))))
 (check-sat)

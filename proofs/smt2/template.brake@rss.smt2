@@ -17,11 +17,11 @@
 (assert
  (> v_ref_mps v_stop_mps))
 (assert
- (let ((?x397 (* (- 1.0) v_ref_mps)))
-(let ((?x475 (+ v_stop_mps ?x397)))
-(let ((?x1078 (/ 1.0 v_comfort_mps)))
-(let ((?x972 (* ?x1078 ?x475)))
-(let ((?x759 (ite (< (- 1.0) ?x972) ?x972 (- 1.0))))
-(let (($x441 (< (ite (> 1.0 ?x759) ?x759 1.0) 0.0)))
-(not $x441))))))))
+ (let ((?x34 (* (- 1.0) v_ref_mps)))
+(let ((?x1006 (+ v_stop_mps ?x34)))
+(let ((?x1764 (/ 1.0 v_comfort_mps)))
+(let ((?x1506 (* ?x1764 ?x1006)))
+(let ((?x191 (ite (< (- 1.0) ?x1506) ?x1506 (- 1.0))))
+(let (($x1251 (< (ite (> 1.0 ?x191) ?x191 1.0) 0.0)))
+(not $x1251))))))))
 (check-sat)

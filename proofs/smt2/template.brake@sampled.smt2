@@ -17,11 +17,11 @@
 (assert
  (> v_ref_mps v_stop_mps))
 (assert
- (let ((?x731 (* (- 1.0) v_ref_mps)))
-(let ((?x763 (+ v_stop_mps ?x731)))
-(let ((?x518 (/ 1.0 v_comfort_mps)))
-(let ((?x791 (* ?x518 ?x763)))
-(let ((?x18 (ite (< (- 1.0) ?x791) ?x791 (- 1.0))))
-(let (($x377 (< (ite (> 1.0 ?x18) ?x18 1.0) 0.0)))
-(not $x377))))))))
+ (let ((?x29 (* (- 1.0) v_ref_mps)))
+(let ((?x366 (+ v_stop_mps ?x29)))
+(let ((?x811 (/ 1.0 v_comfort_mps)))
+(let ((?x395 (* ?x811 ?x366)))
+(let ((?x850 (ite (< (- 1.0) ?x395) ?x395 (- 1.0))))
+(let (($x68 (< (ite (> 1.0 ?x850) ?x850 1.0) 0.0)))
+(not $x68))))))))
 (check-sat)

@@ -7,6 +7,8 @@
 (declare-fun v_stop_2_mps () Real)
 (declare-fun v_stop_1_mps () Real)
 (declare-fun v_comfort_mps () Real)
+(declare-fun g_template_1 () Real)
+(declare-fun g_template_2 () Real)
 (assert
  (<= 0.0 v_ref_mps))
 (assert
@@ -16,14 +18,20 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x241 (* (- 1.0) v_ref_mps)))
-(let ((?x136 (+ v_stop_2_mps ?x241)))
-(let ((?x31 (/ 1.0 v_comfort_mps)))
-(let ((?x132 (* ?x31 ?x136)))
-(let ((?x158 (ite (< (- 1.0) ?x132) ?x132 (- 1.0))))
-(let ((?x147 (+ v_stop_1_mps ?x241)))
-(let ((?x109 (* ?x31 ?x147)))
-(let ((?x233 (ite (< (- 1.0) ?x109) ?x109 (- 1.0))))
-(let (($x119 (<= (ite (> 1.0 ?x233) ?x233 1.0) (ite (> 1.0 ?x158) ?x158 1.0))))
-(not $x119)))))))))))
+ (let ((?x234 (* (- 1.0) v_ref_mps)))
+ (let ((?x71 (+ v_stop_1_mps ?x234)))
+ (let ((?x5 (/ 1.0 v_comfort_mps)))
+ (let ((?x37 (* ?x5 ?x71)))
+ (let ((?x220 (ite (< (- 1.0) ?x37) ?x37 (- 1.0))))
+ (= g_template_1 (ite (> 1.0 ?x220) ?x220 1.0))))))))
+(assert
+ (let ((?x234 (* (- 1.0) v_ref_mps)))
+ (let ((?x336 (+ v_stop_2_mps ?x234)))
+ (let ((?x5 (/ 1.0 v_comfort_mps)))
+ (let ((?x182 (* ?x5 ?x336)))
+ (let ((?x75 (ite (< (- 1.0) ?x182) ?x182 (- 1.0))))
+ (= g_template_2 (ite (> 1.0 ?x75) ?x75 1.0))))))))
+(assert
+ (let (($x70 (<= g_template_1 g_template_2)))
+(not $x70)))
 (check-sat)

@@ -7,6 +7,8 @@
 (declare-fun v_stop_2_mps () Real)
 (declare-fun v_stop_1_mps () Real)
 (declare-fun v_comfort_mps () Real)
+(declare-fun g_template_1 () Real)
+(declare-fun g_template_2 () Real)
 (assert
  (<= 0.0 v_ref_mps))
 (assert
@@ -16,14 +18,20 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x397 (* (- 1.0) v_ref_mps)))
-(let ((?x983 (+ v_stop_2_mps ?x397)))
-(let ((?x1078 (/ 1.0 v_comfort_mps)))
-(let ((?x534 (* ?x1078 ?x983)))
-(let ((?x910 (ite (< (- 1.0) ?x534) ?x534 (- 1.0))))
-(let ((?x846 (+ v_stop_1_mps ?x397)))
-(let ((?x708 (* ?x1078 ?x846)))
-(let ((?x448 (ite (< (- 1.0) ?x708) ?x708 (- 1.0))))
-(let (($x936 (<= (ite (> 1.0 ?x448) ?x448 1.0) (ite (> 1.0 ?x910) ?x910 1.0))))
-(not $x936)))))))))))
+ (let ((?x34 (* (- 1.0) v_ref_mps)))
+ (let ((?x1328 (+ v_stop_1_mps ?x34)))
+ (let ((?x1764 (/ 1.0 v_comfort_mps)))
+ (let ((?x772 (* ?x1764 ?x1328)))
+ (let ((?x1559 (ite (< (- 1.0) ?x772) ?x772 (- 1.0))))
+ (= g_template_1 (ite (> 1.0 ?x1559) ?x1559 1.0))))))))
+(assert
+ (let ((?x34 (* (- 1.0) v_ref_mps)))
+ (let ((?x183 (+ v_stop_2_mps ?x34)))
+ (let ((?x1764 (/ 1.0 v_comfort_mps)))
+ (let ((?x922 (* ?x1764 ?x183)))
+ (let ((?x362 (ite (< (- 1.0) ?x922) ?x922 (- 1.0))))
+ (= g_template_2 (ite (> 1.0 ?x362) ?x362 1.0))))))))
+(assert
+ (let (($x365 (<= g_template_1 g_template_2)))
+(not $x365)))
 (check-sat)

@@ -7,6 +7,8 @@
 (declare-fun v_stop_2_mps () Real)
 (declare-fun v_stop_1_mps () Real)
 (declare-fun v_comfort_mps () Real)
+(declare-fun g_template_1 () Real)
+(declare-fun g_template_2 () Real)
 (assert
  (<= 0.0 v_ref_mps))
 (assert
@@ -16,14 +18,20 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x731 (* (- 1.0) v_ref_mps)))
-(let ((?x196 (+ v_stop_2_mps ?x731)))
-(let ((?x518 (/ 1.0 v_comfort_mps)))
-(let ((?x88 (* ?x518 ?x196)))
-(let ((?x221 (ite (< (- 1.0) ?x88) ?x88 (- 1.0))))
-(let ((?x762 (+ v_stop_1_mps ?x731)))
-(let ((?x778 (* ?x518 ?x762)))
-(let ((?x373 (ite (< (- 1.0) ?x778) ?x778 (- 1.0))))
-(let (($x192 (<= (ite (> 1.0 ?x373) ?x373 1.0) (ite (> 1.0 ?x221) ?x221 1.0))))
-(not $x192)))))))))))
+ (let ((?x29 (* (- 1.0) v_ref_mps)))
+ (let ((?x1239 (+ v_stop_1_mps ?x29)))
+ (let ((?x811 (/ 1.0 v_comfort_mps)))
+ (let ((?x634 (* ?x811 ?x1239)))
+ (let ((?x1309 (ite (< (- 1.0) ?x634) ?x634 (- 1.0))))
+ (= g_template_1 (ite (> 1.0 ?x1309) ?x1309 1.0))))))))
+(assert
+ (let ((?x29 (* (- 1.0) v_ref_mps)))
+ (let ((?x579 (+ v_stop_2_mps ?x29)))
+ (let ((?x811 (/ 1.0 v_comfort_mps)))
+ (let ((?x48 (* ?x811 ?x579)))
+ (let ((?x747 (ite (< (- 1.0) ?x48) ?x48 (- 1.0))))
+ (= g_template_2 (ite (> 1.0 ?x747) ?x747 1.0))))))))
+(assert
+ (let (($x556 (<= g_template_1 g_template_2)))
+(not $x556)))
 (check-sat)

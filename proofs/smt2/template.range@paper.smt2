@@ -6,6 +6,7 @@
 (declare-fun v_ref_mps () Real)
 (declare-fun v_comfort_mps () Real)
 (declare-fun v_stop_mps () Real)
+(declare-fun g_template () Real)
 (assert
  (<= 0.0 v_ref_mps))
 (assert
@@ -13,12 +14,13 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x241 (* (- 1.0) v_ref_mps)))
-(let ((?x425 (+ v_stop_mps ?x241)))
-(let ((?x31 (/ 1.0 v_comfort_mps)))
-(let ((?x371 (* ?x31 ?x425)))
-(let ((?x435 (ite (< (- 1.0) ?x371) ?x371 (- 1.0))))
-(let ((?x426 (ite (> 1.0 ?x435) ?x435 1.0)))
-(let (($x55 (and (>= ?x426 (- 1.0)) (<= ?x426 1.0))))
-(not $x55)))))))))
+ (let ((?x234 (* (- 1.0) v_ref_mps)))
+ (let ((?x166 (+ v_stop_mps ?x234)))
+ (let ((?x5 (/ 1.0 v_comfort_mps)))
+ (let ((?x108 (* ?x5 ?x166)))
+ (let ((?x329 (ite (< (- 1.0) ?x108) ?x108 (- 1.0))))
+ (= g_template (ite (> 1.0 ?x329) ?x329 1.0))))))))
+(assert
+ (let (($x159 (and (>= g_template (- 1.0)) (<= g_template 1.0))))
+(not $x159)))
 (check-sat)

@@ -6,6 +6,7 @@
 (declare-fun v_ref_mps () Real)
 (declare-fun v_comfort_mps () Real)
 (declare-fun v_stop_mps () Real)
+(declare-fun g_template () Real)
 (assert
  (<= 0.0 v_ref_mps))
 (assert
@@ -13,12 +14,13 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x397 (* (- 1.0) v_ref_mps)))
-(let ((?x673 (+ v_stop_mps ?x397)))
-(let ((?x1078 (/ 1.0 v_comfort_mps)))
-(let ((?x675 (* ?x1078 ?x673)))
-(let ((?x1024 (ite (< (- 1.0) ?x675) ?x675 (- 1.0))))
-(let ((?x368 (ite (> 1.0 ?x1024) ?x1024 1.0)))
-(let (($x555 (and (>= ?x368 (- 1.0)) (<= ?x368 1.0))))
-(not $x555)))))))))
+ (let ((?x34 (* (- 1.0) v_ref_mps)))
+ (let ((?x871 (+ v_stop_mps ?x34)))
+ (let ((?x1764 (/ 1.0 v_comfort_mps)))
+ (let ((?x422 (* ?x1764 ?x871)))
+ (let ((?x303 (ite (< (- 1.0) ?x422) ?x422 (- 1.0))))
+ (= g_template (ite (> 1.0 ?x303) ?x303 1.0))))))))
+(assert
+ (let (($x1861 (and (>= g_template (- 1.0)) (<= g_template 1.0))))
+(not $x1861)))
 (check-sat)

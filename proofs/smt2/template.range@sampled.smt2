@@ -6,6 +6,7 @@
 (declare-fun v_ref_mps () Real)
 (declare-fun v_comfort_mps () Real)
 (declare-fun v_stop_mps () Real)
+(declare-fun g_template () Real)
 (assert
  (<= 0.0 v_ref_mps))
 (assert
@@ -13,12 +14,13 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x731 (* (- 1.0) v_ref_mps)))
-(let ((?x424 (+ v_stop_mps ?x731)))
-(let ((?x518 (/ 1.0 v_comfort_mps)))
-(let ((?x638 (* ?x518 ?x424)))
-(let ((?x314 (ite (< (- 1.0) ?x638) ?x638 (- 1.0))))
-(let ((?x204 (ite (> 1.0 ?x314) ?x314 1.0)))
-(let (($x195 (and (>= ?x204 (- 1.0)) (<= ?x204 1.0))))
-(not $x195)))))))))
+ (let ((?x29 (* (- 1.0) v_ref_mps)))
+ (let ((?x68 (+ v_stop_mps ?x29)))
+ (let ((?x811 (/ 1.0 v_comfort_mps)))
+ (let ((?x700 (* ?x811 ?x68)))
+ (let ((?x49 (ite (< (- 1.0) ?x700) ?x700 (- 1.0))))
+ (= g_template (ite (> 1.0 ?x49) ?x49 1.0))))))))
+(assert
+ (let (($x906 (and (>= g_template (- 1.0)) (<= g_template 1.0))))
+(not $x906)))
 (check-sat)
