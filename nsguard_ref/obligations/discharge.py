@@ -79,8 +79,22 @@ def _without(assertions: Iterable[z3.BoolRef], drop: Iterable[z3.BoolRef]) -> li
     return [a for a in assertions if not any(a.eq(d) for d in dropped)]
 
 
+def fresh_context() -> None:
+    """Start a new default z3 context for the next obligation.
+
+    z3's behaviour on a nonlinear query depends on the internal ids of the terms already created
+    in its context, so an obligation could be proved in 1 s after one history and time out after
+    another (seen: sampled.cap_sound after the certificate tests). Every obligation is built in a
+    context of its own, so its verdict depends on it alone. The z3 Python API keeps the default
+    context in ``z3._main_ctx`` and creates it afresh when it is ``None``; no term of an earlier
+    obligation is used after this point.
+    """
+    z3.z3._main_ctx = None
+
+
 def build(ob: Obligation, params: Params, sources: Sources | None = None) -> Query:
-    """The z3 query of ``ob`` under ``params``."""
+    """The z3 query of ``ob`` under ``params`` (in a fresh z3 context)."""
+    fresh_context()
     b = Builder(params, sources if sources is not None else Sources.default(), ob.parameters)
     goal = ob.build(b)
     return b.query(goal)
