@@ -30,7 +30,6 @@ left) vertical, both dimensionless.
 
 from __future__ import annotations
 
-import json
 import math
 import textwrap
 from collections.abc import Mapping, Sequence
@@ -42,6 +41,7 @@ from typing import Any, Literal
 from nsguard_ref.constraints import TABLE, RulesTable
 from nsguard_ref.errors import SceneError
 from nsguard_ref.guard import Decision, Guard
+from nsguard_ref.jsonio import read_json_file
 
 __all__ = [
     "ConstraintLine",
@@ -472,10 +472,7 @@ def load_scenes(path: str | Path) -> list[Any]:
         If the file cannot be read.
     """
     p = Path(path)
-    try:
-        raw = json.loads(p.read_text())
-    except json.JSONDecodeError as exc:
-        raise SceneError(str(p), exc.msg, f"not valid JSON at line {exc.lineno}") from None
+    raw = read_json_file(p)  # the one strict reader; its SceneError names the file
     if isinstance(raw, dict):
         return [raw]
     if isinstance(raw, list) and raw:

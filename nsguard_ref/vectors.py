@@ -44,6 +44,7 @@ from nsguard_ref.derivations import symbols as S
 from nsguard_ref.errors import InfeasibleError, NsguardError, SceneError
 from nsguard_ref.formulas import Formulas
 from nsguard_ref.guard import Decision, Guard, GuardState
+from nsguard_ref.jsonio import read_json_file
 from nsguard_ref.oracle import candidate_output
 from nsguard_ref.params import PROFILES, Params, load_params
 from nsguard_ref.projection import Projector
@@ -807,9 +808,9 @@ def _cap_case(
 
     Checked on the reference, else :class:`~nsguard_ref.errors.NsguardError`: the cap u_cap(v_ego,
     d) at the rule's hazard distance is below the template (R3: the graded template) and is the
-    rule's value, so min(template, u_cap) = u_cap < template (read from the rule's own stages); and the same guard without the cap
-    executes a different u, so a port that drops the cap fails the case on the command as well as
-    on the bound.
+    rule's value, so min(template, u_cap) = u_cap < template (read from the rule's own stages);
+    and the same guard without the cap executes a different u, so a port that drops the cap fails
+    the case on the command as well as on the bound.
     """
     case = _step_case(ref, name, description, scene, "sampled")
     guard = ref.guard("sampled", None)
@@ -858,45 +859,48 @@ def _sampled_cap(ref: _Reference) -> list[dict[str, Any]]:
         _cap_case(
             ref,
             "sampled_cap_r1_static_car",
-            "v_ego 5, a static car (no radar, no velocity) at 8.5 m: gap 8.5 - 2.5 - 2 - 1 = 3 m.",
-            scene_dict(5.0, detections=[vehicle(8.5)]),
+            "v_ego 5, a static car (no radar, no velocity) at 9.5 m: gap 9.5 - 2.5 - 2 - 1 = 4 m.",
+            scene_dict(5.0, detections=[vehicle(9.5)]),
             "R1",
         ),
         _cap_case(
             ref,
             "sampled_cap_r1_leader_pulling_away",
-            "v_ego 7, a leader at 11.1 m (gap 5.6 m) pulling away at 14 m/s (reported velocity): "
-            "no throttle block, the template is 1, the cap allows only part of the throttle.",
-            scene_dict(7.0, detections=[{**vehicle(11.1), "vx_mps": 14.0, "vy_mps": 0.0}]),
+            "v_ego 7, a leader at 12 m (gap 6.5 m) pulling away at 14 m/s (reported velocity): "
+            "no throttle block, the template is 1, the cap (taken for a static obstacle, after the "
+            "worst case of the delay) asks for braking.",
+            scene_dict(7.0, detections=[{**vehicle(12.0), "vx_mps": 14.0, "vy_mps": 0.0}]),
             "R1",
         ),
         _cap_case(
             ref,
             "sampled_cap_r3_red_light",
-            "v_ego 8, red light (P = 1), stop line 11 m: d = 11 - 2.5 - 2 = 6.5 m.",
-            scene_dict(8.0, traffic_light=light(11.0)),
+            "v_ego 8, red light (P = 1), stop line 12.25 m: d = 12.25 - 2.5 - 2 = 7.75 m.",
+            scene_dict(8.0, traffic_light=light(12.25)),
             "R3",
         ),
         _cap_case(
             ref,
             "sampled_cap_r3_red_light_creeping",
-            "v_ego 3.5, red light (P = 1), stop line 6.5 m: d = 2 m; the cap still allows a little throttle.",
-            scene_dict(3.5, traffic_light=light(6.5)),
+            "v_ego 3.5, red light (P = 1), stop line 7.25 m: d = 2.75 m; the cap still allows a little "
+            "throttle.",
+            scene_dict(3.5, traffic_light=light(7.25)),
             "R3",
         ),
         _cap_case(
             ref,
             "sampled_cap_r4_pedestrian",
-            "v_ego 8, a pedestrian standing (vx 0) on the path at 12 m: d = 12 - 2.5 - 3 = 6.5 m, v_ref = 8.",
-            scene_dict(8.0, detections=[pedestrian(12.0, 0.0)]),
+            "v_ego 8, a pedestrian standing (vx 0) on the path at 13.25 m: d = 13.25 - 2.5 - 3 = 7.75 m, "
+            "v_ref = 8.",
+            scene_dict(8.0, detections=[pedestrian(13.25, 0.0)]),
             "R4",
         ),
         _cap_case(
             ref,
             "sampled_cap_r4_pedestrian_creeping",
-            "v_ego 3.5, a pedestrian standing on the path at 7.5 m: d = 2 m; the cap still allows a "
+            "v_ego 3.5, a pedestrian standing on the path at 8.25 m: d = 2.75 m; the cap still allows a "
             "little throttle.",
-            scene_dict(3.5, detections=[pedestrian(7.5, 0.0)]),
+            scene_dict(3.5, detections=[pedestrian(8.25, 0.0)]),
             "R4",
         ),
     ]
@@ -1421,7 +1425,7 @@ def load_vectors(directory: str | os.PathLike[str] | None = None) -> dict[str, d
     folder = Path(directory) if directory is not None else default_dir()
     docs = {}
     for path in sorted(folder.glob("*.json")):
-        doc = json.loads(path.read_text(encoding="utf-8"))
+        doc = read_json_file(path)  # the one strict reader (duplicate keys, encoding, depth)
         if isinstance(doc, dict) and doc.get("format") == FORMAT:
             docs[path.name] = doc
     return docs

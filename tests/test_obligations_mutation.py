@@ -72,16 +72,16 @@ def test_dropping_the_square_from_s_max_breaks_the_lateral_acceleration_bound() 
 
 
 def test_a_sampled_cap_without_the_delay_loses_brake_feasibility() -> None:
-    """u_cap with δ = 0 keeps the car safe only for a brake acting at once, while h charges δ·v:
-    every rule's one-period obligation, and the cap's own, fail under sampled; cap_sound's
-    documented finding stays a finding."""
+    """u_cap with δ = 0 caps the command as if it acted at once, while the commands in flight may
+    still be full throttle for δ: the cap's own lemma (any u <= u_cap keeps J) gets a
+    counterexample, and the three whole-step invariants built on it are not proved."""
     cap = SRC["sampled.u_cap"].subs(S.delta_brake.symbol, 0)
     _, failing = _mutated("sampled.u_cap", cap, "sampled")
     assert failing == {
-        ("step.invariant.r1", "sampled"): "counterexample",
-        ("step.invariant.r3", "sampled"): "counterexample",
-        ("step.invariant.r4", "sampled"): "counterexample",
-        ("sampled.cap_sound_half_period_delay", "sampled"): "counterexample",
+        ("sampled.cap_sound", "sampled"): "counterexample",
+        ("step.invariant.r1", "sampled"): "unknown",  # relies on the lemma that now fails
+        ("step.invariant.r3", "sampled"): "unknown",
+        ("step.invariant.r4", "sampled"): "unknown",
     }
 
 
@@ -101,7 +101,7 @@ def test_every_finding_is_pinned_by_a_figure_or_by_the_obligation_that_proves_th
 def test_a_finding_that_gets_worse_fails_its_pin_not_only_one_that_goes_away() -> None:
     """R3's finding under paper: at v = 0 and a tiny d the red-light bound still allows full
     throttle, so one period ends at h' = −(a_thr dt²/2 + a_thr dt δ + (a_thr dt)²/(2 a_brk)) at
-    worst, pinned at −0.2405 m. A v_stop doubled (what a port that forgets the 2 under the root's
+    worst, pinned at −0.4221 m. A v_stop doubled (what a port that forgets the 2 under the root's
     inverse computes) lets the car in faster: the finding is still a finding, but worse than its
     pin, and prove must fail."""
     ob = obligation("step.invariant.r3")
@@ -110,7 +110,7 @@ def test_a_finding_that_gets_worse_fails_its_pin_not_only_one_that_goes_away() -
     weak = SRC.replace("template.v_stop", 2 * SRC["template.v_stop"])
     worse = run([(ob, "paper")], sources=weak)
     assert [r.status for r in worse] == ["finding_worse"]
-    assert worse[0].reason is not None and "pin -0.2405" in worse[0].reason
+    assert worse[0].reason is not None and "pin -0.4221" in worse[0].reason
 
 
 @pytest.mark.slow

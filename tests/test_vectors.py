@@ -186,9 +186,11 @@ def test_a_fast_guard_without_the_sampled_cap_fails_the_cap_vectors_of_r1_r3_and
     The fast guard built with the cap switched off — ``sampled = false``, which the guard reads only
     to apply the cap; every other parameter of the profile unchanged — fails at least one case of
     each of R1, R3 and R4 (on the bound and on the command); the real fast guard and the reference
-    pass every one. By hand, sampled_cap_r3_red_light: v 8, stop line 11, d = 11 − 2.5 − 2 = 6.5;
-    template (√(2·4·6.5) − 8)/2 = −0.3945; h′(a) ≥ 0 after one period of 0.05 s with δ 0.3 and
-    a_brk 8 allows a_cap = −4.58 m/s², u_cap = −4.58/8 = −0.5722 < −0.3945.
+    pass every one. By hand, sampled_cap_r3_red_light: v 8, stop line 12.25, d = 12.25 − 2.5 − 2 =
+    7.75; template (√(2·4·7.75) − 8)/2 = −0.063. The commands in flight may be full throttle for
+    δ = 0.3 s: v_δ = 8 + 1.05 = 9.05, d_δ = 7.75 − 2.4 − 0.1575 = 5.1925; keeping
+    d' − v'²/(2·8) >= 0 after one period of 0.05 s from there allows at most a_cap = −6.674 m/s²,
+    u_cap = −6.674/8 = −0.8343 < −0.063.
     """
     only = tmp_path / "vectors"
     only.mkdir()
@@ -198,7 +200,7 @@ def test_a_fast_guard_without_the_sampled_cap_fails_the_cap_vectors_of_r1_r3_and
     assert all(c["profile"] == "sampled" for c in doc["cases"])
     assert set(rule_of.values()) == {"R1", "R3", "R4"}
     r3 = case({"sampled_cap.json": doc}, "sampled_cap.json", "sampled_cap_r3_red_light")["expected"]
-    assert r3["bounds"]["red"] == pytest.approx(-0.5722, abs=1e-4)
+    assert r3["bounds"]["red"] == pytest.approx(-0.8343, abs=1e-4)
     assert r3["command"]["u"] == r3["bounds"]["red"]
 
     capless = run_vectors(lambda p: FastCandidate(p.replace(sampled=False)), only)

@@ -238,9 +238,10 @@ def _cap_stages_agree(b: Builder) -> z3.BoolRef:
     """R3's and R4's cap stages are R1's cap stage, at the same speed and hazard distance."""
     v, d = b.scene("v_ego_mps", 0.0), b.scene("d_m")
     cap = _cap_stage(b, v, d, "")
-    r3 = _r3_at(b, v, d, 1)["u_cap"]
-    r4 = _r4_at(b, v, d, 0, 0)["u_cap"]
-    return z3.And(b.var(r3) == cap, b.var(r4) == cap)
+    r3, r4 = _r3_at(b, v, d, 1), _r4_at(b, v, d, 0, 0)
+    if "u_cap" not in r3 or "u_cap" not in r4:
+        return z3.BoolVal(False)  # a rule without its cap under sampled: the guard lost it
+    return z3.And(b.var(r3["u_cap"]) == cap, b.var(r4["u_cap"]) == cap)
 
 
 def _u_cap_range(b: Builder) -> z3.BoolRef:

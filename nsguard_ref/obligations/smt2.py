@@ -35,6 +35,10 @@ _VALLOW = (
     "every R1 parameter free: divisions by square-root variables of a_ego and a_obs; cvc5 1.4 gives "
     "no verdict in 3 s (r1.v_allow_sound none in 60 s either)"
 )
+_R1_STEP = (
+    "R1's composition (v_allow's roots over a_ego, a_obs and the gap) with the executed command: "
+    "cvc5 1.4 gives no verdict in 3 s"
+)
 _CAP = "period, delay and rates free, with a square root and the stopping case: no cvc5 verdict in 3 s"
 _IDENTITY = (
     "a polynomial identity in 10 (12) rows with every coefficient free: cvc5 1.4 needs 3-5 s (m6) and "
@@ -49,9 +53,12 @@ _UNKNOWN: dict[str, tuple[tuple[str, ...], str]] = {
     "qp.projection_identity.m8": (("paper", "sampled", "rss"), _IDENTITY),
     "r1.v_allow_sound": (("paper", "sampled", "rss"), _VALLOW),
     "r1.v_allow_tight": (("paper", "sampled", "rss"), _VALLOW),
-    "r1.v_allow_monotone_gap": (("rss",), _VALLOW + " (with a_accel free as well)"),
+    "r1.v_allow_monotone_gap": (("paper", "sampled", "rss"), _VALLOW + " (two instances of the stage)"),
+    "r1.v_allow_monotone_v_obs": (("paper", "sampled", "rss"), _VALLOW + " (two instances of the stage)"),
+    "tight.no_needless_braking.r1": (("paper", "sampled", "rss"), _R1_STEP),
+    "step.invariant.r1": (("paper", "rss"), _R1_STEP + " (the finding's model, with the plant)"),
+    "sampled.cap_monotone_d": (("sampled",), _CAP + " (two instances, three branches each)"),
     "sampled.cap_sound": (("sampled",), _CAP),
-    "sampled.cap_sound_half_period_delay": (("sampled",), _CAP),
 }
 CVC5_UNKNOWN_ALLOWED: Mapping[str, str] = {
     f"{name}@{profile}": why for name, (profiles, why) in _UNKNOWN.items() for profile in profiles
@@ -126,6 +133,8 @@ def _cvc5_once(text: str, logic: str, timeout_s: float) -> tuple[str, str]:
 
 
 def _cvc5_worker(conn: Connection) -> None:  # pragma: no cover - runs in the child process
+    _import_cvc5()
+    conn.send(("ready", ""))  # start-up (imports) is not part of any query's budget
     while True:
         job = conn.recv()
         if job is None:
@@ -144,6 +153,9 @@ def _cvc5_worker(conn: Connection) -> None:  # pragma: no cover - runs in the ch
             errors = [n for n in notes if not n.startswith(CVC5_LOGICS)]
             conn.send(("error" if len(errors) == len(notes) else "unknown", "; ".join(notes)))
 
+
+_START_S = 300.0
+"""How long a fresh cvc5 worker may take to start (importing the package), outside any budget."""
 
 CVC5_LOGICS = ("QF_NRA", "ALL")
 """Logics cvc5 is given, in order: QF_NRA enables its complete nonlinear (coverings) procedure,
@@ -176,6 +188,9 @@ class Cvc5:
         self._proc = self._ctx.Process(target=_cvc5_worker, args=(child,), daemon=True)
         self._proc.start()
         self._conn = parent
+        if not parent.poll(_START_S) or parent.recv() != ("ready", ""):
+            self.close(force=True)
+            raise SecondSolverError(f"the cvc5 worker did not start within {_START_S:g} s")
         return parent
 
     def check(self, text: str) -> tuple[str, str]:
