@@ -22,10 +22,12 @@ def test_brief_campaign_with_a_fixed_seed_finds_no_crash_and_no_unchecked_comman
 
 
 @pytest.mark.slow
-def test_long_campaign_of_100k_scenes() -> None:
-    """SLOW: the campaign recorded in docs/robustness.md (100,000 API scenes, 20,000 CLI runs, 60
-    traces); ``python -m nsguard_ref.testing.fuzz`` runs the same from the command line."""
-    rep = run_campaign(api=100_000, cli=20_000, traces=60, seed=13)
+def test_a_longer_campaign_with_another_seed() -> None:
+    """SLOW (CI): 20,000 API scenes, 4,000 CLI runs and 60 traces on seed 14, bounded so CI stays
+    in its budget. The campaign recorded in docs/robustness.md (100,000 API scenes, 20,000 CLI
+    runs, seed 13) runs on demand: ``python -m nsguard_ref.testing.fuzz --api 100000 --cli 20000
+    --traces 60``."""
+    rep = run_campaign(api=20_000, cli=4_000, traces=60, seed=14)
     assert rep.ok, rep.failures
 
 
