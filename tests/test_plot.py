@@ -259,7 +259,7 @@ def test_plot_cli_refuses_an_unknown_figure_format_and_bad_json(
     bad = tmp_path / "bad.json"
     bad.write_text("{")
     assert main(["plot", str(bad), "-o", str(tmp_path / "f.png")]) == 2
-    assert "not valid JSON" in capsys.readouterr().err
+    assert "invalid JSON at line 1" in capsys.readouterr().err
     bad.write_text("[]")
     assert main(["plot", str(bad), "-o", str(tmp_path / "f.png")]) == 2
     assert "expected a scene object or a non-empty list of scenes" in capsys.readouterr().err
