@@ -731,6 +731,41 @@ _EXECUTED = (
     "shipped rules table, every other rule's bound free in its range)"
 )
 
+_OUT_OF_REACH_CASES: tuple[tuple[str, str, str], ...] = (
+    (
+        "r1",
+        "R1 (Eqs. 7-8)",
+        "an obstacle pulling away clearly (v_obs - v_ego > v_pull), beyond the emergency gap, with "
+        "d_safe(v_ego + v_comfort, v_obs) <= gap" + _OUT_OF_REACH,
+    ),
+    ("r2", "R2 (Table 1)", "v_ego + v_comfort <= v_limit; the rule's composition as it runs"),
+    ("r3", "R3 (Eq. 8)", "a certain red light with v_ego + v_comfort <= v_stop(d, a_red)" + _OUT_OF_REACH),
+    (
+        "r4",
+        "R4 (Table 1)",
+        "a standing pedestrian straight ahead with v_ego + v_comfort <= v_stop(d, a_ped)" + _OUT_OF_REACH,
+    ),
+)
+"""Each rule's hazard out of reach: (rule, covers, assumptions) of tight.no_needless_braking.*."""
+
+
+def _needless_braking_obligations() -> tuple[Obligation, ...]:
+    return tuple(
+        Obligation(
+            f"tight.no_needless_braking.{rule}",
+            f"{covers}, DESIGN §11 (tightness)",
+            "a hazard out of reach imposes nothing: the bound is exactly 1 (an always-brake rule fails here)",
+            assumptions,
+            _no_needless_braking(rule),
+            parameters="fixed",
+            parameters_why=_CAP_FIXED_WHY,
+            strategies=("preprocess", "default"),
+            timeout_s=20.0,
+        )
+        for rule, covers, assumptions in _OUT_OF_REACH_CASES
+    )
+
+
 CATALOGUE: tuple[Obligation, ...] = (
     Obligation(
         "range.coll",
@@ -1106,51 +1141,7 @@ CATALOGUE: tuple[Obligation, ...] = (
         strategies=("preprocess", "default", "nlsat"),
         timeout_s=20.0,
     ),
-    Obligation(
-        "tight.no_needless_braking.r1",
-        "R1 (Eqs. 7-8), DESIGN §11 (tightness)",
-        "a hazard out of reach imposes nothing: the bound is exactly 1 (an always-brake rule fails here)",
-        "an obstacle pulling away clearly (v_obs - v_ego > v_pull), beyond the emergency gap, with "
-        "d_safe(v_ego + v_comfort, v_obs) <= gap" + _OUT_OF_REACH,
-        _no_needless_braking("r1"),
-        parameters="fixed",
-        parameters_why=_CAP_FIXED_WHY,
-        strategies=("preprocess", "default"),
-        timeout_s=20.0,
-    ),
-    Obligation(
-        "tight.no_needless_braking.r2",
-        "R2 (Table 1), DESIGN §11 (tightness)",
-        "a hazard out of reach imposes nothing: the bound is exactly 1 (an always-brake rule fails here)",
-        "v_ego + v_comfort <= v_limit; the rule's composition as it runs",
-        _no_needless_braking("r2"),
-        parameters="fixed",
-        parameters_why=_CAP_FIXED_WHY,
-        strategies=("preprocess", "default"),
-        timeout_s=20.0,
-    ),
-    Obligation(
-        "tight.no_needless_braking.r3",
-        "R3 (Eq. 8), DESIGN §11 (tightness)",
-        "a hazard out of reach imposes nothing: the bound is exactly 1 (an always-brake rule fails here)",
-        "a certain red light with v_ego + v_comfort <= v_stop(d, a_red)" + _OUT_OF_REACH,
-        _no_needless_braking("r3"),
-        parameters="fixed",
-        parameters_why=_CAP_FIXED_WHY,
-        strategies=("preprocess", "default"),
-        timeout_s=20.0,
-    ),
-    Obligation(
-        "tight.no_needless_braking.r4",
-        "R4 (Table 1), DESIGN §11 (tightness)",
-        "a hazard out of reach imposes nothing: the bound is exactly 1 (an always-brake rule fails here)",
-        "a standing pedestrian straight ahead with v_ego + v_comfort <= v_stop(d, a_ped)" + _OUT_OF_REACH,
-        _no_needless_braking("r4"),
-        parameters="fixed",
-        parameters_why=_CAP_FIXED_WHY,
-        strategies=("preprocess", "default"),
-        timeout_s=20.0,
-    ),
+    *_needless_braking_obligations(),
     Obligation(
         "step.invariant.r1",
         "R1 in discrete time with actuation delay (DESIGN §7, §11)",
