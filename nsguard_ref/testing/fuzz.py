@@ -429,8 +429,14 @@ def _fuzz_trace(rng: random.Random, report: FuzzReport, tmp: Path) -> None:
         readable = body.rstrip(b"\n").count(b"\n") + 1 if body.strip() else 0
         if damage == "none" and got != readable:
             report.note("dropped", f"{got} records of {readable} lines")
-    elif rep.exit_code != 3 or got > n:
-        report.note("unchecked", f"damaged trace: exit {rep.exit_code}, {got} records of {n}")
+    elif rep.exit_code != 3 or got > rep.stream_error.lines or (damage != "flip" and got > n):
+        # A flipped deflate byte may decode to garbage holding more newlines than the body had
+        # before the CRC fails; a cut or a bad CRC leaves a genuine prefix of the body.
+        report.note(
+            "unchecked",
+            f"damaged trace ({damage}): exit {rep.exit_code}, {got} records of {n} "
+            f"({rep.stream_error.lines} lines read before the break)",
+        )
     else:
         lines = rep.stream_error.lines
         if got < lines - _trailing_blanks(body, lines):
