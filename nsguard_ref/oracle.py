@@ -86,8 +86,10 @@ from nsguard_ref.trace import (
     TraceRecord,
     TraceStreamError,
     decode_raw,
+    iter_parquet_batches,
     iter_raw,
     raw_episode,
+    trace_format,
 )
 
 __all__ = [
@@ -427,8 +429,33 @@ class Classifier:
         gap_steps: int = 0,
     ) -> RecordResult:
         """The verdict on one record (see the module docstring for the classes)."""
+        return self.classify_values(
+            line,
+            scene.episode,
+            scene.step,
+            output.u,
+            output.s,
+            bounds,
+            expected,
+            replay_from=replay_from,
+            gap_steps=gap_steps,
+        )
+
+    def classify_values(
+        self,
+        line: int,
+        episode: str | None,
+        step: int | None,
+        u: float,
+        s: float,
+        bounds: Mapping[str, float] | None,
+        expected: Expected,
+        *,
+        replay_from: int | None = None,
+        gap_steps: int = 0,
+    ) -> RecordResult:
+        """:meth:`classify` on the record's values (episode, step, executed command ``(u, s)``)."""
         tol = self.tol
-        u, s = output.u, output.s
         xu, xs = expected.x
         distance = max(abs(u - xu), abs(s - xs))
         mismatches: list[Mismatch] = []
@@ -474,8 +501,8 @@ class Classifier:
         return RecordResult(
             line=line,
             cls=cls,
-            episode=scene.episode,
-            step=scene.step,
+            episode=episode,
+            step=step,
             command_class=command_class,
             rules=rules,
             mismatches=tuple(mismatches),
@@ -725,14 +752,14 @@ class FastReplayer:
     ) -> None:
         fast = _fast_module()
         self._fast = fast.FastGuard(params)
-        self._pack = fast.pack
+        self._columnar = importlib.import_module("nsguard_ref.columnar")
         self._FastState = fast.FastState
         self.reference = ReferenceEngine(Guard(params=params))
         self.classifier = classifier
         self.batch = batch
         self.audit_every = audit_every
         self._since_audit = audit_every  # audit the first stretch
-        self._buffer: list[tuple[int, TraceRecord | TraceError]] = []
+        self._buffer: list[tuple[int, RawRecord]] = []
         self._episodes: dict[str, _FastEpisode] = {}
         self.stats = {"fast": 0, "reference": 0, "audited": 0}
 
@@ -741,14 +768,20 @@ class FastReplayer:
         return len(self._episodes)
 
     def feed(self, line: int, raw: RawRecord) -> list[RecordResult]:
-        self._buffer.append((line, decode_raw(line, raw)))
+        self._buffer.append((line, raw))
         if len(self._buffer) >= self.batch:
             return self.flush()
         return []
 
     def flush(self) -> list[RecordResult]:
         items, self._buffer = self._buffer, []
-        return self._process(items) if items else []
+        return self.feed_columns(self._columnar.decode_lines(items)) if items else []
+
+    def feed_columns(self, cols: Any) -> list[RecordResult]:
+        """Check a chunk already read as :class:`nsguard_ref.columnar.Columns` (after any buffered
+        records: call :meth:`flush` first)."""
+        self.stats["fallback_decoded"] = self.stats.get("fallback_decoded", 0) + cols.fallback
+        return self._process(cols)
 
     # -- state conversions ------------------------------------------------------------------------
     def _guard_state(self, t: _TrackTuple) -> GuardState:
@@ -789,15 +822,11 @@ class FastReplayer:
         )
 
     # -- one batch --------------------------------------------------------------------------------
-    def _process(self, items: list[tuple[int, TraceRecord | TraceError]]) -> list[RecordResult]:
-        results: list[RecordResult] = []
-        groups: dict[str, list[tuple[int, TraceRecord, int]]] = {}
+    def _process(self, cols: Any) -> list[RecordResult]:
+        results = [invalid_result(line, err) for line, err in cols.errors]
+        groups: dict[str, list[tuple[int, int, int]]] = {}
         last: dict[str, tuple[int, int]] = {}
-        for line, item in items:
-            if isinstance(item, TraceError):
-                results.append(invalid_result(line, item))
-                continue
-            ep, step = item.episode, item.step
+        for i, (line, ep, step) in enumerate(zip(cols.lines, cols.episode, cols.step, strict=True)):
             prev = last.get(ep)
             if prev is None and ep in self._episodes:
                 prev = (self._episodes[ep].last_step, self._episodes[ep].last_line)
@@ -810,17 +839,19 @@ class FastReplayer:
                 continue
             gap = 0 if prev is None else step - prev[0] - 1
             last[ep] = (step, line)
-            groups.setdefault(ep, []).append((line, item, gap))
+            groups.setdefault(ep, []).append((line, i, gap))
         if not groups:
             return results
         start = {ep: (self._episodes[ep].track if ep in self._episodes else _EMPTY_TRACK) for ep in groups}
-        lanes, empty_before, end = self._run_fast(groups, start)
+        lanes, empty_before, end = self._run_fast(cols.batch, groups, start)
+        has_bounds = (~np.isnan(cols.bounds)).any(axis=1).tolist()
+        ctx = _Chunk(cols, cols.out_u.tolist(), cols.out_s.tolist(), has_bounds)
         for ep, recs in groups.items():
-            results.extend(self._classify_group(ep, recs, start[ep], lanes, empty_before, end[ep]))
+            results.extend(self._classify_group(ctx, ep, recs, start[ep], lanes, empty_before, end[ep]))
         return results
 
     def _run_fast(
-        self, groups: dict[str, list[tuple[int, TraceRecord, int]]], start: dict[str, _TrackTuple]
+        self, batch: Any, groups: dict[str, list[tuple[int, int, int]]], start: dict[str, _TrackTuple]
     ) -> tuple[dict[int, tuple[Any, ...]], dict[int, bool], dict[str, _TrackTuple]]:
         lanes: dict[int, tuple[Any, ...]] = {}
         empty_before: dict[int, bool] = {}
@@ -831,7 +862,8 @@ class FastReplayer:
                 eps = [ep for ep, g in groups.items() if len(g) > k]
                 recs = [groups[ep][k] for ep in eps]
                 d, nxt = self._fast.step_batch(
-                    self._pack([r.scene for _, r, _ in recs]), self._state_of([cur[ep] for ep in eps])
+                    batch.take(np.array([i for _, i, _ in recs], dtype=np.int64)),
+                    self._state_of([cur[ep] for ep in eps]),
                 )
                 out = self._columns(d)
                 for lane, (ep, (line, _, _)) in enumerate(zip(eps, recs, strict=True)):
@@ -840,7 +872,10 @@ class FastReplayer:
                     cur[ep] = self._lane(nxt, lane)
         else:  # few long stretches: one run_episode each
             for ep, g in groups.items():
-                d, nxt = self._fast.run_episode([r.scene for _, r, _ in g], self._state_of([cur[ep]]))
+                idx = np.array([i for _, i, _ in g], dtype=np.int64)
+                sel = slice(int(idx[0]), int(idx[-1]) + 1) if _contiguous(idx) else idx
+                sub = batch.take(sel)
+                d, nxt = self._fast.run_episode(sub, self._state_of([cur[ep]]))
                 out = self._columns(d)
                 empty_before[g[0][0]] = not cur[ep][0]
                 for lane, (line, _, _) in enumerate(g):
@@ -865,8 +900,9 @@ class FastReplayer:
 
     def _classify_group(
         self,
+        ctx: _Chunk,
         ep: str,
-        recs: list[tuple[int, TraceRecord, int]],
+        recs: list[tuple[int, int, int]],
         start: _TrackTuple,
         lanes: dict[int, tuple[Any, ...]],
         empty_before: dict[int, bool],
@@ -877,7 +913,8 @@ class FastReplayer:
         out: list[RecordResult] = []
         fragile = False
         audit = self._since_audit >= self.audit_every
-        for k, (line, rec, gap) in enumerate(recs):
+        cols = ctx.cols
+        for k, (line, i, gap) in enumerate(recs):
             lane = lanes[line]
             if empty_before.get(line, False):
                 window = line
@@ -886,19 +923,28 @@ class FastReplayer:
                 break
             expected = self._expected(lane)
             if audit and k == 0:
-                self._audit(line, rec, start, expected)
-            r = self.classifier.classify(
-                line, rec.scene, rec.output, rec.bounds, expected, replay_from=window, gap_steps=gap
+                self._audit(line, cols.record(i), start, expected)
+            bounds = cols.bounds_of(i) if ctx.has_bounds[i] else None
+            r = self.classifier.classify_values(
+                line,
+                ep,
+                cols.step[i],
+                ctx.u[i],
+                ctx.s[i],
+                bounds,
+                expected,
+                replay_from=window,
+                gap_steps=gap,
             )
-            if self.classifier.fragile(r, rec.bounds, expected, FAST_MARGIN):
+            if self.classifier.fragile(r, bounds, expected, FAST_MARGIN):
                 fragile = True
                 break
             out.append(r)
         self._since_audit = 0 if audit else self._since_audit + len(recs)
         if fragile:
-            return self._reference_group(ep, recs, start)
+            return self._reference_group(cols, ep, recs, start)
         self.stats["fast"] += len(recs)
-        self._episodes[ep] = _FastEpisode(recs[-1][1].step, recs[-1][0], end, window)
+        self._episodes[ep] = _FastEpisode(cols.step[recs[-1][1]], recs[-1][0], end, window)
         return out
 
     def _audit(self, line: int, rec: TraceRecord, start: _TrackTuple, fast: Expected) -> None:
@@ -916,13 +962,15 @@ class FastReplayer:
             )
 
     def _reference_group(
-        self, ep: str, recs: list[tuple[int, TraceRecord, int]], start: _TrackTuple
+        self, cols: Any, ep: str, recs: list[tuple[int, int, int]], start: _TrackTuple
     ) -> list[RecordResult]:
         known = self._episodes.get(ep)
         window = known.window_start if known is not None else recs[0][0]
         state = self._guard_state(start)
         out: list[RecordResult] = []
-        for line, rec, gap in recs:
+        last_step = 0
+        for line, i, gap in recs:
+            rec = cols.record(i)
             if not state.rules:
                 window = line
             expected, state = self.reference.expect(rec.scene, state)
@@ -931,9 +979,24 @@ class FastReplayer:
                     line, rec.scene, rec.output, rec.bounds, expected, replay_from=window, gap_steps=gap
                 )
             )
+            last_step = rec.step
         self.stats["reference"] += len(recs)
-        self._episodes[ep] = _FastEpisode(recs[-1][1].step, recs[-1][0], self._track_of(state), window)
+        self._episodes[ep] = _FastEpisode(last_step, recs[-1][0], self._track_of(state), window)
         return out
+
+
+@dataclass(frozen=True, slots=True)
+class _Chunk:
+    """One chunk's columns with the per-record values the classifier reads, as Python lists."""
+
+    cols: Any
+    u: list[float]
+    s: list[float]
+    has_bounds: list[bool]
+
+
+def _contiguous(idx: Any) -> bool:
+    return bool(len(idx) and int(idx[-1]) - int(idx[0]) + 1 == len(idx))
 
 
 # --------------------------------------------------------------------------------------------
@@ -1464,6 +1527,22 @@ def _check_serial(
     summary = Summary(top=config.top)
     done = 0
     broken: TraceStreamError | None = None
+    if isinstance(checker, FastReplayer) and _parquet_by_columns(path):
+        columnar = importlib.import_module("nsguard_ref.columnar")
+        batches = iter_parquet_batches(path)
+        next(batches)  # the schema
+        for first, batch in batches:
+            for r in checker.flush():
+                summary.add(r)
+            lines = range(first, first + batch.num_rows)
+            for r in checker.feed_columns(columnar.decode_parquet_batch(batch, lines)):
+                summary.add(r)
+            done = first + batch.num_rows - 1
+            progress.update(done, done)
+        for r in checker.flush():
+            summary.add(r)
+        summary.episodes = checker.episodes
+        return summary, dict(checker.stats)
     try:
         for line, raw in iter_raw(path):
             for r in checker.feed(line, raw):
@@ -1496,6 +1575,15 @@ def _worker(config: _Config, inbox: Any, outbox: Any) -> None:
             batch = inbox.get()
             if batch is None:
                 break
+            if isinstance(batch, tuple):  # ("columns", rows, a Parquet record batch)
+                if not isinstance(checker, FastReplayer):
+                    raise NsguardError("check worker: column batches need the fast engine")
+                columnar = importlib.import_module("nsguard_ref.columnar")
+                for r in checker.flush():
+                    summary.add(r)
+                for r in checker.feed_columns(columnar.decode_parquet_batch(batch[2], batch[1])):
+                    summary.add(r)
+                continue
             for line, raw in batch:
                 for r in checker.feed(line, raw):
                     summary.add(r)
@@ -1531,7 +1619,9 @@ def _check_parallel(
     broken: TraceStreamError | None = None
     try:
         try:
-            pairs = iter_raw(path)
+            if config.engine == "fast" and _parquet_by_columns(path):
+                records = _route_parquet(path, jobs, inboxes, workers, owner, progress)
+            pairs = iter_raw(path) if not records else iter(())
             for line, raw in pairs:
                 ep = _episode_of(raw)
                 k = owner.get(ep)
@@ -1569,6 +1659,46 @@ def _check_parallel(
     if broken is not None:
         raise _Broken(summary, stats, broken)
     return summary, stats
+
+
+def _parquet_by_columns(path: str | os.PathLike[str]) -> bool:
+    """A Parquet trace in the layout :class:`~nsguard_ref.trace.TraceWriter` writes (read by
+    columns on the fast engine; any other Parquet file is read row by row)."""
+    if trace_format(path) != "parquet":
+        return False
+    columnar = importlib.import_module("nsguard_ref.columnar")
+    pq = importlib.import_module("pyarrow.parquet")
+    return bool(columnar.is_trace_layout(pq.read_schema(os.fspath(path))))
+
+
+def _route_parquet(
+    path: str | os.PathLike[str],
+    jobs: int,
+    inboxes: Sequence[Any],
+    workers: Sequence[Any],
+    owner: dict[str | None, int],
+    progress: Progress,
+) -> int:
+    """Send each Parquet batch's rows to their episodes' workers, as column batches."""
+    pa = importlib.import_module("pyarrow")
+    batches = iter_parquet_batches(path)
+    next(batches)
+    rows = 0
+    for first, batch in batches:
+        per: list[list[int]] = [[] for _ in range(jobs)]
+        episodes = batch.column("scene").field("episode").to_pylist()
+        for i, ep in enumerate(episodes):
+            k = owner.get(ep)
+            if k is None:
+                k = owner[ep] = len(owner) % jobs
+            per[k].append(i)
+        for k, idx in enumerate(per):
+            if idx:
+                sub = batch.take(pa.array(idx, type=pa.int64()))
+                _put(inboxes[k], ("columns", [first + i for i in idx], sub), workers)
+        rows += batch.num_rows
+        progress.update(first + batch.num_rows - 1, rows)
+    return rows
 
 
 def _put(q: Any, item: Any, workers: Sequence[Any]) -> None:

@@ -55,7 +55,9 @@ __all__ = [
     "TraceRecord",
     "TraceStreamError",
     "TraceWriter",
+    "arrow_schema",
     "decode_raw",
+    "iter_parquet_batches",
     "iter_raw",
     "parse_record",
     "raw_episode",
@@ -341,6 +343,27 @@ def iter_raw(path: str | os.PathLike[str], *, batch_rows: int = 4096) -> Iterato
             for row in batch.to_pylist():
                 number += 1
                 yield number, row
+
+
+def arrow_schema() -> Any:
+    """The Arrow schema of a Parquet trace as :class:`TraceWriter` writes it (needs pyarrow)."""
+    return _arrow_schema()
+
+
+def iter_parquet_batches(
+    path: str | os.PathLike[str], *, batch_rows: int = 4096
+) -> Iterator[tuple[int, Any]]:
+    """Yield ``(first_row, record_batch)`` of a Parquet trace, rows numbered from 1.
+
+    The first item is ``(0, schema)``: the file's Arrow schema, before any row is read.
+    """
+    _, pq = _pyarrow()
+    number = 1
+    with pq.ParquetFile(os.fspath(path)) as pf:
+        yield 0, pf.schema_arrow
+        for batch in pf.iter_batches(batch_size=batch_rows):
+            yield number, batch
+            number += batch.num_rows
 
 
 class TraceStreamError(NsguardError):
