@@ -338,7 +338,8 @@ def iter_raw(path: str | os.PathLike[str], *, batch_rows: int = 4096) -> Iterato
         return
     _, pq = _pyarrow()
     number = 0
-    with pq.ParquetFile(os.fspath(path)) as pf:
+    # pre_buffer would keep every column chunk read so far: memory would grow with the file.
+    with pq.ParquetFile(os.fspath(path), pre_buffer=False) as pf:
         for batch in pf.iter_batches(batch_size=batch_rows):
             for row in batch.to_pylist():
                 number += 1
@@ -359,7 +360,8 @@ def iter_parquet_batches(
     """
     _, pq = _pyarrow()
     number = 1
-    with pq.ParquetFile(os.fspath(path)) as pf:
+    # pre_buffer would keep every column chunk read so far: memory would grow with the file.
+    with pq.ParquetFile(os.fspath(path), pre_buffer=False) as pf:
         yield 0, pf.schema_arrow
         for batch in pf.iter_batches(batch_size=batch_rows):
             yield number, batch

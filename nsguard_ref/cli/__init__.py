@@ -8,7 +8,9 @@ exit code 2; they never surface as a traceback.
 from __future__ import annotations
 
 import argparse
+import ast
 import importlib
+import importlib.util
 import sys
 from collections.abc import Sequence
 from types import ModuleType
@@ -33,27 +35,69 @@ COMMANDS: tuple[str, ...] = (
 """Subcommand modules under :mod:`nsguard_ref.cli`, in the order ``--help`` lists them."""
 
 
-def _modules() -> list[ModuleType]:
-    return [importlib.import_module(f"nsguard_ref.cli.{name}") for name in COMMANDS]
+def summary(name: str) -> str:
+    """Subcommand ``name``'s one-line help: its module's ``HELP``, read from the module's source
+    without importing it (so ``nsguard-ref --help`` imports no solver, sympy or cvxpy; a command's
+    module is imported only when that command runs). A module whose ``HELP`` is not a literal is
+    imported."""
+    spec = importlib.util.find_spec(f"nsguard_ref.cli.{name}")
+    origin = None if spec is None else spec.origin
+    if origin is not None and origin.endswith(".py"):
+        with open(origin, encoding="utf-8") as fh:
+            tree = ast.parse(fh.read(), origin)
+        for node in tree.body:
+            if (
+                isinstance(node, ast.Assign)
+                and any(isinstance(t, ast.Name) and t.id == "HELP" for t in node.targets)
+            ):
+                try:
+                    value = ast.literal_eval(node.value)
+                except ValueError:
+                    break
+                if isinstance(value, str):
+                    return value
+    help_text: str = _module(name).HELP
+    return help_text
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _module(name: str) -> ModuleType:
+    return importlib.import_module(f"nsguard_ref.cli.{name}")
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The command line's parser; with ``command``, only that subcommand's module is imported
+    (the others are listed by their summaries)."""
     parser = argparse.ArgumentParser(
         prog="nsguard-ref",
         description="Reference implementation of the neuro-symbolic safety guard.",
     )
     parser.add_argument("--version", action="version", version=f"nsguard-ref {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for mod in _modules():
-        p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
-        mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+    for name in COMMANDS:
+        if command is None or name == command:
+            mod = _module(name)
+            p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
+            mod.add_arguments(p)
+            p.set_defaults(_run=mod.run)
+        else:
+            sub.add_parser(name, help=summary(name))
     return parser
+
+
+def _command_of(argv: Sequence[str]) -> str | None:
+    """The subcommand named in ``argv`` (the first word that is one), if any."""
+    for word in argv:
+        if word in COMMANDS:
+            return word
+        if not word.startswith("-"):
+            return None
+    return None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``nsguard-ref`` console script."""
-    args = build_parser().parse_args(argv)
+    words = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(_command_of(words) or "").parse_args(words)
     try:
         code: int = args._run(args)
     except NsguardError as exc:
