@@ -23,6 +23,7 @@ nav:
   - Examples: examples.md
   - Evaluation: evaluation.md
   - Robustness: robustness.md
+  - Checking whole archives: archives.md
 
 markdown_extensions:
   - tables

@@ -86,6 +86,7 @@ from nsguard_ref.trace import (
     TraceRecord,
     TraceStreamError,
     decode_raw,
+    iter_files,
     iter_parquet_batches,
     iter_raw,
     raw_episode,
@@ -1192,6 +1193,9 @@ class Report:
     engine_stats: dict[str, int] = field(default_factory=dict)
     certificate: str | None = None
     stream_error: TraceStreamError | None = None
+    files: tuple[str, ...] = ()
+    """The archive's files, in order, when several were checked as one trace
+    (:mod:`nsguard_ref.archive`); lines are numbered through them (:func:`iter_files`)."""
 
     @property
     def ok(self) -> bool:
@@ -1856,7 +1860,7 @@ def write_worst_cases(report: Report, out_dir: str | os.PathLike[str]) -> dict[i
     last_step: dict[int, int] = {}
     first = min(start for _, start, _ in windows.values())
     last = max(windows)
-    for line, raw in iter_raw(report.source):
+    for line, raw in iter_files(report.files) if report.files else iter_raw(report.source):
         if line < first:
             continue
         if line > last:

@@ -57,6 +57,7 @@ __all__ = [
     "TraceWriter",
     "arrow_schema",
     "decode_raw",
+    "iter_files",
     "iter_parquet_batches",
     "iter_raw",
     "parse_record",
@@ -344,6 +345,22 @@ def iter_raw(path: str | os.PathLike[str], *, batch_rows: int = 4096) -> Iterato
             for row in batch.to_pylist():
                 number += 1
                 yield number, row
+
+
+def iter_files(paths: Iterable[str | os.PathLike[str]]) -> Iterator[tuple[int, RawRecord]]:
+    """:func:`iter_raw` over several trace files in order, lines numbered through all of them.
+
+    File ``k``'s line ``n`` is numbered ``n`` plus the last line number of the files before it
+    (so trailing blank lines, which are no records, are not counted): the numbering of the files'
+    records written one after the other into one trace.
+    """
+    offset = 0
+    for path in paths:
+        last = 0
+        for line, raw in iter_raw(path):
+            last = line
+            yield offset + line, raw
+        offset += last
 
 
 def arrow_schema() -> Any:

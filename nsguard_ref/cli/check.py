@@ -47,7 +47,18 @@ def _positive(option: str) -> Callable[[str], int]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "trace", type=Path, help="trace file: .jsonl (.jsonl.gz) or .parquet (spec/trace.schema.json)"
+        "trace",
+        type=Path,
+        nargs="+",
+        help="trace file: .jsonl (.jsonl.gz) or .parquet (spec/trace.schema.json); several files, a "
+        "directory or a glob are checked as one archive on Dask (see --scheduler)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="local|ADDRESS",
+        help="check on Dask: local (a LocalCluster of --jobs workers on this machine) or a scheduler's "
+        "address (tcp://host:8786); the default for an archive of several files is local",
     )
     add_profile_arguments(parser)
     parser.add_argument(
@@ -93,18 +104,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.trace.exists():
-        raise NsguardError(f"trace file not found: {args.trace}")
-    report = check_trace(
-        args.trace,
-        profile=args.profile,
-        override=args.params,
-        tol=args.tol,
-        jobs=args.jobs,
-        engine=args.engine,
-        top=args.top,
-        progress=sys.stderr,
-    )
+    traces: list[Path] = args.trace
+    single = len(traces) == 1 and traces[0].is_file()
+    if len(traces) == 1 and not traces[0].exists() and not any(c in str(traces[0]) for c in "*?["):
+        raise NsguardError(f"trace file not found: {traces[0]}")
+    if single and args.scheduler is None:
+        report = check_trace(
+            traces[0],
+            profile=args.profile,
+            override=args.params,
+            tol=args.tol,
+            jobs=args.jobs,
+            engine=args.engine,
+            top=args.top,
+            progress=sys.stderr,
+        )
+    else:
+        from nsguard_ref.archive import check_archive  # dask is imported only for archives
+
+        report = check_archive(
+            traces,
+            scheduler=args.scheduler or "local",
+            workers=args.jobs,
+            profile=args.profile,
+            override=args.params,
+            tol=args.tol,
+            engine=args.engine,
+            top=args.top,
+            progress=sys.stderr,
+        )
     worst_dir = args.worst_dir
     if worst_dir is None:
         worst_dir = (args.report.parent if args.report is not None else Path.cwd()) / "check-worst"
