@@ -607,167 +607,183 @@ def draw(pic: Picture, path: str | Path, *, fmt: ImageFormat | None = None, meta
 
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
-    from matplotlib.patches import Polygon, Rectangle
 
     out = Path(path)
     kind = _format_of(out, fmt)
-    rc: dict[str, Any] = {"svg.hashsalt": SVG_HASH_SALT, "svg.fonttype": "none", "font.size": 10.0}
-    with matplotlib.rc_context(rc):  # type: ignore[arg-type]
+    with matplotlib.rc_context(RC):  # type: ignore[arg-type]
         fig = Figure(figsize=(7.0, 7.8), dpi=DPI)
         ax = fig.add_axes((0.11, 0.28, 0.84, 0.63))
-        ax.set_xlim(-1.18, 1.18)
-        ax.set_ylim(-1.18, 1.18)
-        ax.set_aspect("equal")
-        ax.set_xlabel("u = throttle − brake   (−1 full brake, +1 full throttle)")
-        ax.set_ylabel("s = steer   (+ left, − right)")
-        ax.axhline(0.0, color="#bbbbbb", lw=0.6, zorder=0)
-        ax.axvline(0.0, color="#bbbbbb", lw=0.6, zorder=0)
-        ax.add_patch(Rectangle((-1.0, -1.0), 2.0, 2.0, fill=False, ec="black", lw=1.2, zorder=1))
-        ax.text(-0.98, 1.03, "U = [−1, 1]²", fontsize=9, va="bottom", ha="left")
-
-        if len(pic.polygon) >= 3 and pic.area > 0:
-            ax.add_patch(
-                Polygon(
-                    list(pic.polygon),
-                    closed=True,
-                    fc=_FEASIBLE_COLOUR,
-                    ec=_FEASIBLE_COLOUR,
-                    alpha=0.35,
-                    lw=1.5,
-                    zorder=2,
-                    label="C (feasible set)",
-                )
-            )
-        elif pic.polygon:
-            xs_, ys_ = zip(*(pic.polygon + pic.polygon[:1]), strict=True)
-            ax.plot(
-                xs_,
-                ys_,
-                color=_FEASIBLE_COLOUR,
-                lw=6.0,
-                alpha=0.6,
-                solid_capstyle="round",
-                zorder=4,
-                label="C (feasible set, degenerate)",
-            )
-        elif pic.status == "ok" or pic.bounds:
-            ax.text(0.0, -1.12, "C is empty", ha="center", color=_FEASIBLE_COLOUR)
-
-        drawn = [ln for ln in pic.lines if ln.segment is not None and ln.active]
-        markers: list[tuple[Point, float]] = [(pic.command, 0.05)]
-        if pic.proposal is not None:
-            markers.append((pic.proposal, 0.05))
-        placed: list[tuple[Point, float]] = []
-        for ln in pic.lines:
-            if ln.segment is None or (not ln.active and _on_box_edge(ln.segment)):
-                continue
-            colour = _RULE_COLOURS.get(ln.rules[0], "#555555")
-            # bold: binding; dashed: active; dotted and faint: inactive
-            lw, ls, alpha = (
-                (2.8, "-", 1.0) if ln.binding else (1.6, "--", 0.9) if ln.active else (0.9, ":", 0.45)
-            )
-            (a0, b0), (a1, b1) = ln.segment
-            ax.plot([a0, a1], [b0, b1], color=colour, zorder=3, lw=lw, ls=ls, alpha=alpha)
-            if not ln.active:
-                continue
-            seg = ln.segment
-            crossings = [
-                (pt, 0.03)
-                for other in drawn
-                if other is not ln and other.segment is not None
-                for pt in [_crossing(seg, other.segment)]
-                if pt is not None
-            ]
-            text_len = _CHAR_WIDTH * len(ln.label)
-            (tx, ty), angle = _label_anchor(seg, text_len, crossings + markers + placed)
-            placed.append(((tx, ty), text_len / 2.0))
-            # Write the label on the infeasible side of the line, just off it: the text's "up"
-            # direction is (-sin, cos) of its angle; extend along it if that points outwards.
-            norm = math.hypot(*ln.normal)
-            nu, ns = ln.normal[0] / norm, ln.normal[1] / norm
-            up = (-math.sin(math.radians(angle)), math.cos(math.radians(angle)))
-            outward = nu * up[0] + ns * up[1] >= 0.0
-            tx += 0.025 * nu
-            ty += 0.025 * ns
-            ax.text(
-                tx,
-                ty,
-                ln.label,
-                color=colour,
-                fontsize=9,
-                rotation=angle,
-                rotation_mode="anchor",
-                ha="center",
-                va="bottom" if outward else "top",
-                fontweight="bold" if ln.binding else "normal",
-                zorder=5,
-                bbox={"fc": "white", "ec": "none", "alpha": 0.75, "pad": 0.5},
-            )
-
-        u1, s1 = pic.command
-        if pic.proposal is not None:
-            u0, s0 = pic.proposal
-            ax.plot(
-                [u0],
-                [s0],
-                marker="x",
-                ms=12,
-                mew=2.5,
-                color=_PROPOSAL_COLOUR,
-                ls="none",
-                zorder=6,
-                label=f"x₀ proposal ({u0:.2f}, {s0:.2f})".replace("-", "−"),
-            )
-            if pic.intervened and math.hypot(u1 - u0, s1 - s0) > 1e-3:
-                ax.annotate(
-                    "",
-                    xy=(u1, s1),
-                    xytext=(u0, s0),
-                    zorder=6,
-                    arrowprops={
-                        "arrowstyle": "-|>",
-                        "color": "#333333",
-                        "lw": 1.4,
-                        "shrinkA": 6,
-                        "shrinkB": 8,
-                        "mutation_scale": 14,
-                    },
-                )
-        star_label = f"x* executed ({u1:.2f}, {s1:.2f})".replace("-", "−")
-        if not pic.intervened:
-            star_label += " = x₀, untouched"
-        ax.plot(
-            [u1],
-            [s1],
-            marker="*",
-            ms=16,
-            color=_COMMAND_COLOUR,
-            mec="white",
-            mew=0.8,
-            ls="none",
-            zorder=7,
-            label=star_label,
-        )
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=1, fontsize=9, frameon=False)
+        render_plane(ax, pic)
         ax.set_title(pic.title, fontsize=11)
-
-        lines_txt: list[str] = []
-        for c in pic.caption:
-            lines_txt.extend(textwrap.wrap(c, 100, subsequent_indent="    ") or [""])
-        fig.text(
-            0.05, 0.10, "\n".join(lines_txt[:8]), fontsize=8.5, va="top", ha="left", family="DejaVu Sans"
-        )
-        if kind == "svg":
-            meta: dict[str, Any] = {"Date": None, "Creator": None, "Title": pic.title.replace("\n", " — ")}
-            if metadata:
-                meta["Description"] = metadata
-            fig.savefig(out, format="svg", metadata=meta)
-        else:
-            meta = {"Software": None, "Title": pic.title.replace("\n", " — ")}
-            if metadata:
-                meta["Description"] = metadata
-            fig.savefig(out, format="png", dpi=DPI, metadata=meta)
+        draw_caption(fig, pic.caption, 0.05, 0.10)
+        save(fig, out, kind, pic.title, metadata)
     return out
+
+
+RC: dict[str, Any] = {"svg.hashsalt": SVG_HASH_SALT, "svg.fonttype": "none", "font.size": 10.0}
+"""matplotlib settings of every figure: fixed SVG ids, text kept as text."""
+
+
+def draw_caption(
+    fig: Any, caption: Sequence[str], x: float, y: float, width: int = 100, rows: int = 8
+) -> None:
+    """The caption lines, wrapped at ``width`` characters, at most ``rows`` lines, below ``(x, y)``."""
+    lines_txt: list[str] = []
+    for c in caption:
+        lines_txt.extend(textwrap.wrap(c, width, subsequent_indent="    ") or [""])
+    fig.text(x, y, "\n".join(lines_txt[:rows]), fontsize=8.5, va="top", ha="left", family="DejaVu Sans")
+
+
+def save(fig: Any, out: Path, kind: ImageFormat, title: str, metadata: str = "") -> None:
+    """Write ``fig`` deterministically: no date or software version; ``metadata`` as description."""
+    if kind == "svg":
+        meta: dict[str, Any] = {"Date": None, "Creator": None, "Title": title.replace("\n", " — ")}
+        if metadata:
+            meta["Description"] = metadata
+        fig.savefig(out, format="svg", metadata=meta)
+    else:
+        meta = {"Software": None, "Title": title.replace("\n", " — ")}
+        if metadata:
+            meta["Description"] = metadata
+        fig.savefig(out, format="png", dpi=DPI, metadata=meta)
+
+
+def render_plane(ax: Any, pic: Picture) -> None:
+    """Draw the (u, s) plane of ``pic`` on the matplotlib axes ``ax`` (no title, no caption)."""
+    from matplotlib.patches import Polygon, Rectangle
+
+    ax.set_xlim(-1.18, 1.18)
+    ax.set_ylim(-1.18, 1.18)
+    ax.set_aspect("equal")
+    ax.set_xlabel("u = throttle − brake   (−1 full brake, +1 full throttle)")
+    ax.set_ylabel("s = steer   (+ left, − right)")
+    ax.axhline(0.0, color="#bbbbbb", lw=0.6, zorder=0)
+    ax.axvline(0.0, color="#bbbbbb", lw=0.6, zorder=0)
+    ax.add_patch(Rectangle((-1.0, -1.0), 2.0, 2.0, fill=False, ec="black", lw=1.2, zorder=1))
+    ax.text(-0.98, 1.03, "U = [−1, 1]²", fontsize=9, va="bottom", ha="left")
+
+    if len(pic.polygon) >= 3 and pic.area > 0:
+        ax.add_patch(
+            Polygon(
+                list(pic.polygon),
+                closed=True,
+                fc=_FEASIBLE_COLOUR,
+                ec=_FEASIBLE_COLOUR,
+                alpha=0.35,
+                lw=1.5,
+                zorder=2,
+                label="C (feasible set)",
+            )
+        )
+    elif pic.polygon:
+        xs_, ys_ = zip(*(pic.polygon + pic.polygon[:1]), strict=True)
+        ax.plot(
+            xs_,
+            ys_,
+            color=_FEASIBLE_COLOUR,
+            lw=6.0,
+            alpha=0.6,
+            solid_capstyle="round",
+            zorder=4,
+            label="C (feasible set, degenerate)",
+        )
+    elif pic.status == "ok" or pic.bounds:
+        ax.text(0.0, -1.12, "C is empty", ha="center", color=_FEASIBLE_COLOUR)
+
+    drawn = [ln for ln in pic.lines if ln.segment is not None and ln.active]
+    markers: list[tuple[Point, float]] = [(pic.command, 0.05)]
+    if pic.proposal is not None:
+        markers.append((pic.proposal, 0.05))
+    placed: list[tuple[Point, float]] = []
+    for ln in pic.lines:
+        if ln.segment is None or (not ln.active and _on_box_edge(ln.segment)):
+            continue
+        colour = _RULE_COLOURS.get(ln.rules[0], "#555555")
+        # bold: binding; dashed: active; dotted and faint: inactive
+        lw, ls, alpha = (2.8, "-", 1.0) if ln.binding else (1.6, "--", 0.9) if ln.active else (0.9, ":", 0.45)
+        (a0, b0), (a1, b1) = ln.segment
+        ax.plot([a0, a1], [b0, b1], color=colour, zorder=3, lw=lw, ls=ls, alpha=alpha)
+        if not ln.active:
+            continue
+        seg = ln.segment
+        crossings = [
+            (pt, 0.03)
+            for other in drawn
+            if other is not ln and other.segment is not None
+            for pt in [_crossing(seg, other.segment)]
+            if pt is not None
+        ]
+        text_len = _CHAR_WIDTH * len(ln.label)
+        (tx, ty), angle = _label_anchor(seg, text_len, crossings + markers + placed)
+        placed.append(((tx, ty), text_len / 2.0))
+        # Write the label on the infeasible side of the line, just off it: the text's "up"
+        # direction is (-sin, cos) of its angle; extend along it if that points outwards.
+        norm = math.hypot(*ln.normal)
+        nu, ns = ln.normal[0] / norm, ln.normal[1] / norm
+        up = (-math.sin(math.radians(angle)), math.cos(math.radians(angle)))
+        outward = nu * up[0] + ns * up[1] >= 0.0
+        tx += 0.025 * nu
+        ty += 0.025 * ns
+        ax.text(
+            tx,
+            ty,
+            ln.label,
+            color=colour,
+            fontsize=9,
+            rotation=angle,
+            rotation_mode="anchor",
+            ha="center",
+            va="bottom" if outward else "top",
+            fontweight="bold" if ln.binding else "normal",
+            zorder=5,
+            bbox={"fc": "white", "ec": "none", "alpha": 0.75, "pad": 0.5},
+        )
+
+    u1, s1 = pic.command
+    if pic.proposal is not None:
+        u0, s0 = pic.proposal
+        ax.plot(
+            [u0],
+            [s0],
+            marker="x",
+            ms=12,
+            mew=2.5,
+            color=_PROPOSAL_COLOUR,
+            ls="none",
+            zorder=6,
+            label=f"x₀ proposal ({u0:.2f}, {s0:.2f})".replace("-", "−"),
+        )
+        if pic.intervened and math.hypot(u1 - u0, s1 - s0) > 1e-3:
+            ax.annotate(
+                "",
+                xy=(u1, s1),
+                xytext=(u0, s0),
+                zorder=6,
+                arrowprops={
+                    "arrowstyle": "-|>",
+                    "color": "#333333",
+                    "lw": 1.4,
+                    "shrinkA": 6,
+                    "shrinkB": 8,
+                    "mutation_scale": 14,
+                },
+            )
+    star_label = f"x* executed ({u1:.2f}, {s1:.2f})".replace("-", "−")
+    if not pic.intervened:
+        star_label += " = x₀, untouched"
+    ax.plot(
+        [u1],
+        [s1],
+        marker="*",
+        ms=16,
+        color=_COMMAND_COLOUR,
+        mec="white",
+        mew=0.8,
+        ls="none",
+        zorder=7,
+        label=star_label,
+    )
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=1, fontsize=9, frameon=False)
 
 
 def plot_file(

@@ -207,7 +207,7 @@ def test_fail_safe_picture_has_no_feasible_set_and_full_brake(guard: Guard) -> N
 
 def test_plot_cli_writes_a_png_of_sensible_size(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "r3.png"
-    assert main(["plot", str(SCENES / "r3_red_light.json"), "-o", str(out)]) == 0
+    assert main(["plot", str(SCENES / "r3_red_light.json"), "-o", str(out), "--plane-only"]) == 0
     assert "binding R3" in capsys.readouterr().out
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and 20_000 < len(data) < 400_000

@@ -71,6 +71,10 @@ class RuleOutput:
         The distance the bound protects, for longitudinal rules that have one.
     state
         The rule's state for the next step (stateful rules only).
+    trace
+        What the rule measured on the way to its bound, for pictures and reports (R1: the path it
+        gated on and every gate test; R4: every pedestrian it tested); ``None`` for rules with
+        nothing to show. Not part of the guard's output or the conformance vectors.
     """
 
     rule: str
@@ -81,6 +85,7 @@ class RuleOutput:
     details: Mapping[str, Any] = field(default_factory=dict)
     hazard: Hazard | None = None
     state: Any = None
+    trace: Any = None
 
 
 class Rule(Protocol):
@@ -93,6 +98,6 @@ class Rule(Protocol):
     def evaluate(self, ctx: RuleContext) -> RuleOutput: ...
 
 
-def inactive(rule: str, bound: str, why: str, state: Any = None) -> RuleOutput:
+def inactive(rule: str, bound: str, why: str, state: Any = None, trace: Any = None) -> RuleOutput:
     """A rule that imposes nothing this step (bound 1)."""
-    return RuleOutput(rule, bound, 1.0, False, f"{rule}: {why}", {}, None, state)
+    return RuleOutput(rule, bound, 1.0, False, f"{rule}: {why}", {}, None, state, trace)

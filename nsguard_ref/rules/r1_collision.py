@@ -64,6 +64,80 @@ class Obstacle:
     throttle_blocked: bool
     bypass: bool
     near_ego: bool = False
+    index: int = -1
+    arc_m: float = math.nan
+    corridor_m: float = math.nan
+    fused_radar: int | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class GateCheck:
+    """One object R1 looked at this step, and what its gate decided (for pictures and reports).
+
+    Attributes
+    ----------
+    channel
+        ``"A"`` (a detection) or ``"B"`` (a radar return).
+    index
+        The object's index in the scene's ``detections`` (A) or ``radar`` (B).
+    gated
+        Whether it passed the gate (an :class:`Obstacle` of this step).
+    why
+        Why not, when it did not: ``"class"`` (not a solid class: pedestrians are R4's),
+        ``"confidence"`` (below c_min), ``"corridor"`` (its near side is farther than the corridor
+        half-width from the path) or ``"behind"`` (its projection is behind the ego); ``""`` when
+        gated.
+    distance_m, arc_m
+        Distance from the object's centre to R1's path and the arc length of its projection, m
+        (``nan`` when it was not tested).
+    corridor_m
+        The gate half-width it was tested against: ω_nominal, or ω_tight on bypass intent, m.
+    bypass
+        Whether the waypoints showed bypass intent around it.
+    near_ego
+        Whether it touches the ego or its first d_emergency (gated whatever the path).
+    """
+
+    channel: str
+    index: int
+    gated: bool
+    why: str = ""
+    distance_m: float = math.nan
+    arc_m: float = math.nan
+    corridor_m: float = math.nan
+    bypass: bool = False
+    near_ego: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class R1Trace:
+    r"""What R1 measured this step: :attr:`RuleOutput.trace <nsguard_ref.rules.base.RuleOutput>`.
+
+    Attributes
+    ----------
+    path, path_note
+        The path R1 gated on (the planned path, or as extended to the stopping distance) and how
+        it was made (``"planned"``, ``"extended"``, ``"heading"``).
+    checks
+        Every detection and radar return R1 looked at, in scene order (detections first).
+    obstacles
+        The gated obstacles, each with its bound.
+    chosen
+        The obstacle behind the bound (the coasted track while coasting), ``None`` when inactive.
+    d_safe_m
+        :math:`d_\text{safe}(v_\text{ego}, v_\text{obs})` (paper Eq. 7) of the chosen obstacle,
+        m: the gap the ego needs at its current speed (the bound brakes when it exceeds the gap).
+    gap_from_m
+        Where the gaps start: the ego's front bumper, ℓ_front ahead of its reference point, m.
+    """
+
+    path: Path
+    path_note: str
+    checks: tuple[GateCheck, ...]
+    obstacles: tuple[Obstacle, ...]
+    chosen: Obstacle | None
+    d_safe_m: float | None
+    gap_from_m: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,8 +204,9 @@ def _box_distance_m(det: Detection, tangent: tuple[float, float], x_m: float, y_
     return math.hypot(along, across)
 
 
-def _detection_speed(ctx: RuleContext, det: Detection, proj: PathProjection) -> tuple[float, str]:
-    """Channel A's v_obs for a gated detection, and where it came from (for the reason).
+def _detection_speed(ctx: RuleContext, det: Detection, proj: PathProjection) -> tuple[float, str, int | None]:
+    """Channel A's v_obs for a gated detection, where it came from (for the reason), and the index
+    of the fused radar return (``None`` when none was fused).
 
     In order: the radar return nearest to the detection's box within r_assoc (first of equals),
     its radial velocity through :func:`_obstacle_speed` (``"radar-fused"``); else the detection's
@@ -140,21 +215,23 @@ def _detection_speed(ctx: RuleContext, det: Detection, proj: PathProjection) -> 
     """
     tangent = _path_tangent(ctx.path, proj.segment)
     fused: RadarReturn | None = None
+    fused_index: int | None = None
     best = math.inf
-    for r in ctx.scene.radar:
+    for k, r in enumerate(ctx.scene.radar):
         dist = _box_distance_m(det, tangent, r.x_m, r.y_m)
         if dist <= ctx.params.r_assoc_m and dist < best:
-            best, fused = dist, r
+            best, fused, fused_index = dist, r, k
     if fused is not None:
-        return _obstacle_speed(ctx, fused.x_m, fused.y_m, fused.radial_velocity_mps), "radar-fused"
+        v = _obstacle_speed(ctx, fused.x_m, fused.y_m, fused.radial_velocity_mps)
+        return v, "radar-fused", fused_index
     if det.vx_mps is not None and det.vy_mps is not None:
-        return det.vx_mps * tangent[0] + det.vy_mps * tangent[1], "reported velocity"
-    return 0.0, "no velocity, taken as static"
+        return det.vx_mps * tangent[0] + det.vy_mps * tangent[1], "reported velocity", None
+    return 0.0, "no velocity, taken as static", None
 
 
-def _channel_b_speed(v_obs_mps: float, _proj: PathProjection) -> tuple[float, str]:
+def _channel_b_speed(v_obs_mps: float, _proj: PathProjection) -> tuple[float, str, int | None]:
     """Channel B's v_obs: the return's own, already known before the projection (no source note)."""
-    return v_obs_mps, ""
+    return v_obs_mps, "", None
 
 
 def _bypass(ctx: RuleContext, x_m: float, half_length_m: float) -> bool:
@@ -215,12 +292,15 @@ class R1Collision:
         y_m: float,
         half_length_m: float,
         half_width_m: float,
-        speed: Callable[[PathProjection], tuple[float, str]],
+        speed: Callable[[PathProjection], tuple[float, str, int | None]],
+        index: int,
+        checks: list[GateCheck],
     ) -> Obstacle | None:
         """Gate one obstacle (Eq. 6) and, when gated, bound it at its gap along the path.
 
         ``speed`` gives v_obs from the obstacle's projection onto the path, with the source that
-        the description ``what`` names in parentheses (none when empty).
+        the description ``what`` names in parentheses (none when empty) and the fused radar
+        return. The gate's decision is appended to ``checks``.
         """
         p = ctx.params
         bypass = _bypass(ctx, x_m, half_length_m)
@@ -232,14 +312,24 @@ class R1Collision:
         # The gate measures to the obstacle's near side: its centre may sit outside the corridor
         # while its body reaches into it.
         elif proj.distance_m - half_width_m > corridor or proj.arc_m <= 0.0:
-            return None  # off the corridor, or behind the ego's reference point
+            # off the corridor, or behind the ego's reference point
+            why = "corridor" if proj.arc_m > 0.0 else "behind"
+            checks.append(
+                GateCheck(channel, index, False, why, proj.distance_m, proj.arc_m, corridor, bypass)
+            )
+            return None
         else:
             gap = proj.arc_m - p.front_overhang_m - half_length_m - p.margin_m
-        v_obs, source = speed(proj)
+        near = near_gap is not None
+        checks.append(
+            GateCheck(channel, index, True, "", proj.distance_m, proj.arc_m, corridor, bypass, near)
+        )
+        v_obs, source, fused = speed(proj)
         if source:
             what = f"{what} ({source})"
-        ob = self._bound(ctx, channel, what, x_m, y_m, gap, v_obs, bypass)
-        return ob if near_gap is None else replace(ob, near_ego=True)
+        return self._bound(
+            ctx, channel, what, x_m, y_m, gap, v_obs, bypass, near, index, proj.arc_m, corridor, fused
+        )
 
     def _bound(
         self,
@@ -251,6 +341,11 @@ class R1Collision:
         gap_m: float,
         v_obs_mps: float,
         bypass: bool,
+        near_ego: bool = False,
+        index: int = -1,
+        arc_m: float = math.nan,
+        corridor_m: float = math.nan,
+        fused_radar: int | None = None,
     ) -> Obstacle:
         r"""The obstacle's bound: R1's composition (:func:`nsguard_ref.derivations.compositions.r1`).
 
@@ -275,14 +370,25 @@ class R1Collision:
             out["emergency"],
             out["blocked"],
             bypass,
+            near_ego,
+            index,
+            arc_m,
+            corridor_m,
+            fused_radar,
         )
 
-    def obstacles(self, ctx: RuleContext) -> list[Obstacle]:
-        """Every obstacle that passes the path gate, from both channels."""
+    def obstacles(self, ctx: RuleContext, checks: list[GateCheck] | None = None) -> list[Obstacle]:
+        """Every obstacle that passes the path gate, from both channels.
+
+        Every object looked at, gated or not, is appended to ``checks`` when it is given.
+        """
         scene, p = ctx.scene, ctx.params
+        checks = [] if checks is None else checks
         out: list[Obstacle] = []
-        for det in scene.detections:  # channel A: class-aware; v_obs fused, reported or static
+        for k, det in enumerate(scene.detections):  # channel A: class-aware; v_obs fused, reported or static
             if det.cls not in SOLID_CLASSES or det.confidence < p.c_min:
+                why = "class" if det.cls not in SOLID_CLASSES else "confidence"
+                checks.append(GateCheck("A", k, False, why))
                 continue
             ob = self._assess(
                 ctx,
@@ -293,13 +399,24 @@ class R1Collision:
                 det.length_m / 2.0,
                 det.width_m / 2.0,
                 functools.partial(_detection_speed, ctx, det),
+                k,
+                checks,
             )
             if ob is not None:
                 out.append(ob)
-        for r in scene.radar:  # channel B: class-agnostic radar
+        for k, r in enumerate(scene.radar):  # channel B: class-agnostic radar
             v_obs = _obstacle_speed(ctx, r.x_m, r.y_m, r.radial_velocity_mps)
             ob = self._assess(
-                ctx, "B", "radar return", r.x_m, r.y_m, 0.0, 0.0, functools.partial(_channel_b_speed, v_obs)
+                ctx,
+                "B",
+                "radar return",
+                r.x_m,
+                r.y_m,
+                0.0,
+                0.0,
+                functools.partial(_channel_b_speed, v_obs),
+                k,
+                checks,
             )
             if ob is not None:
                 out.append(ob)
@@ -321,7 +438,9 @@ class R1Collision:
         path, path_note = self.path_for(ctx)
         if path is not ctx.path:
             ctx = replace(ctx, path=path)
-        obstacles = self.obstacles(ctx)
+        checks: list[GateCheck] = []
+        obstacles = self.obstacles(ctx, checks)
+        note = path_note or "planned"
         coasting = False
         if obstacles:
             worst = min(obstacles, key=lambda o: (o.bound, o.gap_m))
@@ -348,9 +467,10 @@ class R1Collision:
                 1.0,
                 False,
                 "R1: no obstacle on the planned path",
-                {"obstacles": 0, "path": path_note or "planned"},
+                {"obstacles": 0, "path": note},
                 None,
                 None,
+                R1Trace(path, note, tuple(checks), (), None, None, p.front_overhang_m),
             )
         details = {
             "channel": worst.channel,
@@ -364,7 +484,7 @@ class R1Collision:
             "coasting": coasting,
             "bypass": worst.bypass,
             "near_ego": worst.near_ego,
-            "path": path_note or "planned",
+            "path": note,
         }
         if worst.emergency:
             why = f"gap {worst.gap_m:.1f} m <= {p.d_emergency_m:g} m: emergency brake"
@@ -393,4 +513,13 @@ class R1Collision:
             details,
             Hazard(worst.gap_m, worst.what),
             next_track,
+            R1Trace(
+                path,
+                note,
+                tuple(checks),
+                tuple(obstacles),
+                worst,
+                ctx.formulas.d_safe_m(v_ego, worst.v_obs_mps),
+                p.front_overhang_m,
+            ),
         )

@@ -10,7 +10,34 @@ ego, −vx when known; v_ped_max when not).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from nsguard_ref.rules.base import Hazard, RuleContext, RuleOutput, inactive
+
+
+@dataclass(frozen=True, slots=True)
+class PedestrianCheck:
+    r"""One pedestrian ahead R4 tested this step (:attr:`RuleOutput.trace
+    <nsguard_ref.rules.base.RuleOutput>` is a tuple of these, in scene order).
+
+    Attributes
+    ----------
+    index
+        Its index in the scene's ``detections``.
+    corridor_m, t_reach_s
+        The corridor half-width at its t_reach, m, and that time, s (the composition's stages).
+    inside
+        Whether it is in the corridor, :math:`|y| \le` ``corridor_m``.
+    d_m, g_ped
+        Its hazard distance from the ego's front, m, and its bound (1 outside the corridor).
+    """
+
+    index: int
+    corridor_m: float
+    t_reach_s: float
+    inside: bool
+    d_m: float
+    g_ped: float
 
 
 class R4Pedestrian:
@@ -31,11 +58,15 @@ class R4Pedestrian:
         """
         p, f, v_ego = ctx.params, ctx.formulas, ctx.scene.ego.speed_mps
         best: tuple[float, str, dict[str, float]] | None = None
-        for det in ctx.scene.detections:
+        checks: list[PedestrianCheck] = []
+        for k, det in enumerate(ctx.scene.detections):
             if det.cls != "pedestrian" or det.confidence < p.c_min or det.x_m <= 0.0:
                 continue
             toward = p.v_ped_max_mps if det.vx_mps is None else -det.vx_mps
             out = f.evaluate("R4", v_ego, det.x_m, det.y_m, toward)
+            checks.append(
+                PedestrianCheck(k, out["corridor"], out["t_reach"], out["inside"], out["d"], out["g_ped"])
+            )
             if not out["inside"]:
                 continue
             g = out["g_ped"]
@@ -51,9 +82,12 @@ class R4Pedestrian:
             if best is None or g < best[0] or (g == best[0] and info["d_m"] < best[2]["d_m"]):
                 best = (g, what, info)
         if best is None:
-            return inactive(self.name, self.bound, "no pedestrian in the crossing corridor")
+            trace = tuple(checks) or None
+            return inactive(self.name, self.bound, "no pedestrian in the crossing corridor", trace=trace)
         g, what, info = best
         reason = (
             f"R4: {what} within corridor ±{info['corridor_m']:.1f} m, closing {info['v_ref_mps']:.1f} m/s"
         )
-        return RuleOutput(self.name, self.bound, g, g < 1.0, reason, info, Hazard(info["d_m"], what))
+        return RuleOutput(
+            self.name, self.bound, g, g < 1.0, reason, info, Hazard(info["d_m"], what), None, tuple(checks)
+        )
