@@ -397,3 +397,88 @@ def test_prove_cli_writes_json_junit_and_smt2(tmp_path: Path, capsys: pytest.Cap
 def test_prove_cli_exits_nonzero_when_nothing_matches(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["prove", "--only", "no.such.*"]) == 2
     assert "no obligation matches" in capsys.readouterr().err
+
+
+# -- the whole-step invariant over free parameters (issue 11) ----------------------------------------
+def _tree(name: str) -> set[str]:
+    out = {name}
+    for lem in obligation(name).lemmas:
+        out |= _tree(lem)
+    return out
+
+
+def test_the_whole_step_invariant_under_sampled_is_proved_with_every_parameter_free() -> None:
+    """step.invariant.{r1,r3,r4} and every lemma under them: proved under sampled with no parameter
+    fixed (the report's ``fixed`` map is empty), so the theorem holds for every valid profile."""
+    names = ["step.invariant.r1", "step.invariant.r3", "step.invariant.r4", "tight.cap"]
+    results = run([(obligation(n), "sampled") for n in names])
+    by_name = {r.name: r for r in results}
+    tree = set().union(*(_tree(n) for n in names))
+    assert tree <= set(by_name)
+    for name in tree:
+        r = by_name[name]
+        assert r.status == "proved", (name, r.status, r.reason)
+        assert obligation(name).mode("sampled") == "free" and r.fixed == {}, name
+    assert "sampled.cap_sound" in tree and "sampled.cap_at_actuation" in tree
+
+
+def test_a_finding_keeps_the_profiles_values_so_it_replays() -> None:
+    """Under paper the same invariant is a finding, fixed at the profile's values (its
+    counterexample replays through Guard('paper')); under sampled it is free."""
+    ob = obligation("step.invariant.r1")
+    assert ob.mode("paper") == "fixed" and ob.mode("sampled") == "free"
+    (res,) = run([(ob, "paper")])
+    assert res.status == "finding" and res.fixed["a_brake_max_mps2"] == load_params("paper").a_brake_max_mps2
+
+
+def test_a_free_obligation_is_not_proved_on_a_lemma_proved_only_at_fixed_values() -> None:
+    """Using an instance of a fixed-parameter lemma in a free-parameter proof would claim more than
+    was proved: the result is downgraded to unknown, naming the lemma."""
+    lemma = Obligation(
+        "test.fixed_lemma",
+        "test",
+        "a_brk > 0",
+        "none",
+        lambda b: b.var(S.a_brake_max.symbol) > 0,
+        parameters="fixed",
+        parameters_why="test",
+        profiles=("sampled",),
+    )
+
+    def uses_it(b: Builder) -> z3.BoolRef:
+        b.lemma("test.fixed_lemma", b.var(S.a_brake_max.symbol) > 0)
+        return b.var(S.a_brake_max.symbol) > 0
+
+    top = Obligation(
+        "test.free_top",
+        "test",
+        "a_brk > 0",
+        "none",
+        uses_it,
+        profiles=("sampled",),
+        lemmas=("test.fixed_lemma",),
+    )
+    results = run([(top, "sampled")], catalogue=[lemma, top])
+    assert [r.name for r in results] == ["test.fixed_lemma", "test.free_top"]
+    assert results[0].status == "proved"
+    assert results[1].status == "unknown" and "test.fixed_lemma" in (results[1].reason or "")
+    free_lemma = Obligation(
+        "test.fixed_lemma",
+        "test",
+        "a_brk > 0",
+        "none",
+        lambda b: b.var(S.a_brake_max.symbol) > 0,
+        profiles=("sampled",),
+    )
+    assert run([(top, "sampled")], catalogue=[free_lemma, top])[1].status == "proved"
+
+
+def test_lemmas_of_lemmas_run_first() -> None:
+    """prove --only step.invariant.r1 runs the whole lemma tree under it, each lemma before its user."""
+    results = run(select(CATALOGUE, ["sampled"], "step.invariant.r1"))
+    order = [r.name for r in results]
+    for r in results:
+        for lem in obligation(r.name).lemmas:
+            assert order.index(lem) < order.index(r.name), (lem, r.name)
+    assert "sampled.cap_units" in order and order[-1] == "step.invariant.r1"
+    assert all(r.status == "proved" for r in results)

@@ -73,16 +73,30 @@ def test_dropping_the_square_from_s_max_breaks_the_lateral_acceleration_bound() 
 
 def test_a_sampled_cap_without_the_delay_loses_brake_feasibility() -> None:
     """u_cap with δ = 0 caps the command as if it acted at once, while the commands in flight may
-    still be full throttle for δ: the cap's own lemma (any u <= u_cap keeps J) gets a
-    counterexample, and the three whole-step invariants built on it are not proved."""
+    still be full throttle for δ: the lemma tying the guard's cap stage to the cap acceleration at
+    the worst case of the delay (sampled.cap_units) gets a counterexample, and sampled.cap_sound
+    and the three whole-step invariants built on it are not proved."""
     cap = SRC["sampled.u_cap"].subs(S.delta_brake.symbol, 0)
     _, failing = _mutated("sampled.u_cap", cap, "sampled")
-    assert failing == {
-        ("sampled.cap_sound", "sampled"): "counterexample",
-        ("step.invariant.r1", "sampled"): "unknown",  # relies on the lemma that now fails
-        ("step.invariant.r3", "sampled"): "unknown",
-        ("step.invariant.r4", "sampled"): "unknown",
-    }
+    assert failing[("sampled.cap_units", "sampled")] == "counterexample"
+    for name in ("sampled.cap_sound", "step.invariant.r1", "step.invariant.r3", "step.invariant.r4"):
+        assert failing[(name, "sampled")] == "unknown", name  # relies on the lemma that now fails
+    # nothing else is refuted: the rest of the tree (the plant lemmas) does not read u_cap
+    assert {k for k, st in failing.items() if st == "counterexample"} == {("sampled.cap_units", "sampled")}
+
+
+def test_a_cap_acceleration_off_the_root_fails_soundness_one_way_and_tightness_the_other() -> None:
+    """The derivation's a_cap_act 5% too far from zero asks for more than the margin allows
+    (sampled.cap_at_actuation refuted); 5% toward zero stays safe but is no longer the largest
+    safe acceleration (sampled.cap_maximal refuted). Every parameter is free in both lemmas."""
+    a_cap = SRC["sampled.a_cap_act"]
+    for scale, refuted in (
+        (sp.Rational(21, 20), "sampled.cap_at_actuation"),
+        (sp.Rational(19, 20), "sampled.cap_maximal"),
+    ):
+        results, failing = _mutated("sampled.a_cap_act", a_cap * scale, "sampled")
+        assert failing.get((refuted, "sampled")) == "counterexample", (scale, failing)
+        assert all(r.fixed == {} for r in results if r.name.startswith("sampled.cap_"))
 
 
 def test_every_finding_is_pinned_by_a_figure_or_by_the_obligation_that_proves_the_rest() -> None:
@@ -142,7 +156,12 @@ def test_an_always_brake_guard_fails_the_tightness_obligations() -> None:
     brake = SRC.replace("sampled.u_cap", sp.Integer(-1)).replace("template.g_clipped", sp.Integer(-1))
     names = ["tight.cap", *[f"tight.no_needless_braking.{r}" for r in ("r1", "r3", "r4")]]
     pairs = [(obligation(n), "sampled") for n in names]
-    results = run(pairs, sources=brake)
-    assert {r.name: r.status for r in results} == dict.fromkeys(names, "counterexample")
+    results = {r.name: r.status for r in run(pairs, sources=brake)}
+    for rule in ("r1", "r3", "r4"):
+        assert results[f"tight.no_needless_braking.{rule}"] == "counterexample"
+    # tight.cap is proved from its lemmas: the one that ties u_cap to the largest safe
+    # acceleration is refuted, so tight.cap is not proved
+    assert results["sampled.cap_units_converse"] == "counterexample"
+    assert results["tight.cap"] == "unknown"
     shipped = run(pairs)
     assert all(r.status == "proved" for r in shipped)

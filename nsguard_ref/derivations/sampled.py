@@ -140,8 +140,7 @@ def _build() -> Derivation:
     steps.append(
         Step(
             "u_cap",
-            "In command units: a(u) = u a_thr for u >= 0, u a_brk for u < 0 (only the root can be "
-            "positive).",
+            "In command units: a(u) = u a_thr for u >= 0, u a_brk for u < 0 (only the root can be positive).",
             sp.Symbol("u_cap"),
             u_cap,
         )
@@ -160,6 +159,7 @@ def _build() -> Derivation:
             "v_next": v_next,
             "d_next": d_next,
             "h_next": h_next,
+            "a_cap_act": a_cap_here,
             "a_cap": a_cap,
             "u_cap": u_cap,
         },

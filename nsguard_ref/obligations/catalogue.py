@@ -9,9 +9,11 @@ lists the catalogue with its last results; ``nsguard-ref prove`` discharges it.
 
 Parameters: ``free`` obligations quantify over every numeric parameter's valid range in
 ``spec/params.toml``; the profile still decides the *choices* (``r1_distance``, ``sampled``). The
-sampled-data brake-feasibility obligations fix the parameters at the profile's values: they are
-about what the shipped profile's guard does, their counterexamples must replay through that guard,
-and with every parameter free the nonlinear query does not finish in its budget.
+whole-step invariants and the cap are free: their nonlinear core is split into small lemmas
+(``_CAP_LEMMAS``) that each decide in under a second. Where an invariant is a documented finding
+(``paper``, ``rss``, uncertain lights) the parameters are fixed at the profile's values, so the
+counterexample replays through that profile's guard (``fixed_for_findings``); the
+no-needless-braking obligations under ``sampled`` are still fixed (``_CAP_FIXED_WHY``).
 """
 
 from __future__ import annotations
@@ -533,7 +535,21 @@ def _after_period(
 ) -> tuple[sp.Symbol, sp.Symbol]:
     """(v', d') after holding the command u from the actuation state (v, d) for one period (or
     ``period``), stopping allowed."""
-    accel = b.define(f"a{tag}_mps2", plant.acceleration(u), abstractable=abstractable)
+    accel = b.define(f"a{tag}_mps2", plant.acceleration(u))
+    return _after_accel(b, accel, v, d, tag, period, abstractable)
+
+
+def _after_accel(
+    b: Builder,
+    accel: sp.Expr,
+    v: sp.Expr,
+    d: sp.Expr,
+    tag: str = "",
+    period: sp.Expr | None = None,
+    abstractable: bool = False,
+) -> tuple[sp.Symbol, sp.Symbol]:
+    """(v', d') after holding the acceleration ``accel`` from (v, d) for one period (or ``period``),
+    stopping allowed (the plant of :mod:`~nsguard_ref.obligations.plant`)."""
     vn, dn = plant.one_period(b.sources["sampled.v_next"], b.sources["sampled.d_next"], accel)
     state = {S.v_ref.symbol: v, S.d.symbol: d}
     if period is not None:
@@ -543,19 +559,32 @@ def _after_period(
     return v1, d1
 
 
-def _in_flight(b: Builder, v: sp.Symbol, d: sp.Symbol) -> tuple[sp.Symbol, sp.Symbol]:
-    """The state when this step's command acts, after the commands in flight: any state the
-    delay can reach (no faster than full throttle, no nearer) from which full braking still stops
-    before the hazard — the inductive invariant J. The replay takes the worst case."""
+def _worst_state(
+    b: Builder, v: sp.Expr, d: sp.Expr, tag: str = "", abstractable: bool = False
+) -> tuple[sp.Symbol, sp.Symbol]:
+    """The worst case of the delay from the decision state (v, d): the plant at full throttle for
+    delta (:func:`~nsguard_ref.obligations.plant.worst_in_flight`)."""
+    vn, dn = plant.worst_in_flight(b.sources["sampled.v_next"], b.sources["sampled.d_next"])
+    state = {S.v_ref.symbol: v, S.d.symbol: d}
+    vw = b.define(f"v{tag}_worst_mps", vn.subs(state, simultaneous=True), abstractable=abstractable)
+    dw = b.define(f"d{tag}_worst_m", dn.subs(state, simultaneous=True), abstractable=abstractable)
+    return vw, dw
+
+
+def _in_flight(b: Builder, v: sp.Symbol, d: sp.Symbol) -> tuple[sp.Symbol, sp.Symbol, sp.Symbol, sp.Symbol]:
+    """The state (v_act, d_act) when this step's command acts, after the commands in flight: any
+    state the delay can reach (no faster than the worst case (v_worst, d_worst) of full throttle,
+    no nearer) from which full braking still stops before the hazard — the inductive invariant J.
+    The replay takes the worst case. Returns (v_act, d_act, v_worst, d_worst)."""
     vp, dp = b.scene("v_act_mps", 0.0), b.scene("d_act_m")
-    v_worst = b.lower(b.result("sampled.v_delay", {S.v_ref: v}))
-    d_worst = b.lower(b.result("sampled.d_delay", {S.v_ref: v, S.d: d}))
+    vw, dw = _worst_state(b, v, d)
+    v_worst, d_worst = b.var(vw), b.var(dw)
     b.assume(z3.And(b.var(vp) <= v_worst, b.var(dp) >= d_worst, b.var(dp) <= b.var(d)))
     h = b.lower(_margin_act(b, vp, dp))
     b.assume(h >= 0)
     b.witness(z3.And(b.var(vp) == v_worst, b.var(dp) == d_worst, h >= WITNESS_PREMISE_M))
     b.pin_domain(z3.And(b.var(vp) == v_worst, b.var(dp) == d_worst))
-    return vp, dp
+    return vp, dp, vw, dw
 
 
 def _keeps_invariant(
@@ -610,7 +639,7 @@ def _step_invariant(rule: str) -> Callable[[Builder], z3.BoolRef]:
             hazard = d
             stages = _r4_at(b, v, d, 0, toward, abstract=_CAPPED)
             name, g = "ped", stages["g_ped"]
-        vp, dp = _in_flight(b, v, hazard)
+        vp, dp, _, _ = _in_flight(b, v, hazard)
         b.pin_domain(z3.And(b.var(v) <= PIN_SPEED_MPS, *pinned))
         u, _ = _executed(b, {name: b.var(g)})
         cmd = sp.Symbol("u_star", real=True)
@@ -636,8 +665,7 @@ def _step_invariant(rule: str) -> Callable[[Builder], z3.BoolRef]:
 def _full_throttle_safe(b: Builder, v: sp.Symbol, d: sp.Expr, tag: str) -> z3.BoolRef:
     """Full throttle for a period, after the worst case of the delay, keeps h_act >= 0 (no hazard
     within reach of this step)."""
-    vw = b.define(f"v{tag}_act_mps", b.result("sampled.v_delay", {S.v_ref: v}))
-    dw = b.define(f"d{tag}_act_m", b.result("sampled.d_delay", {S.v_ref: v, S.d: d}))
+    vw, dw = _worst_state(b, v, d, tag)
     v1, d1 = _after_period(b, sp.Integer(1), vw, dw, tag)
     return b.lower(_margin_act(b, v1, d1)) >= 0
 
@@ -676,27 +704,158 @@ def _full_brake_invariant(b: Builder) -> z3.BoolRef:
     return b.lower(_margin_act(b, v1, d1)) >= 0
 
 
-def _cap_sound(b: Builder) -> z3.BoolRef:
-    """Any command at most R1's cap stage keeps J, from any state the delay can reach."""
+# -- the lemma tree of the cap, every parameter free -----------------------------------------------
+def _h_after(
+    b: Builder, accel: sp.Expr, v: sp.Expr, d: sp.Expr, tag: str, abstractable: bool = False
+) -> sp.Symbol:
+    """h_act after one period at ``accel`` from the actuation state (v, d), as a named definition."""
+    v1, d1 = _after_accel(b, accel, v, d, tag, abstractable=abstractable)
+    return b.define(f"h{tag}_next_m", _margin_act(b, v1, d1), abstractable=abstractable)
+
+
+def _braking_floor(b: Builder) -> z3.ArithRef:
+    return -b.var(S.a_brake_max.symbol)
+
+
+def _margin_monotone_accel(b: Builder) -> z3.BoolRef:
+    """More acceleration never leaves more margin: h'(v, d, a) is non-increasing in a."""
     v, d = b.scene("v_mps", 0.0), b.scene("d_m")
-    vp, dp = _in_flight(b, v, d)
+    a1, a2 = b.scene("a_1_mps2"), b.scene("a_2_mps2")
+    b.assume(z3.And(_braking_floor(b) <= b.var(a1), b.var(a1) <= b.var(a2)))
+    return b.var(_h_after(b, a1, v, d, "_1")) >= b.var(_h_after(b, a2, v, d, "_2"))
+
+
+def _margin_monotone_state(b: Builder) -> z3.BoolRef:
+    """A slower car farther from the hazard keeps at least the margin: h' is non-increasing in v
+    and non-decreasing in d, for any held acceleration a >= -a_brk."""
+    v1, v2 = b.scene("v_1_mps", 0.0), b.scene("v_2_mps", 0.0)
+    d1, d2, a = b.scene("d_1_m"), b.scene("d_2_m"), b.scene("a_mps2")
+    b.assume(z3.And(b.var(v1) <= b.var(v2), b.var(d1) >= b.var(d2), b.var(a) >= _braking_floor(b)))
+    return b.var(_h_after(b, a, v1, d1, "_1")) >= b.var(_h_after(b, a, v2, d2, "_2"))
+
+
+def _cap_at_actuation(b: Builder) -> z3.BoolRef:
+    """Holding the cap's acceleration from an actuation state keeps h_act >= 0 (where the cap is
+    above full braking: the root, or the braking that stops at the hazard)."""
+    v, d = b.scene("v_mps", 0.0), b.scene("d_m")
+    cap = b.define("a_cap_act_mps2", b.result("sampled.a_cap_act", {S.v_ref: v, S.d: d}))
+    b.assume(b.var(cap) > _braking_floor(b))
+    return b.var(_h_after(b, cap, v, d, "_cap")) >= 0
+
+
+def _cap_accel(b: Builder, v: sp.Expr, d: sp.Expr, abstractable: bool = False) -> sp.Symbol:
+    """The cap's acceleration a_cap_act at the actuation state (v, d) (the worst case of the
+    delay, where the guard takes it)."""
+    expr = b.result("sampled.a_cap_act", {S.v_ref: v, S.d: d})
+    return b.define("a_cap_worst_mps2", expr, abstractable=abstractable)
+
+
+def _cap_units(b: Builder) -> z3.BoolRef:
+    """R1's cap stage in command units against the derived cap acceleration at the worst case of
+    the delay: a command above full brake and at most u_cap asks for at most a_cap, and a_cap is
+    then above full braking."""
+    v, d = b.scene("v_mps", 0.0), b.scene("d_m")
+    u = b.scene("u", -1.0, 1.0)
     cap = _cap_stage(b, v, d, "")
+    a_cap = b.var(_cap_accel(b, *_worst_state(b, v, d)))
+    a_u = b.var(b.define("a_mps2", plant.acceleration(u)))
+    b.assume(z3.And(b.var(u) <= cap, b.var(u) > -1))
+    return z3.And(a_u <= a_cap, a_cap > _braking_floor(b))
+
+
+def _cap_units_converse(b: Builder) -> z3.BoolRef:
+    """... and back: a command asking for at most a_cap (at the worst case of the delay) is at most
+    R1's cap stage."""
+    v, d = b.scene("v_mps", 0.0), b.scene("d_m")
+    u = b.scene("u", -1.0, 1.0)
+    a_cap = b.var(_cap_accel(b, *_worst_state(b, v, d)))
+    b.assume(b.var(b.define("a_mps2", plant.acceleration(u))) <= a_cap)
+    return b.var(u) <= _cap_stage(b, v, d, "")
+
+
+def _cap_maximal(b: Builder) -> z3.BoolRef:
+    """No acceleration above the cap keeps h_act >= 0 from an actuation state: a_cap_act is the
+    largest safe acceleration."""
+    v, d, a = b.scene("v_mps", 0.0), b.scene("d_m"), b.scene("a_mps2")
+    b.assume(b.var(a) >= _braking_floor(b))
+    b.assume(b.var(_h_after(b, a, v, d, "")) >= 0)
+    return b.var(a) <= b.var(_cap_accel(b, v, d))
+
+
+def _no_crossing(b: Builder) -> z3.BoolRef:
+    """Intersample: if h_act >= 0 at the end of the period, the hazard was not passed within it."""
+    v, d, a = b.scene("v_mps", 0.0), b.scene("d_m"), b.scene("a_mps2")
+    b.assume(b.var(a) >= _braking_floor(b))
+    b.assume(b.var(_h_after(b, a, v, d, "")) >= 0)
+    tau = b.scene("tau_s", 0.0)
+    b.assume(b.var(tau) <= b.var(S.dt.symbol))
+    _, d_tau = _after_accel(b, a, v, d, "_tau", tau)
+    return b.var(d_tau) >= 0
+
+
+def _cap_sound(b: Builder) -> z3.BoolRef:
+    """Any command at most R1's cap stage keeps J, from any state the delay can reach.
+
+    Compositional, every parameter free: full brake keeps J (sampled.full_brake_invariant);
+    any other command below the cap asks for at most the cap's acceleration a_cap at the worst
+    case of the delay (sampled.cap_units), which leaves at least the margin a_cap leaves from the
+    actual state (sampled.margin_monotone_accel), at least the margin from the worst case
+    (sampled.margin_monotone_state), which is >= 0 (sampled.cap_at_actuation); h_act >= 0 at the
+    period's end means the hazard was not passed within it (sampled.no_crossing)."""
+    v, d = b.scene("v_mps", 0.0), b.scene("d_m")
+    vp, dp, vw, dw = _in_flight(b, v, d)
+    cap = _cap_stage(b, v, d, "", abstractable=True)
     u = b.scene("u", -1.0, 1.0)
     b.assume(b.var(u) <= cap)
-    return _keeps_invariant(b, u, vp, dp)
+    goal = _keeps_invariant(b, u, vp, dp, abstractable=True)
+    a_cap_sym = _cap_accel(b, vw, dw, abstractable=True)
+    a_cap = b.var(a_cap_sym)
+    h_cap_here = b.var(_h_after(b, a_cap_sym, vp, dp, "_cap_here", abstractable=True))
+    h_cap_worst = b.var(_h_after(b, a_cap_sym, vw, dw, "_cap_worst", abstractable=True))
+    a_u, h_next = b.var(sp.Symbol("a_mps2", real=True)), b.var(sp.Symbol("h_next_m", real=True))
+    d_tau, tau = b.var(sp.Symbol("d_tau_next_m", real=True)), b.var(sp.Symbol("tau_s", real=True))
+    lo, h_here = _braking_floor(b), b.lower(_margin_act(b, vp, dp))
+    b.lemma("sampled.full_brake_invariant", z3.Implies(z3.And(h_here >= 0, a_u == lo), h_next >= 0))
+    below_cap = z3.And(b.var(u) <= cap, b.var(u) > -1)
+    b.lemma("sampled.cap_units", z3.Implies(below_cap, z3.And(a_u <= a_cap, a_cap > lo)))
+    b.lemma(
+        "sampled.margin_monotone_accel",
+        z3.Implies(z3.And(b.var(vp) >= 0, lo <= a_u, a_u <= a_cap), h_next >= h_cap_here),
+    )
+    b.lemma(
+        "sampled.margin_monotone_state",
+        z3.Implies(
+            z3.And(b.var(vp) >= 0, b.var(vp) <= b.var(vw), b.var(dp) >= b.var(dw), a_cap >= lo),
+            h_cap_here >= h_cap_worst,
+        ),
+    )
+    b.lemma("sampled.cap_at_actuation", z3.Implies(z3.And(b.var(vw) >= 0, a_cap > lo), h_cap_worst >= 0))
+    b.lemma(
+        "sampled.no_crossing",
+        z3.Implies(
+            z3.And(b.var(vp) >= 0, a_u >= lo, h_next >= 0, tau >= 0, tau <= b.var(S.dt.symbol)), d_tau >= 0
+        ),
+    )
+    return goal
 
 
 def _cap_tight(b: Builder) -> z3.BoolRef:
     """u_cap is the largest safe command: any command that keeps J from the worst case of the
     delay is at most R1's cap stage (so an always-brake cap fails)."""
     v, d = b.scene("v_mps", 0.0), b.scene("d_m")
-    v_worst = b.define("v_act_mps", b.result("sampled.v_delay", {S.v_ref: v}))
-    d_worst = b.define("d_act_m", b.result("sampled.d_delay", {S.v_ref: v, S.d: d}))
-    b.assume(b.lower(_margin_act(b, v_worst, d_worst)) >= 0)
+    vw, dw = _worst_state(b, v, d)
+    b.assume(b.lower(_margin_act(b, vw, dw)) >= 0)
     u = b.scene("u", -1.0, 1.0)
-    v1, d1 = _after_period(b, u, v_worst, d_worst)
-    b.assume(b.lower(_margin_act(b, v1, d1)) >= 0)
-    return b.var(u) <= _cap_stage(b, v, d, "")
+    a_sym = b.define("a_mps2", plant.acceleration(u))
+    a_u = b.var(a_sym)
+    h_next = b.var(_h_after(b, a_sym, vw, dw, "", abstractable=True))
+    b.assume(h_next >= 0)
+    cap = _cap_stage(b, v, d, "", abstractable=True)
+    a_cap = b.var(_cap_accel(b, vw, dw, abstractable=True))
+    lo = _braking_floor(b)
+    b.lemma("sampled.cap_maximal", z3.Implies(z3.And(b.var(vw) >= 0, a_u >= lo, h_next >= 0), a_u <= a_cap))
+    b.lemma("sampled.cap_units_converse", z3.Implies(a_u <= a_cap, b.var(u) <= cap))
+    return b.var(u) <= cap
 
 
 _SAMPLED_WHY = (
@@ -716,9 +875,9 @@ _OUT_OF_REACH = (
     "h_act >= 0; the rule's composition as it runs"
 )
 _CAP_FIXED_WHY = (
-    "the profile's values: with every parameter free the nonlinear query (three branches of the cap, "
-    "stopping inside the period, the delay envelope) does not finish in budget (nlsat ran out of "
-    "300 s); each profile's own values are proved"
+    "the profile's values: the whole bound of the rule (template, grading, the cap under sampled) "
+    "with every parameter free is not split into lemmas the way sampled.cap_sound is; each "
+    "profile's own values are proved"
 )
 _STEP_LEMMAS = (
     "sampled.cap_range",
@@ -747,6 +906,70 @@ _OUT_OF_REACH_CASES: tuple[tuple[str, str, str], ...] = (
     ),
 )
 """Each rule's hazard out of reach: (rule, covers, assumptions) of tight.no_needless_braking.*."""
+
+
+_ACTUATION = "any actuation state: speed v >= 0, hazard distance d (negative included)"
+_CAP_LEMMAS: tuple[Obligation, ...] = tuple(
+    Obligation(
+        name,
+        "DESIGN §5, §11 (the sampled cap: a lemma of sampled.cap_sound / tight.cap)",
+        statement,
+        assumptions + "; every numeric parameter over its range",
+        build,
+        profiles=("sampled",),
+        strategies=("preprocess", "default", "nlsat"),
+    )
+    for name, statement, assumptions, build in (
+        (
+            "sampled.margin_monotone_accel",
+            "a_1 <= a_2 implies h'(v, d, a_1) >= h'(v, d, a_2): more acceleration never leaves more margin",
+            _ACTUATION + "; accelerations -a_brk <= a_1 <= a_2 held for one period, stopping allowed",
+            _margin_monotone_accel,
+        ),
+        (
+            "sampled.margin_monotone_state",
+            "v_1 <= v_2 and d_1 >= d_2 imply h'(v_1, d_1, a) >= h'(v_2, d_2, a): a slower car farther "
+            "from the hazard keeps at least the margin",
+            "speeds 0 <= v_1 <= v_2, distances d_1 >= d_2, any acceleration a >= -a_brk held for one "
+            "period, stopping allowed",
+            _margin_monotone_state,
+        ),
+        (
+            "sampled.cap_at_actuation",
+            "holding a_cap_act(v, d) for one period keeps h_act >= 0, where a_cap_act > -a_brk",
+            _ACTUATION + "; the derivation's a_cap_act (the root while moving, else the braking that "
+            "stops at the hazard)",
+            _cap_at_actuation,
+        ),
+        (
+            "sampled.cap_maximal",
+            "any acceleration a >= -a_brk that keeps h_act >= 0 for one period is at most a_cap_act(v, d)",
+            _ACTUATION,
+            _cap_maximal,
+        ),
+        (
+            "sampled.cap_units",
+            "a command -1 < u <= u_cap(v, d) has a(u) <= a_cap and a_cap > -a_brk, with a_cap the "
+            "derivation's a_cap_act at the worst case of the delay",
+            "any decision state v >= 0, d; R1's cap stage as the rule runs it; any command u in [-1, 1]",
+            _cap_units,
+        ),
+        (
+            "sampled.cap_units_converse",
+            "a command with a(u) <= a_cap (a_cap_act at the worst case of the delay) has u <= u_cap(v, d)",
+            "any decision state v >= 0, d; R1's cap stage as the rule runs it; any command u in [-1, 1]",
+            _cap_units_converse,
+        ),
+        (
+            "sampled.no_crossing",
+            "h_act >= 0 at the end of the period implies the hazard is not passed at any tau in [0, dt]",
+            _ACTUATION + "; any acceleration a >= -a_brk held for the period, stopping allowed",
+            _no_crossing,
+        ),
+    )
+)
+"""The lemma tree of the cap: each lemma states one step of sampled.cap_sound's or tight.cap's
+argument, every parameter free, small enough to decide in well under a second."""
 
 
 def _needless_braking_obligations() -> tuple[Obligation, ...]:
@@ -885,8 +1108,6 @@ CATALOGUE: tuple[Obligation, ...] = (
         "any speed >= 0 and distance",
         _u_cap_range,
         profiles=("sampled",),
-        parameters="fixed",
-        parameters_why=_CAP_FIXED_WHY,
     ),
     Obligation(
         "sampled.cap_monotone_d",
@@ -1107,16 +1328,24 @@ CATALOGUE: tuple[Obligation, ...] = (
         "the period stays stopped",
         _full_brake_invariant,
     ),
+    *_CAP_LEMMAS,
     Obligation(
         "sampled.cap_sound",
         "DESIGN §5, §11 (the sampled cap with actuation delay)",
         "any command u <= u_cap(v, d) keeps the invariant: h_act >= 0 after the period and the "
         "hazard is not passed within it",
-        _IN_FLIGHT + "; R1's cap stage as the rule runs it; any command u in [-1, 1]",
+        _IN_FLIGHT + "; R1's cap stage as the rule runs it; any command u in [-1, 1]; every numeric "
+        "parameter over its range",
         _cap_sound,
         profiles=("sampled",),
-        parameters="fixed",
-        parameters_why=_CAP_FIXED_WHY,
+        lemmas=(
+            "sampled.full_brake_invariant",
+            "sampled.cap_units",
+            "sampled.margin_monotone_accel",
+            "sampled.margin_monotone_state",
+            "sampled.cap_at_actuation",
+            "sampled.no_crossing",
+        ),
         strategies=("preprocess", "default", "nlsat"),
         timeout_s=20.0,
     ),
@@ -1133,11 +1362,11 @@ CATALOGUE: tuple[Obligation, ...] = (
         "DESIGN §11 (tightness of the sampled cap)",
         "every command that keeps h_act >= 0 from the worst case of the delay is at most u_cap(v, d): "
         "the cap is the largest safe command (an always-brake cap fails here)",
-        "a decision state whose worst case is brake-safe (h(v, d) >= 0); R1's cap stage",
+        "a decision state whose worst case is brake-safe (h(v, d) >= 0); R1's cap stage; every "
+        "numeric parameter over its range",
         _cap_tight,
         profiles=("sampled",),
-        parameters="fixed",
-        parameters_why=_CAP_FIXED_WHY,
+        lemmas=("sampled.cap_maximal", "sampled.cap_units_converse"),
         strategies=("preprocess", "default", "nlsat"),
         timeout_s=20.0,
     ),
@@ -1151,7 +1380,7 @@ CATALOGUE: tuple[Obligation, ...] = (
         "point gap + v_obs²/(2 a_obs) is the hazard); R1's composition as the rule runs it; " + _EXECUTED,
         _step_invariant("r1"),
         lemmas=_STEP_LEMMAS,
-        parameters="fixed",
+        fixed_for_findings=True,
         parameters_why=_SAMPLED_WHY,
         timeout_s=20.0,
         findings=MappingProxyType(
@@ -1174,7 +1403,7 @@ CATALOGUE: tuple[Obligation, ...] = (
         "R3's composition as the rule runs it; " + _EXECUTED,
         _step_invariant("r3"),
         lemmas=_STEP_LEMMAS,
-        parameters="fixed",
+        fixed_for_findings=True,
         parameters_why=_SAMPLED_WHY,
         timeout_s=20.0,
         findings=MappingProxyType(
@@ -1196,7 +1425,7 @@ CATALOGUE: tuple[Obligation, ...] = (
         "R3's composition; " + _EXECUTED,
         _step_invariant("r3_uncertain"),
         profiles=("sampled",),
-        parameters="fixed",
+        fixed_for_findings=True,
         parameters_why=_SAMPLED_WHY,
         timeout_s=20.0,
         findings=MappingProxyType(
@@ -1216,7 +1445,7 @@ CATALOGUE: tuple[Obligation, ...] = (
         "walking toward the car is outside the class, docs/proofs.md); R4's composition; " + _EXECUTED,
         _step_invariant("r4"),
         lemmas=_STEP_LEMMAS,
-        parameters="fixed",
+        fixed_for_findings=True,
         parameters_why=_SAMPLED_WHY,
         timeout_s=20.0,
         findings=MappingProxyType(
@@ -1250,7 +1479,9 @@ INVARIANT = (
     "(the certified projection of x0 onto C(g), g from the composed rules) for one period, J holds "
     "again and d >= 0 at every instant of the period. J at decision time, for the worst case of the "
     "delay, is the RSS-form margin h(v, d) >= 0; a command in flight is a command this invariant "
-    "already cleared, so J carries from step to step."
+    "already cleared, so J carries from step to step. Every numeric parameter is free over its range "
+    "in spec/params.toml (a_brk, a_thr, δ, dt and the rules' own parameters): the proof holds for "
+    "any valid profile, not only the shipped one."
 )
 """The whole-step invariant in words (printed in docs/proofs.md)."""
 

@@ -95,7 +95,7 @@ def fresh_context() -> None:
 def build(ob: Obligation, params: Params, sources: Sources | None = None) -> Query:
     """The z3 query of ``ob`` under ``params`` (in a fresh z3 context)."""
     fresh_context()
-    b = Builder(params, sources if sources is not None else Sources.default(), ob.parameters)
+    b = Builder(params, sources if sources is not None else Sources.default(), ob.mode(params.profile))
     goal = ob.build(b)
     return b.query(goal)
 
@@ -333,19 +333,24 @@ def select(
 def _with_lemmas(
     pairs: Sequence[tuple[Obligation, str]], catalogue: Sequence[Obligation]
 ) -> list[tuple[Obligation, str]]:
-    """``pairs`` plus every lemma they may use (declared by ``Obligation.lemmas``), lemmas first."""
+    """``pairs`` plus every lemma they may use (declared by ``Obligation.lemmas``, and the lemmas'
+    lemmas), each lemma before the obligations that use it."""
     by_name = {ob.name: ob for ob in catalogue}
     out: list[tuple[Obligation, str]] = []
     seen: set[tuple[str, str]] = set()
-    for ob, profile in pairs:
-        for lemma in ob.lemmas:
+
+    def add(ob: Obligation, profile: str) -> None:
+        if (ob.name, profile) in seen:
+            return
+        seen.add((ob.name, profile))
+        for lemma in ob.lemmas:  # a lemma's own lemmas first (the tree, depth first)
             lem = by_name[lemma]
-            if profile in lem.profiles and (lemma, profile) not in seen:
-                out.append((lem, profile))
-                seen.add((lemma, profile))
-        if (ob.name, profile) not in seen:
-            out.append((ob, profile))
-            seen.add((ob.name, profile))
+            if profile in lem.profiles:
+                add(lem, profile)
+        out.append((ob, profile))
+
+    for ob, profile in pairs:
+        add(ob, profile)
     return out
 
 
@@ -379,6 +384,16 @@ def run(
                 f"{u} is {done[(u, profile)].status if (u, profile) in done else 'not run'}" for u in missing
             )
             res = dataclasses.replace(res, status="unknown", reason=f"relies on a lemma not proved: {states}")
+        narrower = [
+            u for u in res.uses if not res.fixed and (u, profile) in done and done[(u, profile)].fixed
+        ]
+        if res.status == "proved" and narrower:
+            res = dataclasses.replace(
+                res,
+                status="unknown",
+                reason=f"every parameter is free but it relies on lemmas proved only at the profile's "
+                f"values: {', '.join(narrower)}",
+            )
         done[(ob.name, profile)] = res
         out.append(res)
         if progress is not None:

@@ -80,6 +80,10 @@ class Obligation:
         How a counterexample becomes a scene (``"r1"``, ``"r3"``, ``"r4"``, ``"cap"``), if it can.
     lemmas
         Obligations whose instances the build may assume (run first; must be proved).
+    fixed_for_findings
+        Under a profile where the obligation is a documented finding, fix the parameters at the
+        profile's values (the counterexample replays through that profile's guard); elsewhere
+        they follow ``parameters``.
     strategies
         z3 strategies tried in order on each query, each with the full timeout, until one gives
         a verdict: ``"default"`` (``z3.Solver()``), ``"preprocess"`` (simplify, propagate values,
@@ -100,6 +104,13 @@ class Obligation:
     replay: str | None = None
     strategies: tuple[str, ...] = ("default", "preprocess")
     lemmas: tuple[str, ...] = ()
+    fixed_for_findings: bool = False
+
+    def mode(self, profile: str) -> ParameterMode:
+        """The parameter mode under ``profile`` (see ``parameters`` and ``fixed_for_findings``)."""
+        if self.fixed_for_findings and profile in self.findings:
+            return "fixed"
+        return self.parameters
 
     def describe(self) -> dict[str, Any]:
         """The obligation's data (without the builder), for reports and docs."""

@@ -67,3 +67,17 @@ def one_period(v_next: sp.Expr, d_next: sp.Expr, accel: sp.Expr) -> tuple[sp.Exp
         sp.Piecewise((moving_v, still), (stopped_v, True)),
         sp.Piecewise((moving_d, still), (stopped_d, True)),
     )
+
+
+def worst_in_flight(v_next: sp.Expr, d_next: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+    r"""The worst case of the commands in flight: full throttle held for the actuation delay δ.
+
+    No acceleration in :math:`[-a_\mathrm{brk}, a_\mathrm{thr}]` held over δ reaches a faster or a
+    nearer state, so this is the envelope of the states in which this step's command can start
+    to act. The same kinematics as :func:`one_period` (the derivation's ``v_next``, ``d_next``),
+    held for δ instead of dt at :math:`a = a_\mathrm{thr}`; the guard's own
+    ``sampled.v_delay``/``d_delay`` are checked against it (``sampled.cap_units``), not used by it.
+    """
+    vn, dn = one_period(v_next, d_next, S.a_throttle_max.symbol)
+    over = {S.dt.symbol: S.delta_brake.symbol}
+    return vn.subs(over), dn.subs(over)

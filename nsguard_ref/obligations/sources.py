@@ -30,6 +30,7 @@ USED: tuple[str, ...] = (
     "sampled.v_next",
     "sampled.d_next",
     "sampled.u_cap",
+    "sampled.a_cap_act",
 )
 """Every derivation result the catalogue reads, as ``"<derivation>.<result>"``."""
 
