@@ -1197,25 +1197,42 @@ def render_proofs(src: DocSources) -> str:
             ob = by_name[r.name]
             t = recorded.get((r.name, profile))
             lines.append(
-                f"| `{r.name}` | {ob.covers} | {ob.assumptions} | {ob.parameters} | **{r.status}** | "
+                f"| `{r.name}` | {ob.covers} | {ob.assumptions} | {ob.mode(profile)} | **{r.status}** | "
                 f"{'—' if t is None else f'{t:.2f}'} |"
             )
         lines.append("")
     from nsguard_ref.obligations.catalogue import CLASS_LIMITS, INVARIANT
 
     lines += ["## The whole-step invariant", "", INVARIANT, ""]
-    lines += ["Proved compositionally; each obligation with the lemmas it assumes:", ""]
+    lines += [
+        "Proved compositionally under `sampled`: the lemma tree, each obligation with its parameter "
+        "mode, its time in the last recorded run and what it states (a lemma used twice is expanded "
+        "once):",
+        "",
+    ]
+    status = {(r.name, r.profile): r.status for r in results}
+    expanded: set[str] = set()
+
+    def tree(name: str, depth: int) -> None:
+        ob = by_name[name]
+        t = recorded.get((name, "sampled"))
+        took = "" if t is None else f", {t:.2f} s"
+        state = status.get((name, "sampled"), "not run")
+        head = f"{'  ' * depth}- `{name}` ({ob.mode('sampled')}{took}, {state})"
+        if name in expanded:
+            lines.append(f"{head}: see above")
+            return
+        expanded.add(name)
+        lines.append(f"{head}: {ob.statement}")
+        for lem in ob.lemmas:
+            if "sampled" in by_name[lem].profiles:
+                tree(lem, depth + 1)
+
     for ob in CATALOGUE:
         if ob.name.startswith("step.invariant") and "sampled" in ob.profiles:
-            lemmas = ", ".join(f"`{lem}`" for lem in ob.lemmas) or "none"
-            times = [
-                f"{recorded[(lem, 'sampled')]:.2f} s" for lem in ob.lemmas if (lem, "sampled") in recorded
-            ]
-            own = recorded.get((ob.name, "sampled"))
-            took = "" if own is None else f" ({own:.2f} s"
-            took += "" if not times else f"; lemmas {', '.join(times)}"
-            took += ")" if took else ""
-            lines.append(f"- `{ob.name}`{took} — lemmas {lemmas}")
+            tree(ob.name, 0)
+    for name in ("tight.cap",):
+        tree(name, 0)
     lines += ["", "## Where the class stops", ""]
     for what, why, where in CLASS_LIMITS:
         ref = f" Counterexample: `{where}` below." if where else ""
