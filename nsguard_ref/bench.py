@@ -1,11 +1,12 @@
 r"""Benchmarks: the DESIGN.md §10 figures, each with its baseline, measured in one run.
 
-Figures (targets from DESIGN.md §10; a target is printed, never asserted):
+Figures (targets from DESIGN.md §10, tightened for campaign-scale checking; a target is printed with whether
+this run met it, never asserted):
 
 ``reference_step``
     Median latency of :meth:`nsguard_ref.guard.Guard.step` (all rules, the exact projection and
     its rational certificate) over at least 1,000 varied scenes. Baseline: ``adrss_check``.
-    Target: at most one ad-rss call (ratio <= 1; ≈ 250 µs).
+    Target: <= 150 µs median, on the way to at most one ad-rss call (ratio <= 1).
 ``adrss_check``
     Median latency of one ``ad_rss.rss.core.RssCheck.calculateProperResponse`` call (PyPI
     ``ad-rss``) on a minimal same-direction world: the ego following one vehicle on a straight
@@ -19,7 +20,7 @@ Figures (targets from DESIGN.md §10; a target is printed, never asserted):
 ``fast_guard``
     Steps/s of :meth:`nsguard_ref.fast.FastGuard.step_batch` (all five rules and the projection)
     on a pre-packed batch (the workload of :func:`synthetic_batch`). Baseline: ``clamp_floor``.
-    Target: >= 1,000,000 steps/s.
+    Target: >= 2,000,000 steps/s.
 ``c_guard``
     Steps/s of the C guard (:mod:`nsguard_ref.cguard`, compiled with the system ``cc``) on the
     same workload: its own timing of the steps alone (``bench`` op of its driver, 2,000 scenes
@@ -30,10 +31,16 @@ Figures (targets from DESIGN.md §10; a target is printed, never asserted):
 ``pack``
     Scenes/s of :func:`nsguard_ref.fast.pack` (``Scene`` objects to arrays), for callers that
     hold scenes rather than arrays.
-``check``
+``check``, ``check_parquet``
     Records/s of ``nsguard-ref check`` (``--engine fast --jobs 2``, a subprocess) on a generated
-    1,000,000-step JSON Lines trace whose outputs are the fast guard's, and the largest process's
-    peak memory. Baseline: ``clamp_floor``. Target: the trace in <= 60 s (>= 16,667 records/s).
+    1,000,000-step trace whose outputs are the fast guard's, as JSON Lines and as Parquet (the
+    same records). Baseline: ``clamp_floor``. Targets: <= 60 s (JSON Lines), <= 20 s (Parquet).
+``check_memory``
+    The largest peak resident set of the checks' processes (main and workers). Target: <= 300 MiB
+    per process, flat in the trace length.
+``import_time``, ``cli_help``, ``import_runtime``
+    A fresh interpreter's ``import nsguard_ref`` and ``nsguard-ref --help`` (target <= 1 s each),
+    and ``import nsguard_ref.oracle`` (the checking runtime; no target).
 ``prove``
     Wall time of the whole proof catalogue (:func:`nsguard_ref.obligations.run` over every
     obligation and profile). Target: <= 60 s.
@@ -50,7 +57,6 @@ import json
 import math
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
@@ -58,7 +64,7 @@ import tempfile
 import time
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Final, TextIO
 
@@ -80,10 +86,12 @@ __all__ = [
     "check_throughput",
     "clamp_floor_steps_per_s",
     "fast_steps_per_s",
+    "judge",
     "pack_scenes_per_s",
     "prove_time",
     "reference_step_latency_s",
     "run_bench",
+    "startup_figures",
     "synthetic_batch",
 ]
 
@@ -217,7 +225,9 @@ class Figure:
     baseline, ratio
         The figure it is compared with, and ``value / baseline.value`` in the same run.
     target
-        The DESIGN.md §10 target, for the reader (never asserted).
+        The target (DESIGN.md §10, tightened), for the reader (never asserted).
+    met
+        Whether this run's value meets the target (``None``: no target, or not measured).
     extra
         Further numbers (e.g. peak memory, obligation counts).
     note
@@ -234,6 +244,16 @@ class Figure:
     target: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)
     note: str | None = None
+    met: bool | None = None
+
+
+def judge(fig: Figure, *, at_most: float | None = None, at_least: float | None = None) -> Figure:
+    """``fig`` with :attr:`Figure.met` set: its value (or, for a ``ratio`` target, ratio) against
+    the limit. A figure not measured stays ``met = None``."""
+    if fig.value is None:
+        return fig
+    ok = (at_most is None or fig.value <= at_most) and (at_least is None or fig.value >= at_least)
+    return replace(fig, met=ok)
 
 
 @dataclass
@@ -250,16 +270,25 @@ class BenchReport:
         raise KeyError(key)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"environment": self.environment, "figures": [asdict(f) for f in self.figures]}
+        judged = [f for f in self.figures if f.met is not None]
+        return {
+            "environment": self.environment,
+            "figures": [asdict(f) for f in self.figures],
+            "targets": {
+                "met": [f.key for f in judged if f.met],
+                "not_met": [f.key for f in judged if not f.met],
+            },
+        }
 
     def to_text(self) -> str:
-        rows = [("figure", "value", "baseline", "ratio", "target")]
+        rows = [("figure", "value", "baseline", "ratio", "target", "met")]
         for f in self.figures:
             value = _fmt(f.value, f.unit) if f.value is not None else (f.note or "not measured")
             base = "" if f.baseline is None else f.baseline
             ratio = "" if f.ratio is None else f"{f.ratio:.3g}"
-            rows.append((f.label, value, base, ratio, f.target or ""))
-        widths = [max(len(r[i]) for r in rows) for i in range(5)]
+            met = "" if f.met is None else ("yes" if f.met else "NO")
+            rows.append((f.label, value, base, ratio, f.target or "", met))
+        widths = [max(len(r[i]) for r in rows) for i in range(6)]
         lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
         lines.insert(1, "  ".join("-" * w for w in widths))
         lines.append("")
@@ -268,6 +297,14 @@ class BenchReport:
             bits += [f"{k} = {_fmt_extra(v)}" for k, v in f.extra.items()]
             if bits:
                 lines.append(f"{f.label}: " + "; ".join(bits))
+        judged = [f for f in self.figures if f.met is not None]
+        if judged:
+            hit = [f.key for f in judged if f.met]
+            missed = [f.key for f in judged if not f.met]
+            lines.append(
+                f"targets met: {len(hit)} of {len(judged)}"
+                + (f" (not met: {', '.join(missed)})" if missed else "")
+            )
         env = self.environment
         lines.append(
             f"machine: {env['cpus']} CPUs, load average {env['load_start']} at start, "
@@ -472,7 +509,13 @@ def pack_scenes_per_s(scenes: Sequence[Scene], repeats: int = 3) -> float:
 
 
 def _write_trace(
-    fh: TextIO, batch: SceneBatch, u: np.ndarray, s: np.ndarray, steps_per_episode: int, offset: int = 0
+    fh: TextIO,
+    batch: SceneBatch,
+    u: np.ndarray,
+    s: np.ndarray,
+    steps_per_episode: int,
+    offset: int = 0,
+    also: Any = None,
 ) -> int:
     """Append the lanes of ``batch`` to a JSON Lines trace as records ``offset``, ``offset + 1``, ….
 
@@ -570,6 +613,8 @@ def _write_trace(
         rec = {"scene": scene, "output": {"u": out_u[i], "s": out_s[i]}}
         fh.write(json.dumps(rec, separators=(",", ":"), allow_nan=False))
         fh.write("\n")
+        if also is not None:  # the same record into a second trace (a TraceWriter)
+            also.write_dict(rec)
     return batch.size
 
 
@@ -582,24 +627,38 @@ def check_throughput(
     steps_per_episode: int = 1000,
     workdir: str | os.PathLike[str] | None = None,
     seed: int = 7,
-) -> Figure:
-    """Records/s and peak memory of ``nsguard-ref check`` on a generated ``n_steps``-step trace.
+    formats: Sequence[str] = ("jsonl", "parquet"),
+) -> list[Figure]:
+    """Records/s of ``nsguard-ref check`` on a generated ``n_steps``-step trace, per format, and
+    the largest process's peak memory.
 
     The trace holds :func:`synthetic_batch` scenes in episodes of ``steps_per_episode`` steps with
     the fast guard's commands (R1 state threaded per episode) as the candidate's outputs, so every
-    record should agree; the check
-    runs as a subprocess (``python -m nsguard_ref check TRACE --engine ENGINE --jobs JOBS --json``)
-    and is timed from outside. Peak memory is the largest process's maximum resident set
-    (``RUSAGE_CHILDREN``).
+    record should agree; it is written once as JSON Lines and (when asked, and pyarrow is there)
+    as Parquet with the same records. Each check runs as a subprocess
+    (``python -m nsguard_ref check TRACE --engine ENGINE --jobs JOBS --json``), timed from outside;
+    its peak memory is the largest of the main process's and the workers' maximum resident sets,
+    as the check reports them. Figures: ``check`` (JSON Lines), ``check_parquet``,
+    ``check_memory`` (the largest over both runs).
     """
     if importlib.util.find_spec("nsguard_ref.oracle") is None:
-        return Figure("check", "check throughput", None, "records/s", note=NOT_MEASURED_MODULE)
+        label = "check throughput (JSON Lines)"
+        return [Figure("check", label, None, "records/s", note=NOT_MEASURED_MODULE)]
+    want_parquet = "parquet" in formats and importlib.util.find_spec("pyarrow") is not None
+    figures: list[Figure] = []
+    peaks: list[float] = []
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         path = Path(tmp) / "bench-trace.jsonl"
+        ppath = Path(tmp) / "bench-trace.parquet"
         guard = FastGuard(profile)
         t0 = time.perf_counter()
         written = 0
         chunk = steps_per_episode * max(1, 100_000 // steps_per_episode)
+        writer = None
+        if want_parquet:
+            from nsguard_ref.trace import TraceWriter
+
+            writer = TraceWriter(ppath)
         with path.open("w", encoding="utf-8") as fh:
             for lo in range(0, n_steps, chunk):
                 batch = synthetic_batch(seed + lo, min(chunk, n_steps - lo))
@@ -608,54 +667,114 @@ def check_throughput(
                     sl = slice(e, min(batch.size, e + steps_per_episode))
                     d, _ = guard.run_episode(batch.take(sl))
                     u[sl], s[sl] = d.u, d.s
-                written += _write_trace(fh, batch, u, s, steps_per_episode, lo)
+                written += _write_trace(fh, batch, u, s, steps_per_episode, lo, writer)
+        if writer is not None:
+            writer.close()
         gen_s = time.perf_counter() - t0
-        cmd = [
-            sys.executable,
-            "-m",
-            "nsguard_ref",
-            "check",
-            str(path),
-            "--engine",
-            engine,
-            "--jobs",
-            str(jobs),
-            "--json",
-            "--worst-dir",
-            str(Path(tmp) / "worst"),
-            "--profile",
-            profile,
-        ]
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        wall = time.perf_counter() - t0
-        peak_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
-    extra: dict[str, Any] = {"trace_steps": written, "trace_generation_s": gen_s, "check_wall_s": wall}
-    extra["peak_rss_mib"] = peak_mib
+        runs = [("jsonl", path, "check", "check throughput (JSON Lines)", 60.0)]
+        if want_parquet:
+            runs.append(("parquet", ppath, "check_parquet", "check throughput (Parquet)", 20.0))
+        elif "parquet" in formats:
+            label = "check throughput (Parquet)"
+            figures.append(Figure("check_parquet", label, None, "records/s", note="unavailable: pyarrow"))
+        for fmt, trace, key, label, seconds in runs:
+            fig, peak = _run_check(trace, key, label, engine, jobs, profile, Path(tmp) / "worst")
+            fig.extra.update(trace_steps=written, trace_generation_s=gen_s)
+            rate = n_steps / seconds
+            fig = replace(
+                fig,
+                detail=f"`check --engine {engine} --jobs {jobs}` on a {written:,}-step {fmt} trace "
+                f"({steps_per_episode} steps per episode), {fig.detail}",
+                target=f"{n_steps:,} steps in <= {seconds:g} s (>= {rate:,.0f} records/s)",
+            )
+            figures.append(judge(fig, at_least=rate))
+            if peak is not None:
+                peaks.append(peak)
+    figures.append(
+        judge(
+            Figure(
+                "check_memory",
+                "check peak memory (largest process)",
+                max(peaks) if peaks else None,
+                "MiB",
+                detail="largest maximum resident set of the check's main process and workers, over the "
+                "runs above",
+                target="<= 300 MiB per process, flat in the trace length",
+                note=None if peaks else "not measured: no check ran",
+            ),
+            at_most=300.0,
+        )
+    )
+    return figures
+
+
+def _run_check(
+    trace: Path, key: str, label: str, engine: str, jobs: int, profile: str, worst: Path
+) -> tuple[Figure, float | None]:
+    cmd = [
+        sys.executable,
+        "-m",
+        "nsguard_ref",
+        "check",
+        str(trace),
+        "--engine",
+        engine,
+        "--jobs",
+        str(jobs),
+        "--json",
+        "--worst-dir",
+        str(worst),
+        "--profile",
+        profile,
+    ]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - t0
     try:
         report = json.loads(proc.stdout)
     except json.JSONDecodeError:
         tail = (proc.stderr or proc.stdout).strip().splitlines()[-3:]
-        return Figure(
-            "check",
-            "check throughput",
-            None,
-            "records/s",
-            note=f"not measured: check failed ({' | '.join(tail)})",
-        )
+        note = f"not measured: check failed ({' | '.join(tail)})"
+        return Figure(key, label, None, "records/s", note=note), None
+    records = int(report.get("records", 0))
+    rss = report.get("peak_rss_mib") or {}
+    peak = max([float(v) for v in rss.values() if isinstance(v, int | float)], default=None)
+    extra: dict[str, Any] = {"check_wall_s": wall, "peak_rss_mib": rss}
     classes = _find_classes(report)
     if classes is not None:
         extra["classes"] = classes
-    return Figure(
-        "check",
-        "check throughput",
-        written / wall,
-        "records/s",
-        detail=f"`check --engine {engine} --jobs {jobs}` on a {written:,}-step JSON Lines trace "
-        f"({steps_per_episode} steps per episode), exit code {proc.returncode}",
-        target="1,000,000 steps in <= 60 s",
-        extra=extra,
-    )
+    stats = report.get("engine_stats")
+    if isinstance(stats, dict):
+        extra["engine_stats"] = stats
+    detail = f"exit code {proc.returncode}"
+    return Figure(key, label, records / wall, "records/s", detail=detail, extra=extra), peak
+
+
+def startup_figures(repeats: int = 3) -> list[Figure]:
+    """Wall time of a fresh interpreter doing ``import nsguard_ref``, ``nsguard-ref --help``, and
+    importing the checking runtime (``nsguard_ref.oracle``, no target) — best of ``repeats``."""
+    cases = [
+        ("import_time", "import nsguard_ref", [sys.executable, "-c", "import nsguard_ref"], 1.0),
+        ("cli_help", "nsguard-ref --help", [sys.executable, "-m", "nsguard_ref", "--help"], 1.0),
+        ("import_runtime", "import nsguard_ref.oracle", [sys.executable, "-c", "import nsguard_ref.oracle"], None),  # noqa: E501
+    ]
+    out: list[Figure] = []
+    for key, label, cmd, limit in cases:
+        best = math.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, capture_output=True, check=False)
+            best = min(best, time.perf_counter() - t0)
+        fig = Figure(
+            key,
+            label,
+            best,
+            "s",
+            detail=f"a fresh interpreter, best of {repeats} (includes Python's own start-up)",
+            target=None if limit is None else f"<= {limit:g} s",
+        )
+        out.append(fig if limit is None else judge(fig, at_most=limit))
+    return out
 
 
 def _find_classes(report: Any) -> dict[str, int] | None:
@@ -821,10 +940,11 @@ def run_bench(
             detail=f"median over {len(ref)} varied scenes (rules + exact projection + certificate)",
             baseline="adrss_check",
             ratio=_ratio(ref_us, adrss_us),
-            target="<= 1 ad-rss call (ratio <= 1)",
+            target="<= 150 µs median (on the way to <= 1 ad-rss call, ratio <= 1)",
             extra={"p90_us": float(np.percentile(ref, 90) * 1e6)},
         )
     )
+    figures[-1] = judge(figures[-1], at_most=150.0)
     figures.append(
         Figure(
             "adrss_check",
@@ -863,10 +983,11 @@ def run_bench(
             f"{3 if quick else 5}), chunks of {fast.chunk_lanes}",
             baseline="clamp_floor",
             ratio=_ratio(fast_sps, clamp_sps),
-            target=">= 1,000,000 steps/s",
+            target=">= 2,000,000 steps/s",
             extra={"us_per_step": 1e6 / fast_sps, "intervened_fraction": float(decision.intervened.mean())},
         )
     )
+    figures[-1] = judge(figures[-1], at_least=2_000_000.0)
     say("C guard: build and step ...")
     figures.extend(c_guard_figures(params, batch, clamp_sps, fast_sps))
     n_pack = 20_000
@@ -887,15 +1008,17 @@ def run_bench(
 
     n_check = 20_000 if quick else 1_000_000
     say(f"check: {n_check:,}-step trace ...")
-    chk = check_throughput(n_check, profile=profile, steps_per_episode=1000 if not quick else 500)
-    if chk.value is not None:
-        chk = Figure(**{**asdict(chk), "baseline": "clamp_floor", "ratio": _ratio(chk.value, clamp_sps)})
-    figures.append(chk)
+    for chk in check_throughput(n_check, profile=profile, steps_per_episode=1000 if not quick else 500):
+        if chk.unit == "records/s" and chk.value is not None:
+            chk = replace(chk, baseline="clamp_floor", ratio=_ratio(chk.value, clamp_sps))
+        figures.append(chk)
+    say("start-up: import and --help ...")
+    figures.extend(startup_figures())
 
     if quick:
         figures.append(Figure("prove", "proof catalogue", None, "s", note="not measured (--quick)"))
     else:
         say("prove: the whole catalogue ...")
-        figures.append(prove_time())
+        figures.append(judge(prove_time(), at_most=60.0))
     env["load_end"] = _load()
     return BenchReport(figures, env)
