@@ -3,25 +3,28 @@
 One run of the catalogue (module fixture) feeds every test here. ``cvc5`` (PyPI) is the second
 solver; it is an optional dependency of the package and required by this file.
 
-cvc5 policy: each exported query goes to cvc5 with a budget of :data:`CVC5_BUDGET_S`. A verdict
-different from z3's fails; ``unknown`` fails. Queries listed in
-:data:`~nsguard_ref.obligations.smt2.CVC5_UNKNOWN_ALLOWED` (cvc5 gives no verdict within the
-budget; each with its reason) are not sent, and the test prints them as not re-checked.
+cvc5 policy (:mod:`nsguard_ref.obligations.smt2`): each exported query goes to cvc5 with a
+deterministic resource budget (no wall time), then, while undecided, its derived exports (inlined,
+fixed-parameter, split). A verdict different from z3's fails; an obligation no export decides fails
+unless :data:`~nsguard_ref.obligations.smt2.SINGLE_SOLVER` gives the reason.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
 import pytest
+import z3
 
-from nsguard_ref.obligations import CATALOGUE, Result, run, select
+from nsguard_ref.obligations import CATALOGUE, Result, run, select, smt2
 from nsguard_ref.obligations import report as rep
-from nsguard_ref.obligations.smt2 import CVC5_UNKNOWN_ALLOWED, Cvc5, file_name
+from nsguard_ref.obligations.discharge import discharge
+from nsguard_ref.obligations.smt2 import Cvc5, file_name
 
 PROOFS = Path(__file__).resolve().parents[1] / "proofs"
-CVC5_BUDGET_S = 3.0
+BY_NAME = {ob.name: ob for ob in CATALOGUE}
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +67,8 @@ def test_the_checked_in_snapshot_covers_the_catalogue(results: list[Result]) -> 
     counterexamples folder holds exactly the findings (regenerate with the command in
     proofs/README.md)."""
     pairs = {(r.name, r.profile) for r in results}
-    assert {p.name for p in (PROOFS / "smt2").glob("*.smt2")} == {file_name(n, p) for n, p in pairs}
+    exports = {p.name for p in (PROOFS / "smt2").glob("*.smt2") if not smt2.derived_file(p.name)}
+    assert exports == {file_name(n, p) for n, p in pairs}
     last = json.loads((PROOFS / "last-report.json").read_text())
     assert {(r["name"], r["profile"]) for r in last["results"]} == pairs
     findings = {f"{r.name}@{r.profile}.json" for r in results if r.status == "finding"}
@@ -74,27 +78,87 @@ def test_the_checked_in_snapshot_covers_the_catalogue(results: list[Result]) -> 
     assert on_disk == findings
 
 
+@pytest.mark.slow
 def test_cvc5_agrees_with_z3_on_every_exported_query(results: list[Result]) -> None:
-    """Same verdict as z3 on every query outside CVC5_UNKNOWN_ALLOWED; those are listed."""
-    pytest.importorskip("cvc5", reason="the second solver is the optional PyPI package cvc5")
-    keys = {f"{r.name}@{r.profile}" for r in results}
-    assert set(CVC5_UNKNOWN_ALLOWED) <= keys  # no stale entries
-    disagree, unknown, agreed, listed = [], [], 0, []
-    with Cvc5(CVC5_BUDGET_S) as cvc5:
-        for r in results:
-            key = f"{r.name}@{r.profile}"
-            if key in CVC5_UNKNOWN_ALLOWED:
-                listed.append(key)
-                continue
-            verdict, detail = cvc5.check(r.smt2)
-            if verdict not in ("sat", "unsat"):
-                unknown.append((key, verdict, detail))
-            elif verdict != r.expected:
-                disagree.append((key, r.expected, verdict))
-            else:
-                agreed += 1
-    print(f"\ncvc5 agrees with z3 on {agreed} of {len(results)} queries; not re-checked ({len(listed)}):")
-    for key in listed:
-        print(f"  {key}: {CVC5_UNKNOWN_ALLOWED[key]}")
+    """Every export cvc5 is given (full query, then the derived ones) gets z3's verdict; an
+    obligation no export decides has its reason in SINGLE_SOLVER; the recorded table is current."""
+    rechecks = smt2.recheck_all(CATALOGUE, results)
+    doc = {"rlimit_per": dict(smt2.RLIMIT_PER), "results": [rc.to_dict() for rc in rechecks]}
+    print("\n" + "\n".join(smt2.table(doc)))
+    full = sum(rc.decided is not None and rc.decided.route == "full query" for rc in rechecks)
+    decided = [rc for rc in rechecks if rc.decided is not None]
+    print(f"cvc5 decides {full} of {len(rechecks)} on the full query, {len(decided)} with derived exports")
+    disagree = [
+        (rc.key, a.route, a.z3, a.cvc5)
+        for rc in rechecks
+        for a in rc.attempts
+        if a.cvc5 in ("sat", "unsat") and a.cvc5 != a.z3
+    ]
     assert disagree == []
-    assert unknown == []
+    assert all(rc.decided.z3 == rc.z3 for rc in decided if rc.decided is not None)
+    undocumented = [rc.key for rc in rechecks if rc.decided is None and not rc.reason]
+    assert undocumented == []
+    assert set(smt2.SINGLE_SOLVER) <= {rc.name for rc in rechecks if rc.decided is None}  # none stale
+    recorded = json.loads((PROOFS / "smt2" / smt2.RECORD).read_text())
+    routes = {
+        (r["name"], r["profile"]): [(a["route"], a["cvc5"]) for a in r["attempts"]]
+        for r in recorded["results"]
+    }
+    assert routes == {(rc.name, rc.profile): [(a.route, a.cvc5) for a in rc.attempts] for rc in rechecks}
+
+
+def _planted(text: str) -> str:
+    """The query with its negated goal replaced by the goal: the wrong question."""
+    assertions = smt2.assertions_of(text)
+    last = assertions[-1]
+    assert z3.is_not(last)
+    solver = z3.Solver()
+    solver.add(*assertions[:-1], last.arg(0))
+    return smt2.to_smt2(solver, "planted", "paper", "planted")
+
+
+def test_a_planted_wrong_query_gets_a_different_verdict() -> None:
+    """range.coll@paper is proved (unsat); with its goal un-negated cvc5 finds it sat, and the
+    re-check reports a verdict different from z3's, not agreement."""
+    pytest.importorskip("cvc5", reason="the second solver is the optional PyPI package cvc5")
+    res = discharge(BY_NAME["range.coll"], "paper")
+    assert res.status == "proved" and res.expected == "unsat"
+    wrong = dataclasses.replace(res, smt2=_planted(res.smt2))
+    with Cvc5() as cvc5:
+        assert cvc5.check(res.smt2).verdict == "unsat"
+        rc = smt2.recheck(BY_NAME["range.coll"], wrong, cvc5)
+    assert rc.decided is not None and rc.decided.route == "full query"
+    assert rc.decided.cvc5 == "sat" and rc.decided.z3 == "unsat" and not rc.agrees
+
+
+def test_the_resource_limit_is_what_stops_cvc5() -> None:
+    """sampled.full_brake_invariant@paper needs ~22k units in QF_NRA: with 2,000 it is unknown
+    (resource out) twice with the same count; with the shipped budget it is decided."""
+    pytest.importorskip("cvc5", reason="the second solver is the optional PyPI package cvc5")
+    res = discharge(BY_NAME["sampled.full_brake_invariant"], "paper")
+    assert res.expected == "unsat"
+    tiny, enough = {"QF_NRA": 2000}, {"QF_NRA": smt2.RLIMIT_PER["QF_NRA"]}
+    with Cvc5() as cvc5:
+        first, second = cvc5.check(res.smt2, tiny), cvc5.check(res.smt2, tiny)
+        decided = cvc5.check(res.smt2, enough)
+    assert first.verdict == second.verdict == "unknown"
+    assert "RESOURCEOUT" in first.detail and first == second
+    assert decided.verdict == "unsat" and 2000 < decided.units <= smt2.RLIMIT_PER["QF_NRA"]
+
+
+def test_derived_exports_keep_the_verdict() -> None:
+    """Inlining keeps a sat query sat and an unsat one unsat; the cases of a split cover the query."""
+    x, y = z3.Reals("x y")
+    d = z3.Real("d")
+    unsat = [d == x * y, x >= 1, y >= 1, d < 1]
+    sat = [d == x * y, x >= 1, y >= 1, d > 5]
+    for query, verdict in ((unsat, z3.unsat), (sat, z3.sat)):
+        inlined = smt2.inline_definitions(query)
+        assert all(not any(v.eq(d) for v in z3.z3util.get_vars(a)) for a in inlined)
+        s = z3.Solver()
+        s.add(*inlined)
+        assert s.check() == verdict
+    m = z3.If(x > y, x, y)
+    cases = smt2.case_split([m < x, z3.Or(y > 2, y < -2)])
+    assert len(cases) == 4  # the disjunction's two disjuncts × the if-then-else's condition
+    assert len(smt2.case_split([m > 0], max_cases=1)) == 0

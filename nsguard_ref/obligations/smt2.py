@@ -2,71 +2,50 @@
 
 Each exported file is one query — the one whose verdict decided the obligation (the full query,
 or the abstract one when that proved it) — as z3 prints it (``Solver.to_smt2()``), preceded by a
-comment block naming the obligation, the profile and z3's verdict, and by ``(set-logic ALL)`` and
+comment block naming the obligation, the profile and the query, and by ``(set-logic ALL)`` and
 ``(set-option :produce-models true)`` so any SMT-LIB2 solver reads it. ``unsat`` means proved.
 
-The re-check (:class:`Cvc5`) runs cvc5 through its Python API (PyPI ``cvc5``, an optional
-dependency) in a child process with a per-query budget. The policy
-(``tests/test_obligations_solvers.py``): cvc5's verdict must equal z3's, and a different verdict
-fails; a cvc5 ``unknown`` is never counted as agreement: it fails the check unless the query is
-listed in :data:`CVC5_UNKNOWN_ALLOWED` with the reason, and listed queries are reported by name
-as not re-checked.
+The re-check (:func:`recheck`) runs cvc5 through its Python API (PyPI ``cvc5``, a ``dev``
+dependency) in a child process. Its budget is a deterministic *resource* limit per query
+(cvc5's ``rlimit-per``, :data:`RLIMIT_PER` units), never wall time, so a verdict does not depend on
+the machine's load; the worker's start-up is outside it. When cvc5 gives no verdict on the full
+query, the re-check goes down a ladder of derived exports, each named after the full one
+(``<name>@<profile>.<variant>.smt2``) and each decided by z3 too:
+
+1. ``inline``: the same query with every defining equation ``v = t`` substituted (``v`` no longer
+   occurs): equisatisfiable, so the verdict is the theorem's own;
+2. ``fixed``: the obligation rebuilt with its parameters fixed at the profile's values (only for a
+   proved obligation whose parameters are free): cvc5 then confirms the profile's instance only;
+3. ``fixed.caseK`` (or ``inline.caseK``): the previous query split along its case conditions (the
+   conditions of its if-then-else terms, the disjuncts of a top-level disjunction), one export per
+   case, at most :data:`MAX_CASES`: unsat when every case is unsat, sat when a case is sat.
+
+The first level whose every export cvc5 decides gives cvc5's verdict. The policy
+(``tests/test_obligations_solvers.py``): that verdict must equal z3's, on every export used; a
+different verdict fails; an obligation no level decides must be listed in
+:data:`SINGLE_SOLVER` with the reason, and is reported (``docs/proofs.md``) as single-solver.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
+import json
 import multiprocessing
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import z3
 
 from nsguard_ref.errors import NsguardError
 
-_QP = (
-    "ten KKT multipliers with disjunctive complementarity and a quadratic goal: cvc5 1.4 (QF_NRA "
-    "coverings, then ALL linearisation) gives no verdict in 3 s; qp.optimal none in 60 s either"
-)
-_VALLOW = (
-    "every R1 parameter free: divisions by square-root variables of a_ego and a_obs; cvc5 1.4 gives "
-    "no verdict in 3 s (r1.v_allow_sound none in 60 s either)"
-)
-_R1_STEP = (
-    "R1's composition (v_allow's roots over a_ego, a_obs and the gap) with the executed command: "
-    "cvc5 1.4 gives no verdict in 3 s"
-)
-_CAP = "period, delay and rates free, with a square root and the stopping case: no cvc5 verdict in 3 s"
-_IDENTITY = (
-    "a polynomial identity in 10 (12) rows with every coefficient free: cvc5 1.4 needs 3-5 s (m6) and "
-    "gives no verdict in 10 s (m8) where z3 takes 0.03 s; the obligations that use it as a lemma "
-    "(qp.certificate_is_projection.*) are re-checked"
-)
-_UNKNOWN: dict[str, tuple[tuple[str, ...], str]] = {
-    "qp.optimal": (("paper", "sampled", "rss"), _QP),
-    "qp.non_expansive": (("paper", "sampled", "rss"), _QP),
-    "qp.clamp_equals_projection": (("paper", "sampled", "rss"), _QP),
-    "qp.projection_identity.m6": (("paper", "sampled", "rss"), _IDENTITY),
-    "qp.projection_identity.m8": (("paper", "sampled", "rss"), _IDENTITY),
-    "r1.v_allow_sound": (("paper", "sampled", "rss"), _VALLOW),
-    "r1.v_allow_tight": (("paper", "sampled", "rss"), _VALLOW),
-    "r1.v_allow_monotone_gap": (("paper", "sampled", "rss"), _VALLOW + " (two instances of the stage)"),
-    "r1.v_allow_monotone_v_obs": (("paper", "sampled", "rss"), _VALLOW + " (two instances of the stage)"),
-    "tight.no_needless_braking.r1": (("paper", "sampled", "rss"), _R1_STEP),
-    "step.invariant.r1": (("paper", "rss"), _R1_STEP + " (the finding's model, with the plant)"),
-    "sampled.cap_monotone_d": (("sampled",), _CAP + " (two instances, three branches each)"),
-    "sampled.cap_sound": (("sampled",), _CAP),
-}
-CVC5_UNKNOWN_ALLOWED: Mapping[str, str] = {
-    f"{name}@{profile}": why for name, (profiles, why) in _UNKNOWN.items() for profile in profiles
-}
-"""``name@profile`` → why cvc5 gives no verdict there within the re-check's budget.
-
-These queries are not re-run by the test (each would spend its whole budget); the test lists them
-as *not re-checked by cvc5* — never as agreement. Every other query must get cvc5's verdict."""
+if TYPE_CHECKING:
+    from nsguard_ref.obligations.model import Obligation, Result
 
 _HEADER = "(set-option :produce-models true)\n(set-logic ALL)\n"
 
@@ -105,11 +84,414 @@ def _import_cvc5() -> Any:
     return cvc5
 
 
-def _cvc5_once(text: str, logic: str, timeout_s: float) -> tuple[str, str]:
+# ---------------------------------------------------------------------------------------------
+# the budget
+RLIMIT_PER: Mapping[str, int] = {"ALL": 1_000_000, "QF_NRA": 50_000}
+"""cvc5's logics, in order, and the resource budget of each per query (``rlimit-per``, in cvc5's
+resource units): ALL (incremental linearisation) decides most queries, QF_NRA (the complete
+coverings procedure) some of the rest.
+
+Chosen by measurement (the cvc5 table of ``docs/proofs.md`` lists the units each decided export
+used): the largest count that decides a full query is 262,911 in ALL
+(``r1.v_allow_monotone_gap@rss``) and 21,992 in QF_NRA (``sampled.full_brake_invariant``, which
+ALL does not decide): about 4x and 2x those. Coverings spends units slowly (as few as 1,500 a
+second on the projection queries), hence its smaller budget. Deterministic: the same query gets
+the same verdict however loaded the machine is."""
+
+CVC5_LOGICS = tuple(RLIMIT_PER)
+
+SAFETY_NET_S = 300.0
+"""Wall-clock net for a phase in which cvc5 checks no resource limit (its coverings procedure can
+run on without spending units): the worker is stopped and the answer is ``stopped``, never a
+verdict and never agreement. No decided export comes near it (the largest takes about 2 s)."""
+
+_START_S = 300.0
+"""How long a fresh cvc5 worker may take to start (importing the package), outside any budget."""
+
+MAX_CASES = 8
+"""At most this many exports per case split."""
+
+NOT_SENT: Mapping[str, str] = {
+    "qp.non_expansive": "cvc5 1.4 runs on past any resource limit (its coverings phase spends none)",
+    "qp.clamp_equals_projection": "cvc5 1.4 runs on past any resource limit in its coverings phase",
+    "qp.optimal": "cvc5 1.4 spends resource units so slowly on it (about 1,500 a second) that each "
+    "budget would take minutes, without a verdict",
+}
+"""Obligation → why its exports (every level) are not sent to cvc5: cvc5 ignores its resource limit
+on them, so each would only run into :data:`SAFETY_NET_S`. Listed as single-solver results."""
+
+_QP = (
+    "ten KKT multipliers with disjunctive complementarity and a quadratic goal (2^10 cases, more "
+    "than a split exports): no cvc5 verdict within the budget on the query or its derived forms"
+)
+SINGLE_SOLVER: Mapping[str, str] = {
+    "qp.optimal": _QP + "; cvc5 does re-check qp.certificate_is_projection.m6, which implies it",
+    "qp.non_expansive": _QP + " (twenty multipliers, two projections)",
+    "qp.clamp_equals_projection": _QP + " (and the clamp's ten if-then-else terms)",
+}
+"""Obligation → why cvc5 gives no verdict on any of its exports (every profile it runs under).
+An obligation left undecided by cvc5 and not listed here fails the re-check test."""
+
+
+# ---------------------------------------------------------------------------------------------
+# derived exports
+@dataclass(frozen=True)
+class Export:
+    """One query for the second solver: its file stem (``name@profile[.variant]``) and text."""
+
+    key: str
+    text: str
+    assertions: tuple[z3.BoolRef, ...] = field(default=(), repr=False, compare=False)
+
+
+def assertions_of(text: str) -> list[z3.BoolRef]:
+    """The assertions of an exported query, read back by z3 (in z3's current context)."""
+    return list(z3.parse_smt2_string(text))
+
+
+def _conjuncts(assertions: Sequence[z3.BoolRef]) -> list[z3.BoolRef]:
+    out: list[z3.BoolRef] = []
+    stack = list(reversed(assertions))
+    while stack:
+        e = stack.pop()
+        if z3.is_and(e):
+            stack.extend(reversed(e.children()))
+        else:
+            out.append(e)
+    return out
+
+
+def _is_constant(e: z3.ExprRef) -> bool:
+    return bool(z3.is_const(e) and e.decl().kind() == z3.Z3_OP_UNINTERPRETED)
+
+
+def inline_definitions(assertions: Sequence[z3.BoolRef]) -> list[z3.BoolRef]:
+    """Substitute every top-level ``v = t`` (``v`` a constant not in ``t``) into the rest, and drop it.
+
+    The result is satisfiable exactly when the input is (a model extends by ``v := t``)."""
+    todo = _conjuncts(assertions)
+    done: list[z3.BoolRef] = []
+    while todo:
+        e = todo.pop(0)
+        pair = None
+        if z3.is_eq(e) and e.arg(0).sort() == z3.RealSort():
+            for v, t in ((e.arg(0), e.arg(1)), (e.arg(1), e.arg(0))):
+                if _is_constant(v) and not any(v.eq(w) for w in z3.z3util.get_vars(t)):
+                    pair = (v, t)
+                    break
+        if pair is None:
+            done.append(e)
+            continue
+        todo = [z3.substitute(a, pair) for a in todo]
+        done = [z3.substitute(a, pair) for a in done]
+    return [d for d in done if not z3.is_true(d)]
+
+
+def _case_sources(assertions: Sequence[z3.BoolRef]) -> list[list[z3.BoolRef]]:
+    """The case distinctions of a query, in order of first occurrence: each is a list of
+    alternatives whose disjunction holds (an if-then-else condition c: [c, ¬c]; a top-level
+    disjunction: its disjuncts)."""
+    out: list[list[z3.BoolRef]] = []
+    seen: set[int] = set()
+    for a in assertions:
+        if z3.is_or(a):
+            out.append(list(a.children()))
+    stack: list[z3.ExprRef] = list(reversed(assertions))
+    while stack:
+        e = stack.pop()
+        if e.get_id() in seen:
+            continue
+        seen.add(e.get_id())
+        if z3.is_app_of(e, z3.Z3_OP_ITE):
+            cond = e.arg(0)
+            if not any(cond.eq(c[0]) for c in out):
+                out.append([cond, z3.Not(cond)])
+        stack.extend(reversed(e.children()))
+    return out
+
+
+def case_split(assertions: Sequence[z3.BoolRef], max_cases: int = MAX_CASES) -> list[list[z3.BoolRef]]:
+    """The query split along its first case distinctions (at most ``max_cases`` cases; [] if none).
+
+    The cases' disjunction is the query: it is unsat exactly when every case is."""
+    chosen: list[list[z3.BoolRef]] = []
+    total = 1
+    for alternatives in _case_sources(assertions):
+        if total * len(alternatives) > max_cases:
+            continue
+        chosen.append(alternatives)
+        total *= len(alternatives)
+    if not chosen:
+        return []
+    return [[*assertions, *choice] for choice in itertools.product(*chosen)]
+
+
+def _text(assertions: Sequence[z3.BoolRef], name: str, profile: str, what: str) -> str:
+    solver = z3.Solver()
+    solver.add(*assertions)
+    return to_smt2(solver, name, profile, what)
+
+
+@dataclass(frozen=True)
+class Level:
+    """One rung of the ladder: its route (``"full query"``, ``"inlined"``, ``"fixed instance"``,
+    ``"split"``, ``"fixed instance, split"``) and its exports."""
+
+    route: str
+    exports: tuple[Export, ...]
+
+
+def ladder(ob: Obligation, result: Result) -> Iterator[Level]:
+    """The full query, then the derived exports (module docstring), built lazily in that order."""
+    name, profile = result.name, result.profile
+    key = f"{name}@{profile}"
+    yield Level("full query", (Export(key, result.smt2),))
+    z3.z3._main_ctx = None  # a fresh context, as for every obligation
+    inlined = inline_definitions(assertions_of(result.smt2))
+    text = _text(inlined, name, profile, "inlined")
+    base = Level("inlined", (Export(f"{key}.inline", text, tuple(inlined)),))
+    yield base
+    fixed = _fixed_instance(ob, result)
+    if fixed is not None:
+        base = Level(
+            "fixed instance",
+            (Export(f"{key}.fixed", _text(fixed, name, profile, "fixed-parameter"), tuple(fixed)),),
+        )
+        yield base
+    cases = case_split(list(base.exports[0].assertions))
+    if cases:
+        stem = base.exports[0].key
+        exports = tuple(
+            Export(f"{stem}.case{i + 1}", _text(c, name, profile, f"case {i + 1} of {len(cases)}"), tuple(c))
+            for i, c in enumerate(cases)
+        )
+        yield Level("fixed instance, split" if fixed is not None else "split", exports)
+
+
+def _fixed_instance(ob: Obligation, result: Result) -> list[z3.BoolRef] | None:
+    """The deciding query rebuilt with every parameter at the profile's value (inlined), for a
+    proved obligation with free parameters; ``None`` otherwise."""
+    from nsguard_ref.obligations.discharge import build
+    from nsguard_ref.params import load_params
+
+    if result.fixed or result.expected != "unsat" or result.query not in ("full", "abstract"):
+        return None
+    q = build(dataclasses.replace(ob, parameters="fixed"), load_params(result.profile))
+    if not q.fixed:
+        return None
+    return inline_definitions([*q.assumptions(abstract=result.query == "abstract"), z3.Not(q.goal)])
+
+
+# ---------------------------------------------------------------------------------------------
+# the re-check
+@dataclass(frozen=True)
+class Attempt:
+    """cvc5 on one level: its verdict, the units its exports used (the largest), and z3's."""
+
+    route: str
+    cvc5: str
+    z3: str
+    units: int
+    detail: str = ""
+    exports: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Recheck:
+    """The second solver's result for one obligation under one profile."""
+
+    name: str
+    profile: str
+    z3: str
+    attempts: tuple[Attempt, ...]
+    reason: str = ""
+
+    @property
+    def key(self) -> str:
+        return f"{self.name}@{self.profile}"
+
+    @property
+    def decided(self) -> Attempt | None:
+        """The attempt that gave cvc5's verdict, if any."""
+        last = self.attempts[-1] if self.attempts else None
+        return last if last is not None and last.cvc5 in ("sat", "unsat") else None
+
+    @property
+    def agrees(self) -> bool:
+        d = self.decided
+        return d is not None and d.cvc5 == d.z3
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "profile": self.profile,
+            "z3": self.z3,
+            "attempts": [dataclasses.asdict(a) for a in self.attempts],
+            **({"reason": self.reason} if self.reason else {}),
+        }
+
+
+def _combine(verdicts: Sequence[str]) -> str:
+    """A level's verdict: unsat when every export is, sat when one is (the rest decided)."""
+    if all(v == "unsat" for v in verdicts):
+        return "unsat"
+    if "sat" in verdicts and all(v in ("sat", "unsat") for v in verdicts):
+        return "sat"
+    return next((v for v in verdicts if v not in ("sat", "unsat")), "unknown")
+
+
+def z3_verdict(ob: Obligation, assertions: Sequence[z3.BoolRef]) -> str:
+    """z3's verdict on a derived export, with the obligation's strategies and timeout."""
+    from nsguard_ref.obligations.discharge import Checker
+
+    verdict, _ = Checker(ob.strategies, ob.timeout_s)(list(assertions))
+    return str(verdict)
+
+
+def recheck(
+    ob: Obligation, result: Result, cvc5: Cvc5, written: Callable[[Export], None] | None = None
+) -> Recheck:
+    """cvc5 down the ladder of ``result``'s exports until a level is decided (module docstring).
+
+    ``written`` is called with every derived export tried (to save it next to the full one)."""
+    if ob.name in NOT_SENT:
+        return Recheck(result.name, result.profile, result.expected, (), f"not sent: {NOT_SENT[ob.name]}")
+    attempts: list[Attempt] = []
+    for level in ladder(ob, result):
+        verdicts, z3s, details = [], [], []
+        units = 0
+        for ex in level.exports:
+            if written is not None and ex.assertions:
+                written(ex)
+            answer = cvc5.check(ex.text)
+            verdicts.append(answer.verdict)
+            units = max(units, answer.units)
+            if answer.detail and answer.verdict not in ("sat", "unsat"):
+                details.append(f"{ex.key}: {answer.detail}")
+            z3s.append(result.expected if not ex.assertions else z3_verdict(ob, ex.assertions))
+            if answer.verdict not in ("sat", "unsat"):
+                break  # the level is not decided: no need to run its other cases
+        attempts.append(
+            Attempt(
+                level.route,
+                _combine(verdicts) if len(verdicts) == len(level.exports) else verdicts[-1],
+                _combine(z3s) if len(z3s) == len(level.exports) else "",
+                units,
+                "; ".join(details),
+                tuple(ex.key for ex in level.exports),
+            )
+        )
+        if attempts[-1].cvc5 in ("sat", "unsat"):
+            break
+    reason = "" if attempts and attempts[-1].cvc5 in ("sat", "unsat") else SINGLE_SOLVER.get(ob.name, "")
+    return Recheck(result.name, result.profile, result.expected, tuple(attempts), reason)
+
+
+def recheck_all(
+    obligations: Sequence[Obligation],
+    results: Sequence[Result],
+    directory: Path | None = None,
+    progress: Callable[[Recheck], None] | None = None,
+) -> list[Recheck]:
+    """:func:`recheck` every result; with ``directory``, the derived exports tried are written there."""
+    by_name = {ob.name: ob for ob in obligations}
+    out: list[Recheck] = []
+
+    def save(ex: Export) -> None:
+        if directory is not None:
+            directory.mkdir(parents=True, exist_ok=True)
+            (directory / f"{ex.key}.smt2").write_text(ex.text)
+
+    with Cvc5() as cvc5:
+        for r in results:
+            rc = recheck(by_name[r.name], r, cvc5, save)
+            out.append(rc)
+            if progress is not None:
+                progress(rc)
+    return out
+
+
+RECORD = "cvc5.json"
+"""The re-check's record, next to the exports (``nsguard-ref prove --smt2 DIR`` writes it)."""
+
+
+def write_record(directory: Path, rechecks: Sequence[Recheck]) -> Path:
+    path = directory / RECORD
+    doc = {"rlimit_per": dict(RLIMIT_PER), "results": [r.to_dict() for r in rechecks]}
+    path.write_text(json.dumps(doc, indent=1) + "\n")
+    return path
+
+
+def write_second_solver(obligations: Sequence[Obligation], results: Sequence[Result], directory: Path) -> str:
+    """Re-check every result with cvc5, write the derived exports it tried and :data:`RECORD` in
+    ``directory`` (stale derived exports removed); returns a one-line summary."""
+    try:
+        _import_cvc5()
+    except SecondSolverError as exc:
+        return f"no cvc5 re-check: {exc}"
+    directory.mkdir(parents=True, exist_ok=True)
+    for old in directory.glob("*.smt2"):
+        if derived_file(old.name):
+            old.unlink()
+    rechecks = recheck_all(obligations, results, directory)
+    write_record(directory, rechecks)
+    decided = sum(rc.decided is not None for rc in rechecks)
+    wrong = [rc.key for rc in rechecks if rc.decided is not None and not rc.agrees]
+    full = sum(rc.decided is not None and rc.decided.route == "full query" for rc in rechecks)
+    line = f"cvc5 decides {decided} of {len(rechecks)} ({full} on the full query)"
+    return line + (f"; DIFFERENT VERDICT from z3: {', '.join(wrong)}" if wrong else ", each as z3 does")
+
+
+def derived_file(name: str) -> bool:
+    """Whether an export's file name is a derived one (``...@profile.variant.smt2``)."""
+    return "." in name.removesuffix(".smt2").rpartition("@")[2]
+
+
+def table(doc: Mapping[str, Any]) -> list[str]:
+    """The cvc5 table of ``docs/proofs.md`` from a record (:func:`write_record`), as lines."""
+    rows = doc.get("results", [])
+    decided = [r for r in rows if r["attempts"] and r["attempts"][-1]["cvc5"] in ("sat", "unsat")]
+    full = [r for r in decided if r["attempts"][-1]["route"] == "full query"]
+    lines = [
+        f"cvc5 {len(decided)} of {len(rows)} obligation × profile pairs decided, the same verdict as "
+        f"z3 on each ({len(full)} on the full query; the others on a derived export: `inlined` = "
+        "definitions substituted, equisatisfiable; `fixed instance` = parameters at the profile's "
+        "values, so cvc5 confirms that instance only; `split` = one export per case, each decided). "
+        "Budget per query: "
+        + ", ".join(f"{n:,} resource units in {logic}" for logic, n in doc.get("rlimit_per", {}).items())
+        + ", tried in that order, no wall time; *units* is the most one export of the "
+        "deciding route used. Recorded by `nsguard-ref prove --smt2 proofs/smt2` "
+        f"(`proofs/smt2/{RECORD}`).",
+        "",
+        "| obligation | z3 | cvc5 | route | units | reason if single-solver |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        last: Mapping[str, Any] = r["attempts"][-1] if r["attempts"] else {"cvc5": ""}
+        ok = last["cvc5"] in ("sat", "unsat")
+        cvc5 = last["cvc5"] if ok else "no verdict"
+        route = last["route"] if ok else (" → ".join(a["route"] for a in r["attempts"]) or "not sent")
+        units = f"{last['units']:,}" if ok else "—"
+        why = "" if ok else r.get("reason", "")
+        lines.append(f"| `{r['name']}@{r['profile']}` | {r['z3']} | {cvc5} | {route} | {units} | {why} |")
+    return lines
+
+
+@dataclass(frozen=True)
+class Answer:
+    """cvc5 on one query: ``"sat" | "unsat" | "unknown" | "stopped" | "error"``, the resource
+    units it used (the last logic tried) and a detail (cvc5's reason for unknown)."""
+
+    verdict: str
+    units: int = 0
+    detail: str = ""
+
+
+def _cvc5_once(text: str, logic: str, rlimit: int) -> Answer:
     cvc5 = _import_cvc5()
     tm = cvc5.TermManager()
     solver = cvc5.Solver(tm)
-    solver.setOption("tlimit-per", str(max(1, int(timeout_s * 1000))))
+    solver.setOption("rlimit-per", str(rlimit))
     sm = cvc5.SymbolManager(tm)
     parser = cvc5.InputParser(solver, sm)
     parser.setStringInput(cvc5.InputLanguage.SMT_LIB_2_6, text.replace(_LOGIC, f"(set-logic {logic})"), "q")
@@ -123,13 +505,14 @@ def _cvc5_once(text: str, logic: str, timeout_s: float) -> tuple[str, str]:
             if cmd.getCommandName() == "check-sat":
                 verdict = out.strip()
     except RuntimeError as exc:
-        return "error", str(exc)
+        return Answer("error", 0, str(exc))
+    units = int(solver.getStatistics().get(True, True)["resource::resourceUnitsUsed"]["value"])
     if verdict is None:
-        return "error", "the query has no (check-sat)"
+        return Answer("error", units, "the query has no (check-sat)")
     if verdict in ("sat", "unsat"):
-        return verdict, logic
+        return Answer(verdict, units, logic)
     match = re.match(r"unknown(.*)", verdict)
-    return "unknown", f"{logic}: " + (match.group(1).strip(" ()") if match else verdict)
+    return Answer("unknown", units, f"{logic}: " + (match.group(1).strip(" ()") if match else verdict))
 
 
 def _cvc5_worker(conn: Connection) -> None:  # pragma: no cover - runs in the child process
@@ -139,46 +522,40 @@ def _cvc5_worker(conn: Connection) -> None:  # pragma: no cover - runs in the ch
         job = conn.recv()
         if job is None:
             return
-        text, timeout_s = job
+        text, budgets = job
         notes: list[str] = []
-        answer = ("unknown", "")
-        for logic in CVC5_LOGICS:
-            answer = _cvc5_once(text, logic, timeout_s / len(CVC5_LOGICS))
-            if answer[0] in ("sat", "unsat"):
+        answer = Answer("unknown")
+        for logic, rlimit in budgets:
+            answer = _cvc5_once(text, logic, rlimit)
+            if answer.verdict in ("sat", "unsat", "error"):
                 break
-            notes.append(answer[1])
-        if answer[0] in ("sat", "unsat"):
+            notes.append(answer.detail)
+        if answer.verdict in ("sat", "unsat", "error"):
             conn.send(answer)
-        else:  # every logic failed: an error only if none of them even ran the query
-            errors = [n for n in notes if not n.startswith(CVC5_LOGICS)]
-            conn.send(("error" if len(errors) == len(notes) else "unknown", "; ".join(notes)))
+        else:
+            conn.send(Answer("unknown", answer.units, "; ".join(notes)))
 
-
-_START_S = 300.0
-"""How long a fresh cvc5 worker may take to start (importing the package), outside any budget."""
-
-CVC5_LOGICS = ("QF_NRA", "ALL")
-"""Logics cvc5 is given, in order: QF_NRA enables its complete nonlinear (coverings) procedure,
-ALL its incremental linearisation, which decides some queries the former does not."""
 
 _LOGIC = "(set-logic ALL)"
 
 
 class Cvc5:
-    """cvc5 in a child process, so a query that overruns its budget can be stopped for sure.
+    """cvc5 in a child process, with a resource budget per query (:data:`RLIMIT_PER`).
 
-    ``cvc5``'s own time limit is set too, but it is not honoured in every phase; the parent waits
-    ``timeout_s`` (plus a second) and then ends the child and starts a fresh one.
+    The verdict is decided by cvc5's resource limit alone. The child exists so that a query on
+    which cvc5 checks no limit can still be stopped: after :data:`SAFETY_NET_S` the parent ends it
+    (answer ``stopped``, not a verdict) and starts a fresh one for the next query.
     """
 
-    def __init__(self, timeout_s: float = 3.0) -> None:
-        try:
-            import cvc5  # noqa: F401
-        except ImportError as exc:  # pragma: no cover - exercised only without the optional package
-            raise SecondSolverError(
-                "the second solver needs the PyPI package cvc5 (pip install cvc5)"
-            ) from exc
-        self.timeout_s = timeout_s
+    def __init__(self, rlimit: Mapping[str, int] = RLIMIT_PER, safety_net_s: float = SAFETY_NET_S) -> None:
+        _import_cvc5()
+        for logic, n in rlimit.items():
+            if not isinstance(n, int) or n < 1:
+                raise SecondSolverError(
+                    f"rlimit[{logic!r}] must be a positive number of resource units, got {n!r}"
+                )
+        self.budgets = tuple(rlimit.items())
+        self.safety_net_s = safety_net_s
         self._ctx = multiprocessing.get_context("spawn")
         self._proc: BaseProcess | None = None
         self._conn: Connection | None = None
@@ -193,15 +570,17 @@ class Cvc5:
             raise SecondSolverError(f"the cvc5 worker did not start within {_START_S:g} s")
         return parent
 
-    def check(self, text: str) -> tuple[str, str]:
-        """``("sat" | "unsat" | "unknown" | "error", detail)`` for one exported query."""
+    def check(self, text: str, rlimit: Mapping[str, int] | None = None) -> Answer:
+        """cvc5's answer on one exported query (see :class:`Answer`); ``rlimit`` overrides the
+        budgets for this query."""
+        budgets = self.budgets if rlimit is None else tuple(rlimit.items())
         conn = self._conn if self._conn is not None else self._start()
-        conn.send((text, self.timeout_s))
-        if conn.poll(self.timeout_s + 1.0):
-            answer: tuple[str, str] = conn.recv()
+        conn.send((text, budgets))
+        if conn.poll(self.safety_net_s * len(budgets)):
+            answer: Answer = conn.recv()
             return answer
         self.close(force=True)
-        return "unknown", f"no answer within {self.timeout_s:g} s (stopped)"
+        return Answer("stopped", 0, f"cvc5 ran past its resource limit for {self.safety_net_s:g} s (stopped)")
 
     def close(self, force: bool = False) -> None:
         if self._proc is not None:
