@@ -1144,6 +1144,19 @@ def _proofs_root() -> Path:
     return _repo_root() / "proofs"
 
 
+def _second_solver_section(root: Path) -> list[str]:
+    """The cvc5 table (:func:`nsguard_ref.obligations.smt2.table`) from the recorded re-check."""
+    import json
+
+    from nsguard_ref.obligations import smt2
+
+    lines = ["## Two solvers", ""]
+    record = root / "smt2" / smt2.RECORD
+    if not record.is_file():
+        return [*lines, f"No cvc5 re-check is recorded (`proofs/smt2/{smt2.RECORD}`).", ""]
+    return [*lines, *smt2.table(json.loads(record.read_text())), ""]
+
+
 def render_proofs(src: DocSources) -> str:
     """``docs/proofs.md``: every obligation per profile, its assumptions, status and time, and
     each finding's counterexample as a table with its replayable scene.
@@ -1238,6 +1251,7 @@ def render_proofs(src: DocSources) -> str:
         ref = f" Counterexample: `{where}` below." if where else ""
         lines += [f"- **{what}.** {why}{ref}"]
     lines.append("")
+    lines += _second_solver_section(root)
     findings = [r for r in results if r.status == "finding"]
     lines += ["## Findings and their counterexamples", ""]
     if not findings:
