@@ -518,6 +518,46 @@ class Classifier:
             gap_steps=gap_steps,
         )
 
+    def robust_agree(
+        self,
+        line: int,
+        episode: str | None,
+        step: int | None,
+        u: float,
+        s: float,
+        ref_bounds: Mapping[str, float],
+        x: tuple[float, float],
+        margin: float,
+        *,
+        replay_from: int | None = None,
+        gap_steps: int = 0,
+    ) -> RecordResult | None:
+        """The verdict on a record with no reported bounds whose command lies closer to x* than
+        ``tol - margin``: ``agree``, and not :meth:`fragile` (no perturbation of ``margin`` could
+        change it); else ``None`` (classify it in full). The same arithmetic as :meth:`classify`,
+        without building an :class:`Expected`."""
+        xu, xs = x
+        distance = max(abs(u - xu), abs(s - xs))
+        if not distance < self.tol - margin:
+            return None
+        g = self.table.g(ref_bounds)
+        resid = [d0 * u + d1 * s - gi for (d0, d1), gi in zip(self._D, g, strict=True)]
+        top = max(resid) if resid else -math.inf
+        return RecordResult(
+            line=line,
+            cls="agree",
+            episode=episode,
+            step=step,
+            command_class="agree",
+            violation=max(0.0, top),
+            distance=distance,
+            candidate=(u, s),
+            expected=x,
+            expected_bounds=ref_bounds,
+            replay_from=replay_from,
+            gap_steps=gap_steps,
+        )
+
     def fragile(
         self, r: RecordResult, bounds: Mapping[str, float] | None, expected: Expected, margin: float
     ) -> bool:
@@ -922,6 +962,23 @@ class FastReplayer:
             if lane[-1]:  # the fast guard's projection failed: the reference decides
                 fragile = True
                 break
+            if not ctx.has_bounds[i] and not (audit and k == 0):
+                ref_bounds = dict(zip(BOUND_NAMES, lane[2 : 2 + len(BOUND_NAMES)], strict=True))
+                quick = self.classifier.robust_agree(
+                    line,
+                    ep,
+                    cols.step[i],
+                    ctx.u[i],
+                    ctx.s[i],
+                    ref_bounds,
+                    (lane[0], lane[1]),
+                    FAST_MARGIN,
+                    replay_from=window,
+                    gap_steps=gap,
+                )
+                if quick is not None:
+                    out.append(quick)
+                    continue
             expected = self._expected(lane)
             if audit and k == 0:
                 self._audit(line, cols.record(i), start, expected)
