@@ -29,15 +29,16 @@ from nsguard_ref.formulas import Formulas
 from nsguard_ref.geometry import Path as PlannedPath
 from nsguard_ref.jsonio import jsonable
 from nsguard_ref.params import Params, load_params
-from nsguard_ref.projection import Projection, Projector, is_feasible_exact
+from nsguard_ref.projection import INWARD_ULPS, Projection, Projector, is_feasible_exact
 from nsguard_ref.rules import RULES, Rule, RuleContext, RuleOutput
 from nsguard_ref.scene import Command, Scene
 
 Status = Literal["ok", "invalid_input", "projection_failed"]
 
-FLOAT_MOVE_ULPS = 8
-"""How far (in ulps per coordinate) the executed float command may move from the rounding of the
-exact x* to land inside C (coupled rows of D only)."""
+FLOAT_MOVE_ULPS = INWARD_ULPS
+"""How far (in floats per coordinate) the executed float command may lie from the exact x*: the
+projection rounds x* inward (:func:`nsguard_ref.projection.inward_float`) when its nearest float
+is outside C (coupled rows of D only)."""
 
 
 def _within_ulps(x: float, exact: Fraction, n: int) -> bool:
@@ -287,33 +288,25 @@ class Guard:
         return decision, next_state
 
     def _float_inside(self, cert: Projection, bounds: Mapping[str, float]) -> Command:
-        """The float command nearest x*, moved by ulps toward less throttle and less steer if the
-        rounding of x* left it outside C (possible only for coupled rows of D).
+        """The certificate's float command, checked: in C exactly and next to the exact x*.
 
-        The float solution is checked against the certificate first: each coordinate must be
-        within one ulp of the exact x* (it is its nearest float), and the command executed within
-        :data:`FLOAT_MOVE_ULPS` + 1 ulps of it, so a corrupted float solution is never executed
-        even when it happens to lie inside C.
+        The projection rounds x* inward (:func:`~nsguard_ref.projection.inward_float`): its float
+        command is the nearest float of x* when that lies in C, else the float point of C nearest
+        to x*. Before it is executed it must lie in C in exact arithmetic (every row of D with g's
+        float values, and the box) and within :data:`FLOAT_MOVE_ULPS` floats of x* in each
+        coordinate, so a corrupted float solution is never executed even when it happens to lie
+        inside C.
         """
         u, s = cert.x
         xu, xs = cert.x_exact
-        if not (_within_ulps(u, xu, 1) and _within_ulps(s, xs, 1)):
+        if not (_within_ulps(u, xu, FLOAT_MOVE_ULPS) and _within_ulps(s, xs, FLOAT_MOVE_ULPS)):
             raise ProjectionError(
                 f"the float solution {cert.x} is not the rounding of the certified x* "
                 f"({float(xu)!r}, {float(xs)!r}): refused"
             )
-        g = self.table.g(bounds)
-        for _ in range(FLOAT_MOVE_ULPS):
-            if is_feasible_exact(self.table.D, g, (u, s)):
-                if not (
-                    _within_ulps(u, xu, FLOAT_MOVE_ULPS + 1) and _within_ulps(s, xs, FLOAT_MOVE_ULPS + 1)
-                ):  # pragma: no cover - the loop moves at most FLOAT_MOVE_ULPS ulps
-                    break
-                return Command(u, s)
-            u, s = math.nextafter(u, -math.inf), math.nextafter(s, 0.0)
-        raise ProjectionError(
-            f"no float command within {FLOAT_MOVE_ULPS} ulps of the exact projection {cert.x_exact}"
-        )
+        if not is_feasible_exact(self.table.D, self.table.g(bounds), (u, s)):
+            raise ProjectionError(f"the float solution {cert.x} is outside C in exact arithmetic: refused")
+        return Command(u, s)
 
     def fail_safe(self, reason: str, status: Status = "invalid_input") -> Decision:
         """The fail-safe decision (full brake, steer 0) for input that never became a scene.

@@ -91,12 +91,14 @@ from nsguard_ref.errors import InfeasibleError, ProjectionError
 
 __all__ = [
     "BOX_ROW_LABELS",
+    "INWARD_ULPS",
     "Backend",
     "CertificateMethod",
     "Projection",
     "Projector",
     "augmented_rhs",
     "augmented_rows",
+    "inward_float",
     "is_feasible_exact",
 ]
 
@@ -108,6 +110,10 @@ CertificateMethod = Literal["solver_active_set", "neighbour_search", "enumeratio
 
 BOX_ROW_LABELS: tuple[str, str, str, str] = ("u <= 1", "s <= 1", "-u <= 1", "-s <= 1")
 """Meaning of augmented rows ``m``, ``m+1``, ``m+2``, ``m+3`` (the box :math:`U`)."""
+
+INWARD_ULPS = 8
+"""How far, in floats per coordinate, the executed float command may lie from the exact
+:math:`x^\\star` when its nearest float is outside :math:`C` (see :func:`inward_float`)."""
 
 _FloatArray = npt.NDArray[np.float64]
 _Pair = tuple[Fraction, Fraction]
@@ -130,10 +136,13 @@ class Projection:
         Always ``"optimal"``: a :class:`Projection` exists only once its KKT certificate has been
         checked in exact arithmetic (otherwise :meth:`Projector.project` raises).
     x
-        :math:`x^\\star = (u^\\star, s^\\star)` as the nearest floats to :attr:`x_exact`
-        (dimensionless). For axis-aligned ``D`` this is exactly :attr:`x_exact`; for a coupled row
-        the per-coordinate rounding (half an ulp each) may leave it outside that row by a rounding
-        error — use :func:`is_feasible_exact` when that matters.
+        :math:`x^\\star = (u^\\star, s^\\star)` as floats, *rounded inward*
+        (:func:`inward_float`): the float point of :math:`C` nearest to :attr:`x_exact`, so it
+        satisfies every row of :math:`D x \\le g` (with ``g``'s own float values) and the box
+        exactly, in rational arithmetic. It is the nearest float of :attr:`x_exact` whenever that
+        lies in :math:`C` (always for axis-aligned ``D``, where it equals :attr:`x_exact`);
+        otherwise a float at most :data:`INWARD_ULPS` floats away per coordinate, on the
+        feasible side of the rows the nearest float violated.
     x_exact
         :math:`x^\\star` as exact rationals.
     x_solver
@@ -375,6 +384,111 @@ def is_feasible_exact(
     Darr = _validate_D(D)
     garr = _validate_vector("g", g, Darr.shape[0])
     return _feasible(_compile_rows(_rows_exact(Darr)), [Fraction(float(v)) for v in garr], _exact_point(x))
+
+
+def _floats_around(x: Fraction, n: int) -> list[float]:
+    """The ``n`` largest floats ``<= x`` and the ``n`` smallest ``>= x`` (one list if ``x`` is a float)."""
+    near = float(x)
+    down = near if Fraction(near) <= x else math.nextafter(near, -math.inf)
+    up = near if Fraction(near) >= x else math.nextafter(near, math.inf)
+    out = [down] if down == up else [down, up]
+    lo, hi = down, up
+    for _ in range(n - 1):
+        lo, hi = math.nextafter(lo, -math.inf), math.nextafter(hi, math.inf)
+        out += [lo, hi]
+    return out
+
+
+def _inward(rows_D: Sequence[_Row], g: Sequence[Fraction], x: _Pair, n: int) -> tuple[float, float] | None:
+    xu, xs = x
+    nearest = (float(xu), float(xs))
+    if _feasible(rows_D, g, (Fraction(nearest[0]), Fraction(nearest[1]))):
+        return nearest
+    best: tuple[tuple[Fraction, float, float], tuple[float, float]] | None = None
+    for u in _floats_around(xu, n):
+        du = (Fraction(u) - xu) ** 2
+        for s in _floats_around(xs, n):
+            key = (du + (Fraction(s) - xs) ** 2, u, abs(s))
+            if (best is None or key < best[0]) and _feasible(rows_D, g, (Fraction(u), Fraction(s))):
+                best = (key, (u, s))
+    return None if best is None else best[1]
+
+
+def inward_float(
+    D: npt.ArrayLike,
+    g: Sequence[float] | npt.ArrayLike,
+    x: Sequence[float | Fraction],
+    n: int = INWARD_ULPS,
+) -> tuple[float, float] | None:
+    r"""The float command for an exact point of :math:`C`: its nearest float, rounded inward if needed.
+
+    The executed command must be a pair of floats, and the exact projection :math:`x^\star` is a
+    pair of rationals. Rounding each coordinate to the nearest float moves it by at most half an
+    ulp, which can put the point outside a row of :math:`D x \le g` that :math:`x^\star` lies on
+    when the row couples both coordinates (an axis-aligned row ``u <= g_i`` or ``±s <= g_i`` has a
+    float right-hand side, so the nearest float of a point on it is the point itself). The
+    command is therefore *rounded inward*: it is the float point of :math:`C` nearest to ``x``
+    (exact squared distance), among the ``n`` floats on either side of each coordinate, ties
+    broken toward the smaller ``u`` (braking) and then the smaller ``|s|``.
+
+    Which way is inward. When the nearest float violates a row :math:`a^\top x \le g_i`, the
+    chosen point lies on the row's feasible side, i.e. it has moved against the row's outward
+    normal :math:`a` from the nearest float: coordinate ``k`` toward :math:`-\operatorname{sign}
+    a_k`. For the shipped rows (``u <= g_coll``, ``g_speed``, ``g_red``, ``g_ped``; ``s <= g_lat``,
+    ``-s <= g_lat``) that is toward braking (:math:`u \to -1`) and toward zero steer; a box row
+    ``±x_k <= 1`` is never violated (``±1`` are floats).
+
+    How far it moves. If only one row :math:`a` of ``D`` passes within an ulp of ``x`` (``x`` on
+    one edge of :math:`C`, the usual case), the *corner* pair — each coordinate rounded to the
+    float on its side :math:`-\operatorname{sign} a_k` of ``x`` — satisfies
+    :math:`a^\top x_c \le a^\top x \le g_i`, every other row and the box; the answer is no
+    farther from ``x`` than that corner, so
+    :math:`\lVert x_{float} - x \rVert_2 \le \sqrt{\mathrm{ulp}(x_u)^2 + \mathrm{ulp}(x_s)^2}`.
+    Near a vertex of two coupled rows the feasible floats lie in a cone with apex ``x`` and may be
+    a few ulps away; a cone too narrow to hold a float within ``n`` floats per coordinate gives
+    ``None`` (the guard then fails safe).
+
+    Parameters
+    ----------
+    D, g
+        As in :func:`is_feasible_exact` (``g`` read as its float values, exactly).
+    x
+        A point of :math:`C` (floats or :class:`~fractions.Fraction` s), normally
+        :attr:`Projection.x_exact`.
+    n
+        How many floats on either side of each coordinate to consider (>= 1).
+
+    Returns
+    -------
+    tuple of float or None
+        The command, in :math:`C` exactly; ``None`` if no float point of :math:`C` lies that close.
+
+    Raises
+    ------
+    ProjectionError
+        If an argument is malformed (the message names it).
+
+    Examples
+    --------
+    :math:`x = (1/10, 9/10)` on the row :math:`u + s \le 1`: the nearest floats sum to
+    :math:`1 + 2^{-55}`; two floats less throttle (closer to ``x`` than one ulp less steer) put it
+    inside.
+
+    >>> from fractions import Fraction as F
+    >>> is_feasible_exact([[1.0, 1.0]], [1.0], (0.1, 0.9))
+    False
+    >>> u, s = inward_float([[1.0, 1.0]], [1.0], (F(1, 10), F(9, 10)))
+    >>> (u, s) == (math.nextafter(math.nextafter(0.1, 0.0), 0.0), 0.9)
+    True
+    >>> is_feasible_exact([[1.0, 1.0]], [1.0], (u, s))
+    True
+    """
+    if not (isinstance(n, int) and n >= 1):
+        raise ProjectionError(f"n: expected an int >= 1, got {n!r}")
+    Darr = _validate_D(D)
+    garr = _validate_vector("g", g, Darr.shape[0])
+    rows = _compile_rows(_rows_exact(Darr))
+    return _inward(rows, [Fraction(float(v)) for v in garr], _exact_point(x), n)
 
 
 def _kkt(
@@ -876,9 +990,17 @@ class Projector:
                 if num.x is not None:
                     x_solver = (float(num.x[0]), float(num.x[1]))
                     resid = max(0.0, float(np.max(self._A @ num.x - b_float)))
+                x_float = _inward(self._compiled[: self._m], gf, (xu, xs_), INWARD_ULPS)
+                if x_float is None:
+                    raise ProjectionError(
+                        f"no float command within {INWARD_ULPS} floats of the certified projection "
+                        f"({float(xu)!r}, {float(xs_)!r}) lies in C: the feasible cone at x* is too "
+                        f"narrow (x0={tuple(float(v) for v in x0_arr)!r}, "
+                        f"g={tuple(float(v) for v in g_arr)!r})"
+                    )
                 return Projection(
                     status="optimal",
-                    x=(float(xu), float(xs_)),
+                    x=x_float,
                     x_exact=(xu, xs_),
                     x_solver=x_solver,
                     active=s,

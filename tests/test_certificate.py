@@ -191,9 +191,14 @@ def test_the_projector_accepts_nothing_the_predicate_rejects(monkeypatch: pytest
 
 def test_the_predicate_is_the_projectors_only_gate(monkeypatch: pytest.MonkeyPatch) -> None:
     """With primal feasibility dropped from the predicate (the mutation the proofs above catch),
-    the same broken KKT solve gets the proposal (1/2, 1/2) accepted although u + s = 1 > 0."""
+    the same broken KKT solve gets the proposal (1/2, 1/2) accepted although u + s = 1 > 0. (The
+    float command is then refused by the inward rounding, which finds no float of C next to the
+    accepted point: a second line, not the gate; bypassed here to see what the gate let through.)"""
     monkeypatch.setattr(projection, "_kkt", lambda rows, rhs, x0, active: (x0, (F(0),) * len(active)))
     _without("primal_feasibility", monkeypatch)
+    with pytest.raises(ProjectionError, match="no float command"):
+        Projector(ONE_ROW).project([0.5, 0.5], [0.0])
+    monkeypatch.setattr(projection, "_inward", lambda rows, g, x, n: (float(x[0]), float(x[1])))
     out = Projector(ONE_ROW).project([0.5, 0.5], [0.0])
     assert out.x_exact == (F(1, 2), F(1, 2))
     assert not projection.is_feasible_exact(ONE_ROW, [0.0], out.x_exact)

@@ -163,7 +163,7 @@ def test_composition_variant_is_bit_identical_to_the_numeric_lowering(
                 values = [_input(q.name, rng) for q in comp.inputs]
                 out = Stages()
                 cfun(ctypes.byref(cp), *values, ctypes.byref(out))
-                want = bound.scalar(*values)
+                want = bound.scalar(*values, inward=False)  # C has no inward rounding of the cap
                 for st in comp.stages:
                     got = getattr(out, st.name)
                     exp = want[st.name]

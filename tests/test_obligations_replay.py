@@ -75,12 +75,12 @@ def test_the_r1_paper_counterexample_by_hand() -> None:
 def test_the_sampled_guard_keeps_the_paper_counterexample_brake_safe(rule: str) -> None:
     """The same scene under the sampled profile: the cap binds and the period ends on the edge of
     the brake-safe set instead of 1 cm or more outside it (step.invariant.* proves h' >= 0
-    in exact arithmetic). The guard computes u_cap in floats, exactly on that edge, so its h' may
-    be below 0 by rounding (1e-16 m scale): the bound allows 1 nm."""
+    in exact arithmetic). The guard's float cap is never above the real cap (rounded inward), so
+    the executed float command ends the period at h' >= 0 exactly: no allowance for rounding."""
     ce = load(FOLDER / f"step.invariant.{rule}@paper.json")
     rep = replay(rule, ce.scene, load_params("sampled"))
     paper = replay_counterexample(ce)
-    assert rep.h_m >= 0 and rep.h_next_m > Fraction(-1, 10**9)
+    assert rep.h_m >= 0 and rep.h_next_m >= 0
     assert paper.h_next_m <= Fraction(-1, 100)
     assert rep.u < paper.u  # it brakes harder than paper did
 

@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from nsguard_ref.errors import InfeasibleError, ProjectionError
-from nsguard_ref.projection import Projection, Projector, is_feasible_exact
+from nsguard_ref.projection import Projection, Projector, inward_float, is_feasible_exact
 
 Pair = tuple[Fraction, Fraction]
 
@@ -80,7 +80,7 @@ def brute_force_projection(D: np.ndarray, g: Sequence[float], x0: Sequence[float
 
 def assert_kkt_certificate(p: Projection, D: np.ndarray, g: Sequence[float], x0: Sequence[float]):
     """Generic exact checks of a Projection: primal feasibility, stationarity, complementarity,
-    dual feasibility, and that the float fields are the roundings of the exact ones."""
+    dual feasibility, and that the float command is the exact point rounded inward."""
     rows, rhs = _augmented(D, g)
     p0 = (Fraction(float(x0[0])), Fraction(float(x0[1])))
     x = p.x_exact
@@ -96,7 +96,10 @@ def assert_kkt_certificate(p: Projection, D: np.ndarray, g: Sequence[float], x0:
         grad[0] += lam * rows[i][0]
         grad[1] += lam * rows[i][1]
     assert grad == [0, 0], "stationarity x - x0 + A_S^T lambda = 0 fails"
-    assert p.x == (float(x[0]), float(x[1]))
+    # the float command: the nearest floats of x* when they lie in C, else rounded inward
+    nearest = (float(x[0]), float(x[1]))
+    assert is_feasible_exact(D, g, p.x)
+    assert p.x == (nearest if is_feasible_exact(D, g, nearest) else inward_float(D, g, x))
     assert p.solve_time_s >= 0 and p.certify_time_s >= 0
 
 

@@ -93,6 +93,10 @@ class Stage:
         A truth value (a sympy relational or boolean), not a number.
     unit
         SI unit of a numeric stage (``"1"`` for command units), empty for a condition.
+    inward
+        The stage is the largest safe command (the ``sampled`` cap): its float value must never
+        exceed the real value at the floats it reads, so the scalar lowering rounds it inward
+        (:func:`nsguard_ref.lower.exact.at_most`).
     """
 
     name: str
@@ -101,6 +105,7 @@ class Stage:
     text: str
     condition: bool = False
     unit: str = ""
+    inward: bool = False
 
 
 @dataclass(frozen=True)
@@ -170,9 +175,9 @@ class _Stages:
         self.prefix = rule.lower()
         self.stages: list[Stage] = []
 
-    def num(self, name: str, expr: sp.Basic, text: str, unit: str = "1") -> sp.Symbol:
+    def num(self, name: str, expr: sp.Basic, text: str, unit: str = "1", inward: bool = False) -> sp.Symbol:
         sym = sp.Symbol(f"{self.prefix}_{name}", real=True)
-        self.stages.append(Stage(name, sym, expr, text, False, unit))
+        self.stages.append(Stage(name, sym, expr, text, False, unit, inward))
         return sym
 
     def cond(self, name: str, expr: sp.Basic, text: str) -> sp.Symbol:
@@ -205,7 +210,10 @@ def _capped(st: _Stages, result: Result, choices: Choices, g: sp.Symbol, d: sp.E
     if not choices.sampled:
         return g
     cap = st.num(
-        "u_cap", _u_cap(result, S.v_ego.symbol, d), "One-period brake-safe cap at the hazard (sampled)."
+        "u_cap",
+        _u_cap(result, S.v_ego.symbol, d),
+        "One-period brake-safe cap at the hazard (sampled).",
+        inward=True,
     )
     return st.num("g_capped", sp.Min(g, cap), text)
 

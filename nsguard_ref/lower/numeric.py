@@ -19,6 +19,7 @@ import sympy as sp
 from nsguard_ref.derivations import DERIVATIONS
 from nsguard_ref.derivations.base import Quantity
 from nsguard_ref.derivations.compositions import Composition, Stage
+from nsguard_ref.lower import exact
 
 if TYPE_CHECKING:
     from nsguard_ref.params import Params
@@ -209,6 +210,9 @@ class BoundComposition:
 
     :meth:`scalar` evaluates every stage over floats (the reference rules), :meth:`vector` over
     numpy arrays (the fast guard); both return the stage values by stage name, the bound last.
+    :meth:`scalar` rounds an ``inward`` stage (the ``sampled`` cap) to a float no larger than its
+    real value (:mod:`nsguard_ref.lower.exact`); :meth:`vector` keeps the float evaluation, which
+    agrees with it to a few ulps.
     """
 
     def __init__(
@@ -220,7 +224,7 @@ class BoundComposition:
         self._defaults = defaults
         self._inputs = tuple(q.symbol for q in self.composition.inputs)
 
-    def _run(self, values: Sequence[Any], vector: bool) -> dict[str, Any]:
+    def _run(self, values: Sequence[Any], vector: bool, inward: bool = True) -> dict[str, Any]:
         if len(values) != len(self._inputs):
             names = ", ".join(q.name for q in self.composition.inputs)
             raise ValueError(f"{self.composition.rule}: expected inputs ({names}), got {len(values)} values")
@@ -235,13 +239,20 @@ class BoundComposition:
         for ls in self.lowered.stages:
             fn = ls.vector if vector else ls.scalar
             val = fn(*[env[s] for s in ls.args])
+            if ls.stage.inward and inward and not vector:
+                # the largest safe command: never above its real value at these floats
+                val = exact.at_most(ls.stage.expr, {s: env[s] for s in ls.args}, val)
             env[ls.stage.symbol] = val
             out[ls.stage.name] = val
         return out
 
-    def scalar(self, *values: Any) -> dict[str, Any]:
-        """Every stage's value for one set of inputs (floats; ``None`` takes an input's default)."""
-        return self._run(values, vector=False)
+    def scalar(self, *values: Any, inward: bool = True) -> dict[str, Any]:
+        """Every stage's value for one set of inputs (floats; ``None`` takes an input's default).
+
+        ``inward=False`` skips the inward rounding of ``inward`` stages: the plain float
+        evaluation, which the numpy and C lowerings reproduce bit for bit.
+        """
+        return self._run(values, vector=False, inward=inward)
 
     def vector(self, *values: Any) -> dict[str, Any]:
         """Every stage's value over arrays of inputs (broadcast together)."""

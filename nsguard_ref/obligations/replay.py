@@ -271,17 +271,29 @@ def _values(params: Params, extra: dict[sp.Symbol, Fraction]) -> dict[sp.Symbol,
 
 
 def _exact(expr: sp.Expr, values: dict[sp.Symbol, sp.Rational]) -> Fraction:
-    val = sp.sympify(expr.subs(values, simultaneous=True))
+    val = sp.sympify(expr.xreplace(values))  # symbols -> rationals, evaluated (and branches picked)
     if not isinstance(val, sp.Rational):
         raise ObligationError(f"not an exact rational after substitution: {val}")
     return Fraction(int(val.p), int(val.q))
 
 
-def replay(kind: str, scene: dict[str, Any], params: Params, sources: Sources | None = None) -> Replay:
-    """Run ``scene`` through the guard and hold its command for one period (exact arithmetic)."""
+def replay(
+    kind: str,
+    scene: dict[str, Any],
+    params: Params,
+    sources: Sources | None = None,
+    guard: Guard | None = None,
+) -> Replay:
+    """Run ``scene`` through the guard and hold its executed float command for one period.
+
+    The command is the float the guard executes (``decision.command``, rounded inward by the
+    projection and, under ``sampled``, never above the real cap), read as its exact rational; the
+    period is evaluated in exact arithmetic. ``guard`` (built for ``params``) saves building one
+    per call.
+    """
     src = sources if sources is not None else Sources.default()
     rule = RULE_OF_REPLAY[kind]
-    decision, _ = Guard(params=params).step(scene)
+    decision, _ = (guard if guard is not None else Guard(params=params)).step(scene)
     if decision.status != "ok" or decision.command_exact is None:
         raise ObligationError(
             f"the guard did not run normally on the scene: {decision.status} {decision.reason}"
@@ -291,7 +303,7 @@ def replay(kind: str, scene: dict[str, Any], params: Params, sources: Sources | 
         raise ObligationError(f"{rule} reports no hazard for the scene: {decision.outputs[rule].reason}")
     v = Fraction(scene["ego"]["speed_mps"])
     d = Fraction(hazard.distance_m)
-    u = decision.command_exact[0]
+    u = Fraction(decision.command.u)  # the executed float, exactly
     base = _values(params, {S.v_ref.symbol: v, S.d.symbol: d, plant.U_CMD: u})
     a = _exact(plant.acceleration(plant.U_CMD), base)
     # The command acts after the delay, from the worst case of the commands in flight.
