@@ -32,8 +32,17 @@ from nsguard_ref.plot import (
     save,
 )
 from nsguard_ref.plot_scene import Measure, ScenePicture, scene_picture
+from nsguard_ref.plot_timeline import Timeline
 
-__all__ = ["STEP_FIGSIZE_IN", "draw_step", "plot_step_file", "render_scene"]
+__all__ = [
+    "STEP_FIGSIZE_IN",
+    "TIMELINE_FIGSIZE_IN",
+    "draw_step",
+    "draw_timeline",
+    "plot_step_file",
+    "render_scene",
+    "render_timeline",
+]
 
 Point = tuple[float, float]
 
@@ -401,3 +410,101 @@ def plot_step_file(
     spic = scene_picture(decision, scenes[k], guard.params)
     draw_step(pic, spic, out)
     return pic, spic
+
+
+_BOUND_RULE = {"coll": "R1", "speed": "R2", "red": "R3", "ped": "R4", "lat": "R5"}
+_TRACK_COLOURS = {"none": "#ffffff", "seen": "#d9c6e6", "confirmed": "#7b3294", "coasting": "#e0a3f0"}
+
+
+def render_timeline(axes: Sequence[Any], tl: Timeline, mark: int | None = None) -> None:
+    """Draw ``tl`` on four axes sharing the step axis: u, s, speeds, R1's track state.
+
+    ``mark`` is a step number to mark with a vertical line (e.g. a worst case of ``check``).
+    """
+    ax_u, ax_s, ax_v, ax_t = axes
+    xs = list(tl.steps)
+    # the binding rule as coloured bands behind the command panels
+    for k, (x, rules) in enumerate(zip(xs, tl.binding, strict=True)):
+        lo = x - 0.5 if k == 0 else (xs[k - 1] + x) / 2
+        hi = x + 0.5 if k == len(xs) - 1 else (x + xs[k + 1]) / 2
+        u_rules = [r for r in rules if r != "R5"]
+        for ax, these in ((ax_u, u_rules), (ax_s, [r for r in rules if r in ("R5", "fail-safe")])):
+            if these:
+                colour = "#000000" if these[0] == "fail-safe" else _RULE_COLOURS.get(these[0], "#999999")
+                ax.axvspan(lo, hi, color=colour, alpha=0.13, lw=0, zorder=0)
+    for b in ("coll", "speed", "red", "ped"):
+        ax_u.step(xs, tl.bounds[b], where="mid", color=_RULE_COLOURS[_BOUND_RULE[b]], lw=1.0, alpha=0.9,
+                  label=f"g_{b} ({_BOUND_RULE[b]})")  # fmt: skip
+    lat = tl.bounds["lat"]
+    ax_s.step(xs, lat, where="mid", color=_RULE_COLOURS["R5"], lw=1.0, label="±g_lat (R5)")
+    ax_s.step(xs, [-v for v in lat], where="mid", color=_RULE_COLOURS["R5"], lw=1.0)
+    for ax, i, name in ((ax_u, 0, "u"), (ax_s, 1, "s")):
+        x0 = [math.nan if p is None else p[i] for p in tl.proposal]
+        xstar = [p[i] for p in tl.command]
+        ax.plot(xs, x0, color="#1f5fbf", ls="--", marker="x", ms=4, lw=1.0, label=f"{name}₀ proposal")
+        ax.plot(xs, xstar, color="#d62728", marker="*", ms=6, lw=1.6, label=f"{name}* reference")
+        if any(p is not None for p in tl.candidate):
+            cand = [math.nan if p is None else p[i] for p in tl.candidate]
+            ax.plot(xs, cand, color="black", marker="o", ms=3.5, ls="none", label=f"{name} candidate")
+        ax.set_ylim(-1.08, 1.08)
+        ax.set_ylabel(name)
+        ax.axhline(0.0, color="#bbbbbb", lw=0.6, zorder=0)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=7.5, frameon=False)
+    ax_v.plot(xs, tl.v_ego_mps, color="#1f5fbf", lw=1.6, marker=".", label="v_ego")
+    ax_v.step(xs, tl.v_allow_mps, where="mid", color=_RULE_COLOURS["R1"], lw=1.2, label="v_allow (R1)")
+    ax_v.step(xs, tl.v_limit_mps, where="mid", color=_RULE_COLOURS["R2"], lw=1.0, ls="--", label="limit (R2)")
+    ax_v.set_ylabel("m/s")
+    ax_v.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=7.5, frameon=False)
+    for k, (x, state) in enumerate(zip(xs, tl.track, strict=True)):
+        lo = x - 0.5 if k == 0 else (xs[k - 1] + x) / 2
+        hi = x + 0.5 if k == len(xs) - 1 else (x + xs[k + 1]) / 2
+        ax_t.axvspan(lo, hi, color=_TRACK_COLOURS[state], lw=0)
+    from matplotlib.patches import Patch
+
+    ax_t.legend(
+        handles=[Patch(color=c, label=s) for s, c in _TRACK_COLOURS.items() if s != "none"],
+        loc="upper left",
+        bbox_to_anchor=(1.005, 1.0),
+        fontsize=7.5,
+        frameon=False,
+    )
+    ax_t.set_yticks([])
+    ax_t.set_ylabel("R1 track", rotation=0, ha="right", va="center")
+    ax_t.set_xlabel("step (bands above: the binding rule, in its colour; black: fail-safe)")
+    if mark is not None:
+        for ax in axes:
+            ax.axvline(mark, color="black", lw=1.0, ls=":", zorder=6)
+    ax_u.set_title(tl.title, fontsize=10)
+
+
+def draw_timeline(
+    tl: Timeline,
+    path: str | Path,
+    *,
+    fmt: ImageFormat | None = None,
+    metadata: str = "",
+    mark: int | None = None,
+) -> Path:
+    """The episode timeline to ``path`` (PNG or SVG); see :func:`render_timeline`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    out = Path(path)
+    kind = _format_of(out, fmt)
+    with matplotlib.rc_context(RC):  # type: ignore[arg-type]
+        fig = Figure(figsize=TIMELINE_FIGSIZE_IN, dpi=DPI)
+        heights = (0.27, 0.2, 0.2, 0.05)
+        axes: list[Any] = []
+        top = 0.93
+        for h in heights:
+            top -= h + 0.035
+            axes.append(fig.add_axes((0.08, top + 0.035, 0.74, h), sharex=axes[0] if axes else None))
+        render_timeline(axes, tl, mark)
+        save(fig, out, kind, tl.title, metadata)
+    return out
+
+
+TIMELINE_FIGSIZE_IN = (11.0, 7.5)
+"""Size of the timeline figure, inches."""

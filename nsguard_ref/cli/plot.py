@@ -1,6 +1,8 @@
 """``nsguard-ref plot SCENE.json -o FIG.png``: the bird's-eye view and the (u, s) picture of one step.
 
-``--plane-only`` draws the (u, s) plane alone (the earlier figure).
+``--plane-only`` draws the (u, s) plane alone (the earlier figure). ``--episode E`` draws the
+timeline of episode E instead, from a trace (``.jsonl``, ``.jsonl.gz``, ``.parquet``) or a JSON list
+of scenes.
 """
 
 from __future__ import annotations
@@ -9,8 +11,10 @@ import argparse
 from pathlib import Path
 
 from nsguard_ref.cli.common import add_profile_arguments
+from nsguard_ref.guard import Guard
 from nsguard_ref.plot import plot_file
-from nsguard_ref.plot_draw import plot_step_file
+from nsguard_ref.plot_draw import draw_timeline, plot_step_file
+from nsguard_ref.plot_timeline import episode_steps, timeline
 
 NAME = "plot"
 HELP = (
@@ -36,10 +40,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--plane-only", action="store_true", help="draw only the (u, s) plane, without the bird's-eye view"
     )
+    parser.add_argument(
+        "--episode",
+        default=None,
+        metavar="E",
+        help="draw the timeline of episode E (the file may be a trace): commands, bounds, binding "
+        "rule, speeds and R1's track state over its steps",
+    )
     add_profile_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.episode is not None:
+        guard = Guard(args.profile, override=args.params)
+        steps = episode_steps(args.scene, args.episode)
+        tl = timeline(guard, steps, f"{args.scene.name}: episode {args.episode} ({len(steps)} steps)")
+        draw_timeline(tl, args.output)
+        bound = sum(1 for b in tl.binding if b)
+        print(f"{args.output}: episode {args.episode}, {len(steps)} steps, {bound} with a binding rule")
+        return 0
     if args.plane_only:
         pic = plot_file(args.scene, args.output, profile=args.profile, override=args.params, step=args.step)
     else:
