@@ -1382,13 +1382,13 @@ def read_examples_index(scenes_dir: Path) -> list[ExampleEntry]:
     return out
 
 
-def _figure_meta(pic: Any) -> str:
+def _figure_meta(pic: Any, scene_pic: Any = None) -> str:
     import matplotlib
 
-    return json.dumps(
-        {"generator": REGENERATE, "matplotlib": matplotlib.__version__, "picture": pic.to_dict()},
-        sort_keys=True,
-    )
+    data = {"generator": REGENERATE, "matplotlib": matplotlib.__version__, "picture": pic.to_dict()}
+    if scene_pic is not None:
+        data["scene"] = scene_pic.to_dict()
+    return json.dumps(data, sort_keys=True)
 
 
 def _read_figure_meta(svg: Path) -> dict[str, Any] | None:
@@ -1404,7 +1404,9 @@ def _read_figure_meta(svg: Path) -> dict[str, Any] | None:
 
 def _render_examples(src: DocSources, out: Path) -> str:
     from nsguard_ref.guard import Guard
-    from nsguard_ref.plot import decide, draw, load_scenes, picture
+    from nsguard_ref.plot import decide, load_scenes, picture
+    from nsguard_ref.plot_draw import draw_step
+    from nsguard_ref.plot_scene import scene_picture
 
     if not src.scenes_dir.is_dir():
         raise DocsError(f"example scenes folder not found: {src.scenes_dir}")
@@ -1415,10 +1417,18 @@ def _render_examples(src: DocSources, out: Path) -> str:
         "",
         "# Examples",
         "",
-        "The scenes in `examples/scenes/`, each run through the guard (`paper` profile) and drawn as "
-        "the paper's (u, s) picture: the command square U, the feasible set C (green), each rule's "
-        "constraint line (bold: binding; dashed: active; dotted: inactive), the proposal x0 (blue "
-        "cross), the executed command x* (red star) and the move between them. Reproduce one with "
+        "The scenes in `examples/scenes/`, each run through the guard (`paper` profile) and drawn "
+        "twice. Left, the scene from above as the rules saw it (x forward up, y left to the left, "
+        "ego frame): the ego's footprint with its axles, the planned waypoints and the path R1 gated "
+        "on with arc-length ticks, R1's gate corridor (shaded; ω_tight on bypass intent), every "
+        "detection (class, confidence, reported velocity) and radar return (radial velocity; dotted "
+        "link when fused), labelled with the rule each feeds, the chosen obstacle (bold outline) "
+        "with its gap and d_safe drawn beside the path, the stop line with R3's hazard distance and "
+        "buffer, R4's crossing corridor at each pedestrian's t_reach (hatched when inside), and the "
+        "speeds (v_ego, R2's limit, R1's v_allow). Right, the paper's (u, s) picture: the command "
+        "square U, the feasible set C (green), each rule's constraint line (bold: binding; dashed: "
+        "active; dotted: inactive), the proposal x0 (blue cross), the executed command x* (red star) "
+        "and the move between them. Reproduce one with "
         "`nsguard-ref plot examples/scenes/FILE.json -o FIG.png`.",
         "",
     ]
@@ -1428,8 +1438,9 @@ def _render_examples(src: DocSources, out: Path) -> str:
         decision = decide(guard, scenes)
         name = e.file if len(scenes) == 1 else f"{e.file} (last of {len(scenes)} steps)"
         pic = picture(decision, src.table, name)
+        scene_pic = scene_picture(decision, scenes[-1], guard.params)
         stem = Path(e.file).stem
-        draw(pic, out / _FIGURES / f"{stem}.svg", metadata=_figure_meta(pic))
+        draw_step(pic, scene_pic, out / _FIGURES / f"{stem}.svg", metadata=_figure_meta(pic, scene_pic))
         binding = ", ".join(decision.binding) or "none"
         x0 = decision.proposal
         lines += [f"## `{e.file}`", "", e.shows, ""]
@@ -1440,7 +1451,7 @@ def _render_examples(src: DocSources, out: Path) -> str:
                 + (f" (step {len(scenes) - 1})." if len(scenes) > 1 else "."),
                 "",
             ]
-        lines += [f"![(u, s) picture of {e.file}](figures/{stem}.svg)", ""]
+        lines += [f"![bird's-eye view and (u, s) picture of {e.file}](figures/{stem}.svg)", ""]
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -1488,7 +1499,12 @@ ARCHITECTURE: tuple[ArchNode, ...] = (
     ArchNode("rules", "rules R1–R5 (reason)", ("nsguard_ref.rules",), (8.0, 1.25)),
     ArchNode("guard", "guard (restrict)", ("nsguard_ref.guard", "nsguard_ref.projection"), (10.0, 1.25)),
     ArchNode("oracle", "oracle / fast guard", ("nsguard_ref.oracle", "nsguard_ref.fast"), (12.0, 2.6)),
-    ArchNode("docs", "docs and figures", ("nsguard_ref.docs_gen", "nsguard_ref.plot"), (12.0, 1.25)),
+    ArchNode(
+        "docs",
+        "docs and figures",
+        ("nsguard_ref.docs_gen", "nsguard_ref.plot", "nsguard_ref.plot_scene", "nsguard_ref.plot_draw"),
+        (12.0, 1.25),
+    ),
     ArchNode("proofs", "proof obligations", ("nsguard_ref.obligations",), (12.0, -0.4)),
 )
 """The stages of DESIGN.md §2's data flow, with the modules that hold them."""
