@@ -49,7 +49,7 @@ PlantStep = Callable[[Fraction, Fraction, Fraction, Fraction], tuple[Fraction, F
 """``(v, d, a, t) -> (v', d')``: hold the acceleration ``a`` for ``t`` seconds from (v, d)."""
 
 
-class _FractionPrinter(PythonCodePrinter):
+class _FractionPrinter(PythonCodePrinter):  # type: ignore[misc]
     """Python source whose rational constants are :class:`~fractions.Fraction` (exact)."""
 
     def _print_Rational(self, expr: sp.Rational) -> str:
