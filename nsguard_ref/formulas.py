@@ -121,7 +121,3 @@ class Formulas:
         """Small-angle lateral acceleration of the kinematic bicycle at command s, m/s²."""
         return A_LAT.scalar(v_ego_mps, s, self.params.wheelbase_m, self.params.steer_gain_rad)
 
-    def u_cap(self, v_mps: float, d_m: float) -> float:
-        """Sampled-data cap: the largest command keeping (v, d) brake-safe after one period."""
-        p = self.params
-        return U_CAP.scalar(v_mps, d_m, p.delta_brake_s, p.dt_s, p.a_brake_max_mps2, p.a_throttle_max_mps2)
