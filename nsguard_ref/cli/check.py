@@ -45,6 +45,20 @@ def _positive(option: str) -> Callable[[str], int]:
     return parse
 
 
+def _peak_rss_mib() -> float:
+    """This process's peak resident set, MiB: ``VmHWM`` where /proc has it (getrusage's maximum
+    survives exec on Linux, so a check started by a large process would report that process's
+    peak), else ``ru_maxrss``."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for row in fh:
+                if row.startswith("VmHWM:"):
+                    return int(row.split()[1]) / 1024.0  # kB
+    except (OSError, ValueError, IndexError):
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "trace",
@@ -137,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
     if worst_dir is None:
         worst_dir = (args.report.parent if args.report is not None else Path.cwd()) / "check-worst"
     write_worst_cases(report, worst_dir)
-    peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
+    peak_mib = _peak_rss_mib()
     worker_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
     if args.report is not None:
         args.report.write_text(report.to_markdown(), encoding="utf-8")
