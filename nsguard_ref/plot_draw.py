@@ -352,6 +352,7 @@ def draw_step(
     *,
     fmt: ImageFormat | None = None,
     metadata: str = "",
+    candidate: Point | None = None,
 ) -> Path:
     """The step figure: the bird's-eye panel (left) beside the (u, s) plane (right), one caption.
 
@@ -364,6 +365,9 @@ def draw_step(
         Output file, ``.png`` or ``.svg`` (or ``fmt``).
     metadata
         Stored as the file's description (the docs store both pictures' data there).
+    candidate
+        A candidate guard's executed command, drawn on the plane as a black circle (``check``'s
+        report: the candidate against the reference x*).
     """
     import matplotlib
 
@@ -379,6 +383,20 @@ def draw_step(
         render_scene(scene_ax, scene_pic)
         plane_ax = fig.add_axes(((w - 7.0 + 0.77) / w, 0.28, 5.88 / w, 0.63))
         render_plane(plane_ax, pic)
+        if candidate is not None:
+            plane_ax.plot(
+                [candidate[0]],
+                [candidate[1]],
+                marker="o",
+                ms=9,
+                mfc="none",
+                mec="black",
+                mew=2.0,
+                ls="none",
+                zorder=8,
+                label=f"candidate ({candidate[0]:.3g}, {candidate[1]:.3g})".replace("-", "−"),
+            )
+            plane_ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=1, fontsize=9, frameon=False)
         plane_ax.set_title("command plane (u, s)", fontsize=10)
         fig.suptitle(pic.title, fontsize=11, y=0.985)
         draw_caption(fig, pic.caption, 0.03, 0.10, width=190)

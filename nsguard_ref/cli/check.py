@@ -16,6 +16,7 @@ from pathlib import Path
 
 from nsguard_ref.cli.common import add_profile_arguments, print_json
 from nsguard_ref.errors import NsguardError
+from nsguard_ref.guard import Guard
 from nsguard_ref.oracle import DEFAULT_TOL, ENGINES, check_trace, write_worst_cases
 
 NAME = "check"
@@ -84,7 +85,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     parser.add_argument(
-        "--report", type=Path, default=None, metavar="FILE.md", help="write a Markdown report"
+        "--report",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="write a report: Markdown (FILE.md), or one self-contained HTML page with the worst "
+        "cases' figures as inline SVG (FILE.html)",
     )
     parser.add_argument(
         "--jobs",
@@ -153,7 +159,11 @@ def run(args: argparse.Namespace) -> int:
     write_worst_cases(report, worst_dir)
     peak_mib = _peak_rss_mib()
     worker_mib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
-    if args.report is not None:
+    if args.report is not None and args.report.suffix.lower() in (".html", ".htm"):
+        from nsguard_ref.report_html import write_report  # matplotlib only for the HTML report
+
+        write_report(report, args.report, Guard(args.profile, override=args.params))
+    elif args.report is not None:
         args.report.write_text(report.to_markdown(), encoding="utf-8")
     if args.json:
         out = report.to_dict()
