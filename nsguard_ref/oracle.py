@@ -100,6 +100,7 @@ __all__ = [
     "ENGINES",
     "EXACT_BAND_MIN",
     "FAST_MARGIN",
+    "AgreeBlock",
     "Classifier",
     "Engine",
     "Expected",
@@ -518,46 +519,6 @@ class Classifier:
             gap_steps=gap_steps,
         )
 
-    def robust_agree(
-        self,
-        line: int,
-        episode: str | None,
-        step: int | None,
-        u: float,
-        s: float,
-        ref_bounds: Mapping[str, float],
-        x: tuple[float, float],
-        margin: float,
-        *,
-        replay_from: int | None = None,
-        gap_steps: int = 0,
-    ) -> RecordResult | None:
-        """The verdict on a record with no reported bounds whose command lies closer to x* than
-        ``tol - margin``: ``agree``, and not :meth:`fragile` (no perturbation of ``margin`` could
-        change it); else ``None`` (classify it in full). The same arithmetic as :meth:`classify`,
-        without building an :class:`Expected`."""
-        xu, xs = x
-        distance = max(abs(u - xu), abs(s - xs))
-        if not distance < self.tol - margin:
-            return None
-        g = self.table.g(ref_bounds)
-        resid = [d0 * u + d1 * s - gi for (d0, d1), gi in zip(self._D, g, strict=True)]
-        top = max(resid) if resid else -math.inf
-        return RecordResult(
-            line=line,
-            cls="agree",
-            episode=episode,
-            step=step,
-            command_class="agree",
-            violation=max(0.0, top),
-            distance=distance,
-            candidate=(u, s),
-            expected=x,
-            expected_bounds=ref_bounds,
-            replay_from=replay_from,
-            gap_steps=gap_steps,
-        )
-
     def fragile(
         self, r: RecordResult, bounds: Mapping[str, float] | None, expected: Expected, margin: float
     ) -> bool:
@@ -808,17 +769,17 @@ class FastReplayer:
     def episodes(self) -> int:
         return len(self._episodes)
 
-    def feed(self, line: int, raw: RawRecord) -> list[RecordResult]:
+    def feed(self, line: int, raw: RawRecord) -> list[RecordResult | AgreeBlock]:
         self._buffer.append((line, raw))
         if len(self._buffer) >= self.batch:
             return self.flush()
         return []
 
-    def flush(self) -> list[RecordResult]:
+    def flush(self) -> list[RecordResult | AgreeBlock]:
         items, self._buffer = self._buffer, []
         return self.feed_columns(self._columnar.decode_lines(items)) if items else []
 
-    def feed_columns(self, cols: Any) -> list[RecordResult]:
+    def feed_columns(self, cols: Any) -> list[RecordResult | AgreeBlock]:
         """Check a chunk already read as :class:`nsguard_ref.columnar.Columns` (after any buffered
         records: call :meth:`flush` first)."""
         self.stats["fallback_decoded"] = self.stats.get("fallback_decoded", 0) + cols.fallback
@@ -863,8 +824,8 @@ class FastReplayer:
         )
 
     # -- one batch --------------------------------------------------------------------------------
-    def _process(self, cols: Any) -> list[RecordResult]:
-        results = [invalid_result(line, err) for line, err in cols.errors]
+    def _process(self, cols: Any) -> list[RecordResult | AgreeBlock]:
+        results: list[RecordResult | AgreeBlock] = [invalid_result(line, err) for line, err in cols.errors]
         groups: dict[str, list[tuple[int, int, int]]] = {}
         last: dict[str, tuple[int, int]] = {}
         for i, (line, ep, step) in enumerate(zip(cols.lines, cols.episode, cols.step, strict=True)):
@@ -884,21 +845,26 @@ class FastReplayer:
         if not groups:
             return results
         start = {ep: (self._episodes[ep].track if ep in self._episodes else _EMPTY_TRACK) for ep in groups}
-        lanes, empty_before, end = self._run_fast(cols.batch, groups, start)
-        has_bounds = (~np.isnan(cols.bounds)).any(axis=1).tolist()
-        ctx = _Chunk(cols, cols.out_u.tolist(), cols.out_s.tolist(), has_bounds)
+        dec, empty_before, end = self._run_fast(cols.batch, groups, start)
+        has_bounds = (~np.isnan(cols.bounds)).any(axis=1)
+        ctx = _Chunk(cols, cols.out_u.tolist(), cols.out_s.tolist(), has_bounds.tolist(), has_bounds)
         for ep, recs in groups.items():
-            results.extend(self._classify_group(ctx, ep, recs, start[ep], lanes, empty_before, end[ep]))
+            results.extend(self._classify_group(ctx, ep, recs, start[ep], dec[ep], empty_before, end[ep]))
         return results
 
     def _run_fast(
         self, batch: Any, groups: dict[str, list[tuple[int, int, int]]], start: dict[str, _TrackTuple]
-    ) -> tuple[dict[int, tuple[Any, ...]], dict[int, bool], dict[str, _TrackTuple]]:
-        lanes: dict[int, tuple[Any, ...]] = {}
+    ) -> tuple[dict[str, np.ndarray], dict[int, bool], dict[str, _TrackTuple]]:
+        """The fast guard's answers per episode, one row per record: u, s, the five bounds and
+        whether the projection failed (1.0); which records start from an empty R1 memory; and
+        each episode's memory after its last record."""
+        dec: dict[str, np.ndarray] = {}
         empty_before: dict[int, bool] = {}
         cur = dict(start)
         longest = max(len(g) for g in groups.values())
         if longest <= len(groups):  # many short stretches: one step_batch per wave
+            for ep, g in groups.items():
+                dec[ep] = np.empty((len(g), 3 + len(BOUND_NAMES)))
             for k in range(longest):
                 eps = [ep for ep, g in groups.items() if len(g) > k]
                 recs = [groups[ep][k] for ep in eps]
@@ -906,10 +872,10 @@ class FastReplayer:
                     batch.take(np.array([i for _, i, _ in recs], dtype=np.int64)),
                     self._state_of([cur[ep] for ep in eps]),
                 )
-                out = self._columns(d)
+                out = self._answers(d)
                 for lane, (ep, (line, _, _)) in enumerate(zip(eps, recs, strict=True)):
                     empty_before[line] = not cur[ep][0]
-                    lanes[line] = tuple(col[lane] for col in out)
+                    dec[ep][k] = out[lane]
                     cur[ep] = self._lane(nxt, lane)
         else:  # few long stretches: one run_episode each
             for ep, g in groups.items():
@@ -917,12 +883,15 @@ class FastReplayer:
                 sel = slice(int(idx[0]), int(idx[-1]) + 1) if _contiguous(idx) else idx
                 sub = batch.take(sel)
                 d, nxt = self._fast.run_episode(sub, self._state_of([cur[ep]]))
-                out = self._columns(d)
+                dec[ep] = self._answers(d)
                 empty_before[g[0][0]] = not cur[ep][0]
-                for lane, (line, _, _) in enumerate(g):
-                    lanes[line] = tuple(col[lane] for col in out)
                 cur[ep] = self._lane(nxt, 0)
-        return lanes, empty_before, cur
+        return dec, empty_before, cur
+
+    @staticmethod
+    def _answers(d: Any) -> np.ndarray:
+        cols = [d.u, d.s, *(getattr(d, b) for b in BOUND_NAMES), d.projection_failed]
+        return np.stack([np.asarray(c, dtype=np.float64) for c in cols], axis=1)
 
     @staticmethod
     def _columns(d: Any) -> list[list[Any]]:
@@ -945,40 +914,32 @@ class FastReplayer:
         ep: str,
         recs: list[tuple[int, int, int]],
         start: _TrackTuple,
-        lanes: dict[int, tuple[Any, ...]],
+        dec: np.ndarray,
         empty_before: dict[int, bool],
         end: _TrackTuple,
-    ) -> list[RecordResult]:
+    ) -> list[RecordResult | AgreeBlock]:
         known = self._episodes.get(ep)
         window = known.window_start if known is not None else recs[0][0]
-        out: list[RecordResult] = []
+        out: list[RecordResult | AgreeBlock] = []
         fragile = False
         audit = self._since_audit >= self.audit_every
         cols = ctx.cols
+        quick, outside = self._robust_agree(ctx, recs, dec)
+        if audit:
+            quick[0] = False  # the audited record goes the full way
+        n_quick = outside_c = gaps = 0
         for k, (line, i, gap) in enumerate(recs):
-            lane = lanes[line]
             if empty_before.get(line, False):
                 window = line
+            if quick[k]:
+                n_quick += 1
+                outside_c += bool(outside[k])
+                gaps += gap != 0
+                continue
+            lane = dec[k].tolist()
             if lane[-1]:  # the fast guard's projection failed: the reference decides
                 fragile = True
                 break
-            if not ctx.has_bounds[i] and not (audit and k == 0):
-                ref_bounds = dict(zip(BOUND_NAMES, lane[2 : 2 + len(BOUND_NAMES)], strict=True))
-                quick = self.classifier.robust_agree(
-                    line,
-                    ep,
-                    cols.step[i],
-                    ctx.u[i],
-                    ctx.s[i],
-                    ref_bounds,
-                    (lane[0], lane[1]),
-                    FAST_MARGIN,
-                    replay_from=window,
-                    gap_steps=gap,
-                )
-                if quick is not None:
-                    out.append(quick)
-                    continue
             expected = self._expected(lane)
             if audit and k == 0:
                 self._audit(line, cols.record(i), start, expected)
@@ -1000,10 +961,34 @@ class FastReplayer:
             out.append(r)
         self._since_audit = 0 if audit else self._since_audit + len(recs)
         if fragile:
-            return self._reference_group(cols, ep, recs, start)
+            return list(self._reference_group(cols, ep, recs, start))
+        if n_quick:
+            out.append(AgreeBlock(n_quick, outside_c, gaps))
         self.stats["fast"] += len(recs)
         self._episodes[ep] = _FastEpisode(cols.step[recs[-1][1]], recs[-1][0], end, window)
         return out
+
+    def _robust_agree(
+        self, ctx: _Chunk, recs: list[tuple[int, int, int]], dec: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Which records are robustly ``agree`` (no reported bounds, the projection found, the
+        command within ``tol - FAST_MARGIN`` of x*: :meth:`Classifier.fragile` is then false),
+        and for each whether the command lies outside C (``violation > 0``). The classifier's
+        arithmetic, elementwise: the same floats."""
+        idx = np.fromiter((i for _, i, _ in recs), dtype=np.int64, count=len(recs))
+        u, s = ctx.cols.out_u[idx], ctx.cols.out_s[idx]
+        distance = np.maximum(np.abs(u - dec[:, 0]), np.abs(s - dec[:, 1]))
+        quick = (distance < self.classifier.tol - FAST_MARGIN) & (dec[:, -1] == 0.0)
+        quick &= ~ctx.has_bounds_array[idx]
+        top = np.full(len(recs), -math.inf)
+        col = {b: dec[:, 2 + j] for j, b in enumerate(BOUND_NAMES)}
+        for (d0, d1), (terms, const) in zip(self.classifier._D, self.classifier.table.rhs, strict=True):
+            total: Any = 0
+            for b, c in terms:
+                total = total + c * col[b]
+            g = const + total
+            top = np.maximum(top, d0 * u + d1 * s - g)
+        return quick, top > 0.0
 
     def _audit(self, line: int, rec: TraceRecord, start: _TrackTuple, fast: Expected) -> None:
         self.stats["audited"] += 1
@@ -1051,6 +1036,7 @@ class _Chunk:
     u: list[float]
     s: list[float]
     has_bounds: list[bool]
+    has_bounds_array: np.ndarray
 
 
 def _contiguous(idx: Any) -> bool:
@@ -1080,6 +1066,17 @@ def _merge_ranges(ranges: list[list[int]]) -> list[list[int]]:
         else:
             out.append([a, b])
     return out
+
+
+@dataclass(frozen=True, slots=True)
+class AgreeBlock:
+    """``records`` verdicts ``agree`` counted at once (the fast engine's robust agreements):
+    ``outside_c`` of them lie outside C by at most tol, ``gaps`` follow a gap in their episode's
+    steps. :meth:`Summary.add` counts it exactly as that many agreeing :class:`RecordResult`."""
+
+    records: int
+    outside_c: int = 0
+    gaps: int = 0
 
 
 def _rank_key(r: RecordResult) -> tuple[float, int]:
@@ -1113,8 +1110,15 @@ class Summary:
         default_factory=lambda: {"unsafe": [], "bound_mismatch": [], "conservative": []}
     )
 
-    def add(self, r: RecordResult) -> None:
-        """Count one verdict."""
+    def add(self, r: RecordResult | AgreeBlock) -> None:
+        """Count one verdict (or a block of agreeing ones)."""
+        if isinstance(r, AgreeBlock):
+            self.records += r.records
+            self.classes["agree"] += r.records
+            self.command_classes["agree"] += r.records
+            self.agree_outside_c += r.outside_c
+            self.gaps += r.gaps
+            return
         self.records += 1
         self.classes[r.cls] += 1
         if r.cls == "invalid":
