@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -109,6 +110,8 @@ def test_report_renders_in_headless_chromium(tmp_path: Path) -> None:
     a good share of the pixels is neither white nor one colour."""
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     if browser is None:
+        if os.environ.get("CI"):  # CI installs every optional dependency: nothing may skip there
+            pytest.fail("chromium is not installed on the CI machine (.ci/run installs it with apt-get)")
         pytest.skip("chromium is not installed (apt-get install -y chromium)")
     out = tmp_path / "r.html"
     main(["check", str(DEPARTURES), "--report", str(out)])
