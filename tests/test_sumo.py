@@ -49,8 +49,8 @@ def test_footprint_distance() -> None:
 
 
 def test_scenarios_are_drawn_deterministically_per_episode() -> None:
-    """Episode i stages SCENARIOS[i % 4]; the same (episode, seed) draws the same parameters."""
-    assert [sumo.draw_scenario(i, 0).kind for i in range(5)] == [*sumo.SCENARIOS, "leader"]
+    """Episode i stages SCENARIOS[i % 5]; the same (episode, seed) draws the same parameters."""
+    assert [sumo.draw_scenario(i, 0).kind for i in range(6)] == [*sumo.SCENARIOS, "leader"]
     assert sumo.draw_scenario(1, 3) == sumo.draw_scenario(1, 3)
     assert sumo.draw_scenario(1, 3) != sumo.draw_scenario(1, 4)
 
@@ -75,4 +75,31 @@ def test_guarded_ego_has_fewer_collisions_and_red_light_violations_in_sumo() -> 
     assert gua["fail_safe_steps"] == 0
     red = next(r for r in results if r.guarded and r.scenario == "red_light")
     assert red.details["staged"] and red.interventions["R3"] > 0 and red.red_light_violations == 0
-    assert all(r.route_completion > 0.9 for r in results)  # the guard costs time, not the route
+    assert all(r.route_completion == 1.0 for r in results if r.guarded)  # costs time, not the route
+    for r in results:  # a crashed car does not complete: the episode ends at the collision
+        if r.collisions:
+            assert (
+                r.route_completion < 1.0
+                and not r.success
+                and r.driving_score < 0.6 * r.route_completion + 1e-12
+            )
+
+
+def test_careful_driver_drives_and_erratic_errs_on_paired_seeds() -> None:
+    """The competent IDM driver completes the corridor's leader, red-light and obstacle scenarios
+    (it stops for the light, changes lane around the obstacle) with no infraction; the erratic
+    driver's errors are drawn from the seed, the same in both arms."""
+    from nsguard_ref.external.drivers import PRESETS
+
+    params = sumo.sumo_params(load_params("paper"))
+    careful = sumo.run(5, 0, guard_factory=None, params=params, driver=PRESETS["careful"])
+    for r in careful:
+        if r.scenario in ("leader", "red_light", "obstacle"):
+            assert r.success and r.driving_score == 1.0, r.progress_line()
+    assert next(r for r in careful if r.scenario == "obstacle").details["staged"]
+    erratic = sumo.run(
+        1, 0, guard_factory=lambda: Guard(params=params), params=params, driver=PRESETS["erratic"]
+    )
+    u, g = erratic
+    assert u.details["driver"]["runs_red"] == g.details["driver"]["runs_red"]
+    assert u.details["driver"]["lapses"] >= 1

@@ -13,6 +13,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from nsguard_ref.external.metrics import INFRACTION_KINDS, driving_score, success
+
 RULE_NAMES: tuple[str, ...] = ("R1", "R2", "R3", "R4", "R5")
 """The rules whose interventions are counted (binding at the executed command)."""
 
@@ -43,7 +45,8 @@ class EpisodeResult:
         Whether the guard filtered the nominal policy's command.
     collisions
         Distinct collision partners of the ego (the simulator's own detection), of which
-        ``vehicle_collisions`` with vehicles/obstacles and ``pedestrian_collisions`` with persons.
+        ``vehicle_collisions`` with vehicles and ``pedestrian_collisions`` with persons (the rest
+        are with static objects: layout collisions). The episode ends at the first.
     red_light_violations
         Stop lines crossed on red.
     pedestrian_conflicts
@@ -69,6 +72,14 @@ class EpisodeResult:
         Steps that ended in the guard's fail-safe (invalid scene or projection failure).
     details
         Scenario parameters drawn for this episode.
+    driver, perception
+        The driver preset (:mod:`~nsguard_ref.external.drivers`) and the perception preset
+        (:mod:`~nsguard_ref.external.perception`).
+    infractions, route_distance_m, speed_ratio, near_misses, override_onsets, collided,
+    driving_score, success
+        The benchmark fields (:meth:`finalize`): infraction counts by kind, distance along the
+        route (m), mean speed over the reference speed, onsets of a time-to-collision below 1 s
+        (truth), onsets of a guard intervention, and the per-episode score and success.
     """
 
     simulator: str
@@ -91,6 +102,35 @@ class EpisodeResult:
     intervention_steps: int = 0
     fail_safe_steps: int = 0
     details: dict[str, Any] = field(default_factory=dict)
+    driver: str = "reckless"
+    perception: str = "clean"
+    infractions: dict[str, int] = field(default_factory=lambda: dict.fromkeys(INFRACTION_KINDS, 0))
+    route_distance_m: float = 0.0
+    speed_ratio: float = 1.0
+    near_misses: int = 0
+    override_onsets: int = 0
+    collided: bool = False
+    driving_score: float = 0.0
+    success: bool = False
+
+    def finalize(self) -> None:
+        """Fill the benchmark fields (:mod:`~nsguard_ref.external.metrics`) from the counts.
+
+        ``infractions`` gets the collision, red-light, pedestrian-conflict and off-road counts
+        (the simulator sets ``min_speed`` and ``timeout`` itself); ``driving_score`` is
+        route completion × the leaderboard penalty; ``success`` the route completed with no
+        infraction. ``completed`` keeps its old meaning (route completed, no collision).
+        """
+        inf = self.infractions
+        inf["collision_pedestrian"] = self.pedestrian_collisions
+        inf["collision_vehicle"] = self.vehicle_collisions
+        inf["collision_layout"] = self.collisions - self.vehicle_collisions - self.pedestrian_collisions
+        inf["red_light"] = self.red_light_violations
+        inf["pedestrian_conflict"] = self.pedestrian_conflicts
+        inf["off_road"] = self.off_road
+        self.collided = self.collisions > 0
+        self.driving_score = driving_score(self.route_completion, inf, self.speed_ratio)
+        self.success = success(self.route_completion, inf)
 
     @property
     def variant(self) -> str:

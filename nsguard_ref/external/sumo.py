@@ -49,13 +49,18 @@ import numpy as np
 
 from nsguard_ref.external import ExternalError, ExternalUnavailable
 from nsguard_ref.external.actuation import acceleration_mps2
+from nsguard_ref.external.drivers import PRESETS as DRIVERS
+from nsguard_ref.external.drivers import Driver, DriverPreset, DriverView
+from nsguard_ref.external.metrics import MIN_SPEED_RATIO
+from nsguard_ref.external.perception import PRESETS as PERCEPTIONS
+from nsguard_ref.external.perception import Perception, PerceptionPreset, TruthActor, lagged_acceleration
 from nsguard_ref.external.report import RULE_NAMES, EpisodeResult
 from nsguard_ref.guard import Guard, GuardState
 from nsguard_ref.params import Params
-from nsguard_ref.scene import Command, Detection, Ego, RadarReturn, Scene, TrafficLight, TrafficLightState
+from nsguard_ref.scene import Command, DetectionClass, Ego, Scene, TrafficLightState
 
-SCENARIOS: tuple[str, ...] = ("leader", "red_light", "pedestrian", "cut_in")
-"""Scenario kinds; episode ``i`` stages ``SCENARIOS[i % 4]``."""
+SCENARIOS: tuple[str, ...] = ("leader", "red_light", "pedestrian", "cut_in", "obstacle")
+"""Scenario kinds; episode ``i`` stages ``SCENARIOS[i % 5]``."""
 
 EGO = "ego"
 EGO_ROUTE = ("left0A0", "A0B0", "B0right0")
@@ -74,6 +79,12 @@ PEDESTRIAN_CONFLICT_M = 1.0
 MOVING_MPS = 1.0
 EGO_DEPART_M = 5.0
 CUTTER_DEPART_M = 40.0  # the ego meets it on the first street at both speeds
+OBSTACLE_KINDS: tuple[str, ...] = ("debris", "parked")
+"""``obstacle``: debris (a 1 m × 1.6 m object, a layout collision) or a parked car (a vehicle
+collision) standing in the ego's lane on the second street; the left lane is open (a closed lane)."""
+LANE_CHANGE_GAP_M = 30.0
+"""The driver moves to the open lane when a standing obstacle is this close ahead and it is slow."""
+NEAR_MISS_TTC_S = 1.0
 
 
 def _import_traci() -> ModuleType:
@@ -126,6 +137,8 @@ class SumoScenario:
     ped_speed_mps: float = 0.0
     cutin_gap_m: float = 0.0
     cutin_speed_mps: float = 0.0
+    obstacle_at_m: float = 0.0
+    obstacle_kind: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         return {k: v for k, v in asdict(self).items() if v or k in ("kind", "episode", "seed")}
@@ -160,7 +173,11 @@ def draw_scenario(episode: int, seed: int) -> SumoScenario:
             ped_count=int(rng.integers(1, 4)),
             ped_speed_mps=u(1.0, 1.6),
         )
-    return SumoScenario(kind, episode, seed, cutin_gap_m=u(8, 30), cutin_speed_mps=u(5, 9))
+    if kind == "cut_in":
+        return SumoScenario(kind, episode, seed, cutin_gap_m=u(8, 30), cutin_speed_mps=u(5, 9))
+    return SumoScenario(
+        kind, episode, seed, obstacle_at_m=u(60, 160), obstacle_kind=str(rng.choice(OBSTACLE_KINDS))
+    )
 
 
 # ------------------------------------------------------------------------------------ network
@@ -170,9 +187,12 @@ _ROUTES_XML = """<routes>
            emergencyDecel="10" maxSpeed="40" sigma="0" speedFactor="1"/>
     <vType id="car" length="4.5" width="1.8" minGap="2.5" accel="2.6" decel="6" emergencyDecel="9"
            sigma="0" speedFactor="1"/>
+    <vType id="debris" length="1.0" width="1.6" minGap="0" accel="0.1" decel="10" maxSpeed="0.01"
+           sigma="0" vClass="passenger"/>
     <route id="r_ego" edges="{ego_route}"/>
     <route id="r_cross" edges="bottom0A0 A0top0"/>
     <route id="r_turn" edges="left0A0 A0bottom0"/>
+    <route id="r_obs" edges="A0B0 B0right0"/>
     <vehicle id="{ego}" type="ego_t" route="r_ego" depart="0" departLane="{lane}" departPos="5"
              departSpeed="{v0}"/>
 </routes>
@@ -333,7 +353,11 @@ class SumoEpisode:
         routes: Path,
         *,
         label: str,
+        driver: DriverPreset | None = None,
+        perception: PerceptionPreset | None = None,
     ) -> None:
+        self.driver_preset = driver if driver is not None else DRIVERS["reckless"]
+        self.perception_preset = perception if perception is not None else PERCEPTIONS["clean"]
         self.scn = scenario
         self.guard = guard
         self.params = params
@@ -408,9 +432,12 @@ class SumoEpisode:
             self.scn.seed,
             self.guard is not None,
             details=self.scn.to_dict(),
+            driver=self.driver_preset.name,
+            perception=self.perception_preset.name,
         )
         with self._connection() as c:
             self._loop(c, res)
+        res.finalize()
         return res
 
     def _loop(self, c: Any, res: EpisodeResult) -> None:
@@ -420,7 +447,7 @@ class SumoEpisode:
             raise ExternalError("SUMO did not insert the ego vehicle")
         c.vehicle.setSpeedMode(EGO, 0)
         c.vehicle.setLaneChangeMode(EGO, 0)
-        route_len = sum(c.lane.getLength(f"{e}_{EGO_LANE}") for e in EGO_ROUTE) - 5.0
+        route_len = sum(c.lane.getLength(f"{e}_{EGO_LANE}") for e in EGO_ROUTE) - EGO_DEPART_M
         signals = _Signals(
             c.trafficlight,
             {
@@ -434,24 +461,34 @@ class SumoEpisode:
         for t, s in ego_green.items():
             signals.set(t, s)
         stage = _Stage(self.scn, c, signals, ego_green)
+        rng_base = [self.scn.seed, self.scn.episode]
+        driver = Driver(self.driver_preset, np.random.default_rng([*rng_base, 1]), self.dt, p)
+        perception = Perception(self.perception_preset, np.random.default_rng([*rng_base, 2]), self.dt)
+        lag = self.perception_preset.actuation_lag_s
         state: GuardState | None = GuardState()
         collided: set[str] = set()
         conflicted: set[str] = set()
         prev_tls: tuple[str, int, str] | None = None
         t_start = c.simulation.getTime()
         distance = 0.0
+        a_exec = 0.0
+        speed_sum = 0.0
+        near = False
+        prev_override = False
+        arrived = False
         while True:
             now = c.simulation.getTime()
             if EGO not in c.vehicle.getIDList():
-                res.completed = res.collisions == 0
-                res.route_completion = 1.0
+                arrived = True
                 break
             if now - t_start >= MAX_EPISODE_S:
+                res.infractions["timeout"] = 1
                 break
             v = max(0.0, c.vehicle.getSpeed(EGO))
+            speed_sum += v
             distance = c.vehicle.getDistance(EGO)
             stage.update(now, distance)
-            scene, frame = self._scene(c, v, res.steps)
+            actors, frame = self._truth(c, v)
             # red light: the next light changed since last step, i.e. its stop line was crossed
             nxt = c.vehicle.getNextTLS(EGO)
             cur = (nxt[0][0], nxt[0][1], nxt[0][3]) if nxt else None
@@ -462,30 +499,54 @@ class SumoEpisode:
             prev_tls = cur
             # pedestrian conflicts (distinct persons near the moving ego's footprint)
             conflicted |= self._conflicting_persons(c, frame, v)
-            # the policy and the guard
-            u = 1.0 if v < TARGET_SPEED_MPS else 0.0
+            # the driver (truth) and the near-miss metric (truth)
+            lane = c.vehicle.getLaneID(EGO)
+            limit = c.lane.getMaxSpeed(lane) if not lane.startswith(":") else None
+            lead = _lead(actors, p.front_overhang_m)
+            light_truth = (_TLS_STATE.get(nxt[0][3], "none"), nxt[0][2]) if nxt else None
+            stop_gap = None
+            if light_truth is not None and light_truth[0] in ("red", "yellow"):
+                can_stop = light_truth[1] >= v * v / (2.0 * self.driver_preset.b_comf_mps2)
+                if light_truth[0] == "red" or can_stop:
+                    stop_gap = light_truth[1]
+            view = DriverView(
+                v, limit or 13.89, lead[0] if lead else None, lead[1] if lead else 0.0, stop_gap
+            )
+            u = driver.act(view)
+            ttc_low = lead is not None and lead[1] < v and lead[0] / max(v - lead[1], 1e-9) < NEAR_MISS_TTC_S
+            res.near_misses += int(ttc_low and not near)
+            near = ttc_low
+            self._maybe_change_lane(c, lead, v, actors)
             if self.guard is not None:
+                dets, radar, light = perception.sense(
+                    actors,
+                    v,
+                    (light_truth[0], light_truth[1] + p.front_overhang_m) if light_truth else None,
+                )
                 scene = Scene(
-                    scene.ego,
+                    Ego(v),
                     Command(u, 0.0),
-                    scene.waypoints,
-                    scene.detections,
-                    scene.radar,
-                    scene.traffic_light,
-                    scene.speed_limit_mps,
-                    scene.episode,
-                    scene.step,
+                    self._waypoints(c, frame, *c.vehicle.getPosition(EGO)),
+                    dets,
+                    radar,
+                    light,
+                    limit,
+                    f"sumo-{self.scn.seed}-{self.scn.episode}",
+                    res.steps,
                 )
                 decision, state = self.guard.step(scene, state)
                 if decision.status != "ok":
                     res.fail_safe_steps += 1
                 if decision.intervened:
                     res.intervention_steps += 1
+                res.override_onsets += int(decision.intervened and not prev_override)
+                prev_override = decision.intervened
                 for rule in decision.binding:
                     if rule in RULE_NAMES:
                         res.interventions[rule] += 1
                 u = decision.command.u
-            v_next = max(0.0, v + acceleration_mps2(u, p) * self.dt)
+            a_exec = lagged_acceleration(a_exec, acceleration_mps2(u, p), lag, self.dt)
+            v_next = max(0.0, v + a_exec * self.dt)
             c.vehicle.setSpeed(EGO, v_next)
             c.simulationStep()
             res.steps += 1
@@ -499,16 +560,38 @@ class SumoEpisode:
                 other_type = col.victimType if col.collider == EGO else col.colliderType
                 if "PED" in other_type.upper() or other in c.person.getIDList():
                     res.pedestrian_collisions += 1
+                elif other == "obstacle" and self.scn.obstacle_kind == "debris":
+                    pass  # a layout collision
                 else:
                     res.vehicle_collisions += 1
                 res.collisions += 1
+            if res.collisions:
+                if EGO in c.vehicle.getIDList():
+                    distance = c.vehicle.getDistance(EGO)
+                break  # a crashed car does not go on
         res.pedestrian_conflicts = len(conflicted)
         res.time_s = c.simulation.getTime() - t_start
-        res.distance_m = distance if not res.route_completion else route_len
-        if not res.route_completion:
-            res.route_completion = min(1.0, distance / route_len)
+        res.route_completion = 1.0 if arrived and not res.collisions else min(1.0, distance / route_len)
+        res.distance_m = res.route_distance_m = res.route_completion * route_len
+        mean_v = speed_sum / res.steps if res.steps else 0.0
+        res.speed_ratio = mean_v / 13.89
+        res.infractions["min_speed"] = int(res.speed_ratio < MIN_SPEED_RATIO)
         res.completed = res.route_completion >= 1.0 and res.collisions == 0
         res.details["staged"] = stage.phase != "armed"  # whether the hazard was triggered at all
+        res.details["driver"] = driver.stats()
+
+    def _maybe_change_lane(
+        self, c: Any, lead: tuple[float, float, str] | None, v: float, actors: list[TruthActor]
+    ) -> None:
+        """Around a standing obstacle: move to the open left lane once close and slow (lane keeping
+        otherwise). The reckless strawman never changes lanes."""
+        if self.driver_preset.reckless or lead is None or lead[2] != "obstacle":
+            return
+        if lead[0] > LANE_CHANGE_GAP_M or v > 8.0 or c.vehicle.getLaneIndex(EGO) != EGO_LANE:
+            return
+        side_free = all(not (-10.0 < a.x_m < 15.0 and 1.5 < a.y_m < 5.0) for a in actors)
+        if side_free:
+            c.vehicle.changeLane(EGO, EGO_LANE + 1, 1000.0)  # the left lane, _2
 
     def _conflicting_persons(self, c: Any, frame: _Frame, v: float) -> set[str]:
         if v <= MOVING_MPS:
@@ -523,15 +606,15 @@ class SumoEpisode:
                 out.add(pid)
         return out
 
-    # -- perception: SUMO state -> Scene ---------------------------------------------------------
-    def _scene(self, c: Any, v: float, step: int) -> tuple[Scene, _Frame]:
+    # -- truth: SUMO state in the ego frame ------------------------------------------------------
+    def _truth(self, c: Any, v: float) -> tuple[list[TruthActor], _Frame]:
+        """Every actor within sensor range in the ego frame (truth; perception makes the guard's view)."""
         p = self.params
         fx, fy = c.vehicle.getPosition(EGO)
         th = _heading_rad(c.vehicle.getAngle(EGO))
         frame = _Frame(fx - p.front_overhang_m * math.cos(th), fy - p.front_overhang_m * math.sin(th), th)
-        ego_v = (v * math.cos(th), v * math.sin(th))
-        detections: list[Detection] = []
-        radar: list[RadarReturn] = []
+        actors: list[TruthActor] = []
+        self._ids: list[str] = []
         for vid in c.vehicle.getIDList():
             if vid == EGO:
                 continue
@@ -544,10 +627,11 @@ class SumoEpisode:
             sp = c.vehicle.getSpeed(vid)
             x, y = frame.point(cx, cy)
             vx, vy = frame.vector(sp * math.cos(oth), sp * math.sin(oth))
-            detections.append(Detection(x, y, "vehicle", 1.0, length, c.vehicle.getWidth(vid), vx, vy))
-            rx, ry = frame.vector(sp * math.cos(oth) - ego_v[0], sp * math.sin(oth) - ego_v[1])
-            rng = math.hypot(x, y)
-            radar.append(RadarReturn(x, y, (rx * x + ry * y) / rng if rng > 0 else 0.0))
+            cls: DetectionClass = (
+                "static" if vid == "obstacle" and self.scn.obstacle_kind == "debris" else "vehicle"
+            )
+            actors.append(TruthActor(x, y, cls, length, c.vehicle.getWidth(vid), oth - th, vx, vy))
+            self._ids.append(vid)
         for pid in c.person.getIDList():
             px, py = c.person.getPosition(pid)
             if math.hypot(px - fx, py - fy) > SENSOR_RANGE_M:
@@ -556,30 +640,14 @@ class SumoEpisode:
             sp = c.person.getSpeed(pid)
             x, y = frame.point(px, py)
             vx, vy = frame.vector(sp * math.cos(pth), sp * math.sin(pth))
-            detections.append(Detection(x, y, "pedestrian", 1.0, 0.5, 0.5, vx, vy))
-        light = None
-        nxt = c.vehicle.getNextTLS(EGO)
-        if nxt:
-            _tls, _idx, dist, st = nxt[0]
-            light = TrafficLight(_TLS_STATE.get(st, "none"), dist + p.front_overhang_m, confidence_bev=1.0)
-        lane = c.vehicle.getLaneID(EGO)
-        limit = c.lane.getMaxSpeed(lane) if not lane.startswith(":") else None
-        scene = Scene(
-            Ego(v),
-            Command(1.0, 0.0),
-            self._waypoints(c, frame, fx, fy),
-            tuple(detections),
-            tuple(radar),
-            light,
-            limit,
-            f"sumo-{self.scn.seed}-{self.scn.episode}",
-            step,
-        )
-        return scene, frame
+            actors.append(TruthActor(x, y, "pedestrian", 0.5, 0.5, pth - th, vx, vy))
+            self._ids.append(pid)
+        return actors, frame
 
     def _waypoints(self, c: Any, frame: _Frame, fx: float, fy: float) -> tuple[tuple[float, float], ...]:
         lane = c.vehicle.getLaneID(EGO)
         idx = c.vehicle.getRouteIndex(EGO)
+        lane_no = c.vehicle.getLaneIndex(EGO)  # lane 0 of each edge is the sidewalk
         pts: list[tuple[float, float]] = [(fx, fy)]
         if not lane.startswith(":"):
             shape = c.lane.getShape(lane)
@@ -589,16 +657,36 @@ class SumoEpisode:
                 walked += math.hypot(x1 - x0, y1 - y0)
                 if walked > pos:
                     pts.append((x1, y1))
-            nxt = EGO_ROUTE[idx + 1 :]
-        else:
-            nxt = EGO_ROUTE[idx + 1 :]
-        for edge in nxt:
-            pts.extend(c.lane.getShape(f"{edge}_{EGO_LANE}"))
+        for edge in EGO_ROUTE[idx + 1 :]:
+            pts.extend(c.lane.getShape(f"{edge}_{lane_no}"))
         ahead = _resample(pts, WAYPOINT_SPACING_M, WAYPOINT_HORIZON_M)
         if not ahead:  # the route's last metres: keep a short straight path ahead
             th = frame.heading
             ahead = [(fx + WAYPOINT_SPACING_M * math.cos(th), fy + WAYPOINT_SPACING_M * math.sin(th))]
         return tuple(frame.point(x, y) for x, y in ahead)
+
+
+def _lead(actors: Sequence[TruthActor], front_m: float) -> tuple[float, float, str] | None:
+    """The nearest actor in the ego's lane ahead (truth): (bumper gap m, speed along x m/s, what).
+
+    A vehicle or obstacle counts when its box overlaps the ego's width (plus 0.3 m); a pedestrian
+    when it is within 1.5 m of the ego's sides (about to step in). ``what`` is ``"obstacle"`` for a
+    standing vehicle or obstacle, else its class.
+    """
+    best: tuple[float, float, str] | None = None
+    for a in actors:
+        if a.x_m <= 0.0:
+            continue
+        half = a.width_m / 2 + EGO_WIDTH_M / 2 + (1.5 if a.cls == "pedestrian" else 0.3)
+        if abs(a.y_m) > half:
+            continue
+        gap = a.x_m - a.length_m / 2 - front_m
+        if gap < -a.length_m / 2:
+            continue
+        what = "obstacle" if a.cls != "pedestrian" and math.hypot(a.vx_mps, a.vy_mps) < 0.1 else a.cls
+        if best is None or gap < best[0]:
+            best = (max(gap, 0.0), a.vx_mps, what)
+    return best
 
 
 class _Stage:
@@ -629,10 +717,25 @@ class _Stage:
             )
             c.vehicle.setMaxSpeed("cutter", scn.cutin_speed_mps)
             c.vehicle.setLaneChangeMode("cutter", 0)
+        elif scn.kind == "obstacle":
+            c.vehicle.add(
+                "obstacle",
+                "r_obs",
+                typeID="debris" if scn.obstacle_kind == "debris" else "car",
+                departLane=str(EGO_LANE),
+                departPos=str(scn.obstacle_at_m),
+                departSpeed="0",
+            )
 
     def update(self, now: float, ego_distance_m: float) -> None:
         c, scn = self.c, self.scn
-        if scn.kind == "leader" and "leader" in c.vehicle.getIDList():
+        if scn.kind == "obstacle" and "obstacle" in c.vehicle.getIDList():
+            if self.phase == "armed":
+                c.vehicle.setSpeedMode("obstacle", 0)
+                c.vehicle.setLaneChangeMode("obstacle", 0)
+                self.phase = "standing"
+            c.vehicle.setSpeed("obstacle", 0.0)
+        elif scn.kind == "leader" and "leader" in c.vehicle.getIDList():
             lead_dist = c.vehicle.getDistance("leader") + 5.0 + scn.leader_gap_m
             if self.phase == "armed" and lead_dist >= scn.leader_stop_at_m:
                 c.vehicle.setSpeed("leader", 0.0)
@@ -710,6 +813,8 @@ def run(
     unguarded: bool = True,
     progress: Callable[[EpisodeResult], None] | None = None,
     workdir: Path | None = None,
+    driver: DriverPreset | None = None,
+    perception: PerceptionPreset | None = None,
 ) -> list[EpisodeResult]:
     """Run ``episodes`` scenarios unguarded (if ``unguarded``) and guarded (if ``guard_factory``).
 
@@ -730,7 +835,9 @@ def run(
                 variants.append(guard_factory())
             for g in variants:
                 label = f"nsguard-{os.getpid()}-{ep}-{'g' if g else 'u'}"
-                res = SumoEpisode(scn, g, params, net, routes, label=label).run()
+                res = SumoEpisode(
+                    scn, g, params, net, routes, label=label, driver=driver, perception=perception
+                ).run()
                 out.append(res)
                 if progress is not None:
                     progress(res)
