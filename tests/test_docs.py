@@ -356,9 +356,11 @@ def test_generate_refuses_unknown_parts_and_a_missing_scenes_folder(tmp_path: Pa
 
 
 def test_mkdocs_builds_the_site_strictly(tmp_path: Path) -> None:
-    """Optional dev dependency: ``mkdocs`` and ``pymdown-extensions``."""
+    """Optional dev dependency: ``mkdocs``, ``pymdown-extensions`` and ``latex2mathml`` (the docs
+    extra). The maths is MathML at build time (tests/test_docs_site.py checks every equation)."""
     pytest.importorskip("mkdocs")
     pytest.importorskip("pymdownx")
+    pytest.importorskip("latex2mathml")
     proc = subprocess.run(
         [
             sys.executable,
@@ -378,7 +380,7 @@ def test_mkdocs_builds_the_site_strictly(tmp_path: Path) -> None:
     )
     assert proc.returncode == 0, proc.stderr
     page = (tmp_path / "site" / "derivations" / "index.html").read_text()
-    assert '<div class="arithmatex">' in page and "\\tag{Eq. 7}" in page
+    assert '<span class="eqno">(Eq. 7)</span>' in page and "<math " in page and "\\tag" not in page
     assert (tmp_path / "site" / "figures" / "r1_slow_leader.svg").is_file()
 
 
