@@ -57,6 +57,7 @@ import json
 import math
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -680,12 +681,12 @@ def check_throughput(
         for fmt, trace, key, label, seconds in runs:
             fig, peak = _run_check(trace, key, label, engine, jobs, profile, Path(tmp) / "worst")
             fig.extra.update(trace_steps=written, trace_generation_s=gen_s)
-            rate = n_steps / seconds
+            rate = 1_000_000 / seconds
             fig = replace(
                 fig,
                 detail=f"`check --engine {engine} --jobs {jobs}` on a {written:,}-step {fmt} trace "
                 f"({steps_per_episode} steps per episode), {fig.detail}",
-                target=f"{n_steps:,} steps in <= {seconds:g} s (>= {rate:,.0f} records/s)",
+                target=f"1,000,000 steps in <= {seconds:g} s (>= {rate:,.0f} records/s)",
             )
             figures.append(judge(fig, at_least=rate))
             if peak is not None:
@@ -727,9 +728,13 @@ def _run_check(
         "--profile",
         profile,
     ]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # CPU seconds of the check and its workers: on a shared machine, wall time also measures the load.
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     try:
         report = json.loads(proc.stdout)
     except json.JSONDecodeError:
@@ -739,7 +744,7 @@ def _run_check(
     records = int(report.get("records", 0))
     rss = report.get("peak_rss_mib") or {}
     peak = max([float(v) for v in rss.values() if isinstance(v, int | float)], default=None)
-    extra: dict[str, Any] = {"check_wall_s": wall, "peak_rss_mib": rss}
+    extra: dict[str, Any] = {"check_wall_s": wall, "check_cpu_s": cpu, "peak_rss_mib": rss}
     classes = _find_classes(report)
     if classes is not None:
         extra["classes"] = classes

@@ -46,10 +46,15 @@ only once :func:`certify_fast` has shown it reproduces every conformance vector 
 episodes to 1e-12 under the same parameters. Its answers feed the same classifier; any verdict
 that a perturbation of :data:`FAST_MARGIN` could change (every exact boundary decision among
 them), and any stretch where the fast projection failed, is re-decided by the reference, and a
-sample of records is audited against it; so the classes do not depend on the engine.
+sample of records is audited against it; so the classes do not depend on the engine. The fast
+engine reads records by columns (:mod:`nsguard_ref.columnar`: no Scene object per record), and
+any record that path cannot decide exactly is read by the reference reader, so invalid records
+get the same verdicts and messages; robust agreements (no reported bounds, the command within
+``tol - FAST_MARGIN`` of x*) are counted per episode stretch as an :class:`AgreeBlock`.
 
 Work can be spread over processes (``jobs``): whole episodes go to one worker each, and the
-mergeable :class:`Summary` makes the result independent of the split. Memory is bounded by the
+mergeable :class:`Summary` makes the result independent of the split; an archive of many files
+runs on Dask the same way (:mod:`nsguard_ref.archive`). Memory is bounded by the
 per-episode states and fixed-size lists, not by the trace length.
 """
 
@@ -1632,7 +1637,33 @@ class _Broken(Exception):
         self.summary, self.stats, self.error = summary, stats, error
 
 
+_WORKER_ROW_GROUP_MAX: Final = 65_536
+"""Largest Parquet row group a worker reads whole (larger ones are sent as column batches)."""
+
+
+def _parquet_message(checker: FastReplayer, msg: tuple[Any, ...], files: dict[str, Any]) -> list[Any]:
+    columnar = importlib.import_module("nsguard_ref.columnar")
+    if msg[0] == "columns":
+        _, lines, batch = msg
+        return checker.feed_columns(columnar.decode_parquet_batch(batch, lines))
+    _, path, group, first, idx = msg
+    pf = files.get(path)
+    if pf is None:
+        pq = importlib.import_module("pyarrow.parquet")
+        pf = files[path] = pq.ParquetFile(path, pre_buffer=False)
+    pa = importlib.import_module("pyarrow")
+    table = pf.read_row_group(group).take(pa.array(idx, type=pa.int64())).combine_chunks()
+    out: list[Any] = []
+    done = 0
+    for batch in table.to_batches():
+        lines = [first + i for i in idx[done : done + batch.num_rows]]
+        out.extend(checker.feed_columns(columnar.decode_parquet_batch(batch, lines)))
+        done += batch.num_rows
+    return out
+
+
 def _worker(config: _Config, inbox: Any, outbox: Any) -> None:
+    files: dict[str, Any] = {}
     try:
         checker = _make_checker(config)
         summary = Summary(top=config.top)
@@ -1640,13 +1671,12 @@ def _worker(config: _Config, inbox: Any, outbox: Any) -> None:
             batch = inbox.get()
             if batch is None:
                 break
-            if isinstance(batch, tuple):  # ("columns", rows, a Parquet record batch)
+            if isinstance(batch, tuple):  # Parquet rows: ("columns", rows, batch) or ("row_group", ...)
                 if not isinstance(checker, FastReplayer):
                     raise NsguardError("check worker: column batches need the fast engine")
-                columnar = importlib.import_module("nsguard_ref.columnar")
                 for r in checker.flush():
                     summary.add(r)
-                for r in checker.feed_columns(columnar.decode_parquet_batch(batch[2], batch[1])):
+                for r in _parquet_message(checker, batch, files):
                     summary.add(r)
                 continue
             for line, raw in batch:
@@ -1744,13 +1774,36 @@ def _route_parquet(
     owner: dict[str | None, int],
     progress: Progress,
 ) -> int:
-    """Send each Parquet batch's rows to their episodes' workers, as column batches."""
+    """Send each Parquet row group's rows to their episodes' workers: the row group's number and
+    the rows' indices (the worker reads them itself; this process reads only the episode ids),
+    or, for row groups too large to read whole in a worker, the rows as column batches."""
+    pq = importlib.import_module("pyarrow.parquet")
+    with pq.ParquetFile(os.fspath(path), pre_buffer=False) as pf:
+        meta = pf.metadata
+        if all(meta.row_group(g).num_rows <= _WORKER_ROW_GROUP_MAX for g in range(meta.num_row_groups)):
+            first, rows = 1, 0
+            for g in range(meta.num_row_groups):
+                ids = pf.read_row_group(g, columns=["scene.episode"]).column("scene")
+                episodes = ids.combine_chunks().field("episode").to_pylist()
+                per: list[list[int]] = [[] for _ in range(jobs)]
+                for i, ep in enumerate(episodes):
+                    k = owner.get(ep)
+                    if k is None:
+                        k = owner[ep] = len(owner) % jobs
+                    per[k].append(i)
+                for k, idx in enumerate(per):
+                    if idx:
+                        _put(inboxes[k], ("row_group", os.fspath(path), g, first, idx), workers)
+                first += len(episodes)
+                rows += len(episodes)
+                progress.update(rows, rows)
+            return rows
     pa = importlib.import_module("pyarrow")
     batches = iter_parquet_batches(path)
     next(batches)
     rows = 0
     for first, batch in batches:
-        per: list[list[int]] = [[] for _ in range(jobs)]
+        per = [[] for _ in range(jobs)]
         episodes = batch.column("scene").field("episode").to_pylist()
         for i, ep in enumerate(episodes):
             k = owner.get(ep)

@@ -11,6 +11,7 @@ from typing import Any
 
 import pytest
 
+from nsguard_ref import oracle
 from nsguard_ref.columnar import Columns, decode_lines, decode_parquet_batch
 from nsguard_ref.domain import MAX_WAYPOINTS
 from nsguard_ref.oracle import check_trace
@@ -199,8 +200,15 @@ def test_the_fast_engine_reports_exactly_the_reference_on_tricky_and_fuzzed_trac
     assert fast.engine_stats["fast"] > 0 and ref.summary.classes["invalid"] > 30
 
 
-@pytest.mark.parametrize("suffix", [".jsonl", ".parquet"])
-def test_the_mutant_trace_gets_the_reference_report_by_columns(tmp_path: Path, suffix: str) -> None:
+@pytest.mark.parametrize("suffix", [".jsonl", ".parquet", ".parquet-batches"])
+def test_the_mutant_trace_gets_the_reference_report_by_columns(
+    tmp_path: Path, suffix: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Parquet rows go to the workers as row-group indices, or (row groups too large for a
+    worker) as column batches."""
+    if suffix == ".parquet-batches":
+        monkeypatch.setattr(oracle, "_WORKER_ROW_GROUP_MAX", 10)
+        suffix = ".parquet"
     path = mutant_trace(tmp_path / "t.jsonl")
     if suffix == ".parquet":
         src, path = path, tmp_path / "t.parquet"
