@@ -17,7 +17,7 @@ pytest.importorskip("gymnasium")
 pytest.importorskip("highway_env")
 
 from nsguard_ref.cli import main
-from nsguard_ref.external import highway
+from nsguard_ref.external import highway, metrics
 from nsguard_ref.external.report import summarize
 from nsguard_ref.guard import Guard
 from nsguard_ref.params import load_params
@@ -103,9 +103,31 @@ def test_guarded_ego_has_fewer_collisions_in_highway_env() -> None:
 
 def test_sim_highway_cli_json_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     png = tmp_path / "cmp.png"
-    code = main(["sim", "highway", "--episodes", "1", "--env", "merge", "--json", "--plot", str(png)])
+    rec = tmp_path / "run.json"
+    argv = ["sim", "highway", "--episodes", "1", "--seeds", "2", "--env", "merge", "--driver", "erratic"]
+    code = main([*argv, "--preset", "noisy", "--json", "--plot", str(png), "--record", str(rec)])
     assert code == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out["summary"]) == {"unguarded", "guarded"}
-    assert [e["variant"] for e in out["episodes"]] == ["unguarded", "guarded"]
+    assert json.loads(rec.read_text()) == out
+    # the protocol: both arms on the same (seed, episode) pairs, the benchmark metrics per arm
+    assert {"unguarded", "guarded", "paired", "by_scenario"} <= set(out["summary"])
+    assert out["settings"]["seeds"] == [0, 1] and out["settings"]["perception"]["name"] == "noisy"
+    eps = out["episodes"]
+    assert sorted((e["seed"], e["episode"], e["variant"]) for e in eps) == [
+        (s, 0, v) for s in (0, 1) for v in ("guarded", "unguarded")
+    ]
+    assert out["summary"]["paired"]["pairs"] == 2
+    for arm in ("unguarded", "guarded"):
+        a = out["summary"][arm]
+        for key in ("driving_score", "success_rate", "harmonic_mean"):
+            lo, hi = a[key + "_ci"]
+            assert 0.0 <= lo <= a[key] <= hi <= 1.0
+        assert set(a["infractions_per_km"]) == set(metrics.INFRACTION_KINDS)
+    for e in eps:  # the definitions: DS = RC x penalty; success = completed with no infraction
+        assert e["driving_score"] == pytest.approx(
+            e["route_completion"] * metrics.penalty(e["infractions"], e["speed_ratio"])
+        )
+        assert e["success"] == metrics.success(e["route_completion"], e["infractions"])
+        if e["collided"]:
+            assert e["route_completion"] < 1.0
     assert png.stat().st_size > 1000

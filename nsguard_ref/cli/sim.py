@@ -1,8 +1,14 @@
 """``nsguard-ref sim sumo|highway``: closed-loop runs, guarded vs unguarded (DESIGN §9).
 
-Without ``--no-guard`` every episode runs twice, unguarded and guarded, on the same scenario; with
-it only the unguarded agent runs. A line per episode goes to stderr; the result table (or, with
-``--json``, the full record) to stdout; ``--plot FILE.png`` draws the comparison.
+Without ``--no-guard`` every episode runs twice, unguarded and guarded, on the same scenario and
+the same seeded driver errors and sensor noise (paired arms); with it only the unguarded agent
+runs. ``--seeds N`` runs the base seed and the N − 1 after it, ``--episodes`` each. ``--driver``
+picks the nominal driver (:mod:`~nsguard_ref.external.drivers`), ``--preset`` the perception the
+guard reads (:mod:`~nsguard_ref.external.perception`). A line per episode goes to stderr; the
+benchmark table (or, with ``--json``, the full record: ``driving_score``, ``success_rate``,
+``harmonic_mean``, ``infractions_per_km`` with 95% intervals per arm, the paired differences and a
+per-episode ``success``) to stdout; ``--record F`` writes the JSON record to F as well (what
+``nsguard-ref docs`` renders docs/evaluation.md from); ``--plot FILE.png`` draws the comparison.
 """
 
 from __future__ import annotations
@@ -13,7 +19,9 @@ import sys
 from typing import Any
 
 from nsguard_ref.cli.common import add_profile_arguments, print_json
-from nsguard_ref.external.report import EpisodeResult, markdown_table, plot, summarize
+from nsguard_ref.external import drivers, perception
+from nsguard_ref.external.evaluation import benchmark_summary, benchmark_table
+from nsguard_ref.external.report import EpisodeResult, plot
 from nsguard_ref.guard import Guard
 from nsguard_ref.params import load_params
 
@@ -26,6 +34,20 @@ def _common(p: argparse.ArgumentParser, default_episodes: int) -> None:
         "--episodes", type=int, default=default_episodes, help=f"episodes (default {default_episodes})"
     )
     p.add_argument("--seed", type=int, default=0, help="base seed of the scenario draws (default 0)")
+    p.add_argument("--seeds", type=int, default=3, help="seeds from --seed on (default 3)")
+    p.add_argument(
+        "--driver",
+        choices=sorted(drivers.PRESETS),
+        default="careful",
+        help="nominal driver: careful, erratic (errors) or reckless (the strawman); default careful",
+    )
+    p.add_argument(
+        "--preset",
+        choices=sorted(perception.PRESETS),
+        default="clean",
+        help="perception the guard reads: clean (truth) or noisy; default clean",
+    )
+    p.add_argument("--record", metavar="F", default=None, help="also write the JSON record to F")
     p.add_argument("--no-guard", action="store_true", help="run only the unguarded agent")
     p.add_argument("--json", action="store_true", help="print the full record as JSON")
     p.add_argument(
@@ -37,9 +59,9 @@ def _common(p: argparse.ArgumentParser, default_episodes: int) -> None:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="simulator", metavar="SIMULATOR", required=True)
     s = sub.add_parser("sumo", help="SUMO corridor: leader, red light, pedestrians, cut-in (headless)")
-    _common(s, 8)
+    _common(s, 30)
     h = sub.add_parser("highway", help="highway-env: highway-fast, merge, intersection (ContinuousAction)")
-    _common(h, 9)
+    _common(h, 30)
     h.add_argument(
         "--env",
         choices=["highway-fast", "merge", "intersection"],
@@ -52,57 +74,75 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
+    if args.seeds < 1:
+        raise ValueError(f"--seeds: must be >= 1, got {args.seeds}")
     base = load_params(args.profile, args.params)
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    dp, pp = drivers.preset(args.driver), perception.preset(args.preset)
     settings: dict[str, Any] = {
         "episodes": args.episodes,
-        "seed": args.seed,
+        "seeds": seeds,
         "profile": base.profile,
         "guarded": not args.no_guard,
+        "driver": dp.to_dict(),
+        "perception": pp.to_dict(),
     }
-    results: list[EpisodeResult]
+    results: list[EpisodeResult] = []
     if args.simulator == "sumo":
         from nsguard_ref.external import sumo
 
         params = sumo.sumo_params(base)
-        settings.update(
-            step_s=params.dt_s, target_speed_mps=sumo.TARGET_SPEED_MPS, scenarios=list(sumo.SCENARIOS)
-        )
-        results = sumo.run(
-            args.episodes,
-            args.seed,
-            params=params,
-            progress=sumo.print_progress,
-            guard_factory=None if args.no_guard else (lambda: Guard(params=params)),
-        )
-        title = f"SUMO corridor, {args.episodes} episodes, seed {args.seed}, profile {base.profile}"
+        settings.update(step_s=params.dt_s, scenarios=list(sumo.SCENARIOS))
+        for seed in seeds:
+            results += sumo.run(
+                args.episodes,
+                seed,
+                params=params,
+                progress=sumo.print_progress,
+                guard_factory=None if args.no_guard else (lambda: Guard(params=params)),
+                driver=dp,
+                perception=pp,
+            )
+        name = "SUMO corridor"
     else:
         from nsguard_ref.external import highway
 
         params = highway.highway_params(base)
         envs = tuple(args.env) if args.env else highway.ENVS
         settings.update(policy_hz=highway.POLICY_HZ, envs=list(envs))
-        results = highway.run(
-            args.episodes,
-            args.seed,
-            params=params,
-            envs=envs,
-            progress=highway.print_progress,
-            guard_factory=None if args.no_guard else (lambda: Guard(params=params)),
-        )
-        title = f"highway-env, {args.episodes} episodes, seed {args.seed}, profile {base.profile}"
-    summary = summarize(results)
+        for seed in seeds:
+            results += highway.run(
+                args.episodes,
+                seed,
+                params=params,
+                envs=envs,
+                progress=highway.print_progress,
+                guard_factory=None if args.no_guard else (lambda: Guard(params=params)),
+                driver=dp,
+                perception=pp,
+            )
+        name = "highway-env"
+    title = (
+        f"{name}, driver {dp.name}, perception {pp.name}, seeds {seeds[0]}..{seeds[-1]} x "
+        f"{args.episodes} episodes, profile {base.profile}"
+    )
+    summary = benchmark_summary(results)
+    record = {
+        "simulator": args.simulator,
+        "settings": settings,
+        "summary": summary,
+        "episodes": [json.loads(json.dumps(r.to_dict())) for r in results],
+    }
     if args.plot:
         plot(results, args.plot, title)
         print(f"wrote {args.plot}", file=sys.stderr)
+    if args.record:
+        with open(args.record, "w", encoding="utf-8") as fh:
+            json.dump(record, fh, indent=1, sort_keys=True)
+            fh.write("\n")
+        print(f"wrote {args.record}", file=sys.stderr)
     if args.json:
-        print_json(
-            {
-                "simulator": args.simulator,
-                "settings": settings,
-                "summary": summary,
-                "episodes": [json.loads(json.dumps(r.to_dict())) for r in results],
-            }
-        )
+        print_json(record)
     else:
-        print(f"{title}\n\n{markdown_table(summary)}")
+        print(f"{title}\n\n{benchmark_table(summary)}")
     return 0

@@ -38,10 +38,15 @@ import numpy as np
 
 from nsguard_ref.external import ExternalError, ExternalUnavailable
 from nsguard_ref.external.actuation import acceleration_mps2, command_for_acceleration
+from nsguard_ref.external.drivers import PRESETS as DRIVERS
+from nsguard_ref.external.drivers import Driver, DriverPreset, DriverView
+from nsguard_ref.external.metrics import MIN_SPEED_RATIO
+from nsguard_ref.external.perception import PRESETS as PERCEPTIONS
+from nsguard_ref.external.perception import Perception, PerceptionPreset, TruthActor, lagged_acceleration
 from nsguard_ref.external.report import RULE_NAMES, EpisodeResult
 from nsguard_ref.guard import Guard, GuardState
 from nsguard_ref.params import Params
-from nsguard_ref.scene import Command, Detection, DetectionClass, Ego, RadarReturn, Scene
+from nsguard_ref.scene import Command, DetectionClass, Ego, Scene
 
 ENVS: tuple[str, ...] = ("highway-fast", "merge", "intersection")
 """Environments; episode ``i`` runs ``ENVS[i % 3]`` unless one is chosen."""
@@ -54,6 +59,10 @@ SENSOR_RANGE_M = 80.0
 WAYPOINT_SPACING_M = 3.0
 WAYPOINT_HORIZON_M = 60.0
 MERGE_END_X_M = 370.0  # merge-v0 terminates when the ego passes x = 370 m
+HIGHWAY_ROUTE_M = 600.0
+"""highway-fast's route: 600 m along the road (the episode ends there, or at the time limit)."""
+HIGHWAY_DURATION_S = 45
+NEAR_MISS_TTC_S = 1.0
 
 
 def _import() -> tuple[Any, Any]:
@@ -114,6 +123,7 @@ def make_env(name: str, params: Params, seed: int) -> Any:
     }
     if name == "highway-fast":
         config["simulation_frequency"] = POLICY_HZ
+        config["duration"] = HIGHWAY_DURATION_S
     if name == "intersection":
         config["destination"] = "o" + str(int(np.random.default_rng(seed).integers(1, 4)))
     with warnings.catch_warnings():
@@ -223,13 +233,11 @@ def _wrapper_class(gymnasium: Any) -> type:
             pts = [p for p in pts if p[0] > 0.0] or [(WAYPOINT_SPACING_M, 0.0)]
             return tuple(pts)
 
-        def scene(self, proposal: Command, step: int, episode: str) -> Scene:
+        def truth(self) -> list[TruthActor]:
+            """Every vehicle and object within sensor range in the ego frame (simulator truth)."""
             env = self.env.unwrapped
             ego = env.vehicle
-            v = max(0.0, float(ego.speed))
-            ev = np.asarray(ego.velocity, dtype=float)
-            dets: list[Detection] = []
-            radar: list[RadarReturn] = []
+            out: list[TruthActor] = []
             for other in [*env.road.vehicles, *env.road.objects]:
                 if other is ego or type(other).__name__ == "Landmark":
                     continue
@@ -240,14 +248,25 @@ def _wrapper_class(gymnasium: Any) -> type:
                 ov = np.asarray(getattr(other, "velocity", np.zeros(2)), dtype=float)
                 vx, vy = self.vec_to_ego(float(ov[0]), float(ov[1]))
                 cls: DetectionClass = "vehicle" if hasattr(other, "action") else "static"
-                dets.append(Detection(x, y, cls, 1.0, float(other.LENGTH), float(other.WIDTH), vx, vy))
-                rx, ry = self.vec_to_ego(float(ov[0] - ev[0]), float(ov[1] - ev[1]))
-                rng = math.hypot(x, y)
-                radar.append(RadarReturn(x, y, (rx * x + ry * y) / rng if rng > 0 else 0.0))
+                rel = -(float(getattr(other, "heading", 0.0)) - float(ego.heading))  # mirrored frame
+                out.append(TruthActor(x, y, cls, float(other.LENGTH), float(other.WIDTH), rel, vx, vy))
+            return out
+
+        def scene(
+            self,
+            proposal: Command,
+            step: int,
+            episode: str,
+            perception: Perception | None = None,
+            actors: list[TruthActor] | None = None,
+        ) -> Scene:
+            env = self.env.unwrapped
+            ego = env.vehicle
+            v = max(0.0, float(ego.speed))
+            per = perception or Perception(PERCEPTIONS["clean"], np.random.default_rng(0), 1.0 / POLICY_HZ)
+            dets, radar, _light = per.sense(self.truth() if actors is None else actors, v, None)
             limit = float(getattr(ego.lane, "speed_limit", 0.0)) or None
-            return Scene(
-                Ego(v), proposal, self.waypoints(), tuple(dets), tuple(radar), None, limit, episode, step
-            )
+            return Scene(Ego(v), proposal, self.waypoints(), dets, radar, None, limit, episode, step)
 
     _WRAPPER[key] = _Wrapper
     return _Wrapper
@@ -273,27 +292,83 @@ def nominal_policy(scene: Scene, params: Params) -> Command:
     return Command(1.0, max(-1.0, min(1.0, delta / params.steer_gain_rad)))
 
 
-def run_episode(name: str, episode: int, seed: int, guard: Guard | None, params: Params) -> EpisodeResult:
-    """One episode of ``name`` (``reset(seed=seed * 1000 + episode)``), guarded if ``guard``."""
+def _lead(actors: list[TruthActor], front_m: float) -> tuple[float, float] | None:
+    """Nearest actor overlapping the ego's lane ahead (truth): (bumper gap m, speed along x m/s)."""
+    best: tuple[float, float] | None = None
+    for a in actors:
+        if a.x_m <= 0.0 or abs(a.y_m) > a.width_m / 2 + 1.0 + 0.3:
+            continue
+        gap = max(a.x_m - a.length_m / 2 - front_m, 0.0)
+        if best is None or gap < best[0]:
+            best = (gap, a.vx_mps)
+    return best
+
+
+def run_episode(
+    name: str,
+    episode: int,
+    seed: int,
+    guard: Guard | None,
+    params: Params,
+    driver: DriverPreset | None = None,
+    perception: PerceptionPreset | None = None,
+) -> EpisodeResult:
+    """One episode of ``name`` (``reset(seed=seed * 1000 + episode)``), guarded if ``guard``.
+
+    The driver (default ``reckless``, the old strawman) reads truth; the guard reads
+    ``perception`` (default ``clean``). Route completion is progress along the route on the road
+    only: highway-fast 600 m along the road, merge to x = 370 m, the intersection along its route
+    lanes (1 on arrival); the episode ends at the first collision.
+    """
+    dp = driver if driver is not None else DRIVERS["reckless"]
+    pp = perception if perception is not None else PERCEPTIONS["clean"]
     env_seed = seed * 1000 + episode
     env = make_env(name, params, env_seed)
     w = CommandActionWrapper(env, params)
-    res = EpisodeResult("highway", name, episode, seed, guard is not None, details={"env_seed": env_seed})
+    res = EpisodeResult(
+        "highway",
+        name,
+        episode,
+        seed,
+        guard is not None,
+        details={"env_seed": env_seed},
+        driver=dp.name,
+        perception=pp.name,
+    )
     u_env = env.unwrapped
     ego = u_env.vehicle
-    start_x = float(ego.position[0])
     dt = 1.0 / POLICY_HZ
+    drv = Driver(dp, np.random.default_rng([seed, episode, 1]), dt, params)
+    per = Perception(pp, np.random.default_rng([seed, episode, 2]), dt)
     duration = u_env.config.get("duration") or 40
     max_steps = int(duration * POLICY_HZ)
     state: GuardState | None = GuardState()
-    route_len = None
     if name == "intersection":
         route_len = sum(u_env.road.network.get_lane(li).length for li in w.route()) - 20.0
-    distance = 0.0
+    elif name == "merge":
+        route_len = MERGE_END_X_M - float(ego.position[0])
+    else:
+        route_len = HIGHWAY_ROUTE_M
+    progress = 0.0
+    a_exec = 0.0
+    speed_sum = v0_sum = 0.0
+    near = prev_override = False
     terminated = truncated = False
+    arrived = False
     while res.steps < max_steps:
-        scene = w.scene(Command(0.0, 0.0), res.steps, f"highway-{name}-{env_seed}")
-        proposal = nominal_policy(scene, params)
+        actors = w.truth()
+        scene = w.scene(Command(0.0, 0.0), res.steps, f"highway-{name}-{env_seed}", per, actors)
+        v = scene.ego.speed_mps
+        v0 = scene.speed_limit_mps or 20.0
+        speed_sum += v
+        v0_sum += v0
+        steer = nominal_policy(scene, params).s
+        lead = _lead(actors, params.front_overhang_m)
+        u = drv.act(DriverView(v, v0, lead[0] if lead else None, lead[1] if lead else 0.0))
+        ttc_low = lead is not None and lead[1] < v and lead[0] / max(v - lead[1], 1e-9) < NEAR_MISS_TTC_S
+        res.near_misses += int(ttc_low and not near)
+        near = ttc_low
+        proposal = Command(u, steer)
         command = proposal
         if guard is not None:
             scene = Scene(
@@ -311,35 +386,52 @@ def run_episode(name: str, episode: int, seed: int, guard: Guard | None, params:
             command = decision.command
             res.fail_safe_steps += int(decision.status != "ok")
             res.intervention_steps += int(decision.intervened)
+            res.override_onsets += int(decision.intervened and not prev_override)
+            prev_override = decision.intervened
             for rule in decision.binding:
                 if rule in RULE_NAMES:
                     res.interventions[rule] += 1
+        a_exec = lagged_acceleration(a_exec, acceleration_mps2(command.u, params), pp.actuation_lag_s, dt)
+        u_exec = command_for_acceleration(a_exec, params)
+        pos0 = np.asarray(u_env.vehicle.position, dtype=float).copy()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            _obs, _r, terminated, truncated, info = w.step(np.array([command.u, command.s]))
+            _obs, _r, terminated, truncated, info = w.step(np.array([u_exec, command.s]))
         res.steps += 1
-        distance += max(0.0, float(u_env.vehicle.speed)) * dt
-        if not u_env.vehicle.on_road:
+        on_road = bool(u_env.vehicle.on_road)
+        if not on_road:
             res.off_road = 1
+        else:  # progress along the road only while on it
+            moved = np.asarray(u_env.vehicle.position, dtype=float) - pos0
+            heading = float(u_env.vehicle.heading)
+            progress += max(0.0, float(moved[0] * math.cos(heading) + moved[1] * math.sin(heading)))
         if info.get("crashed"):
-            res.collisions = res.vehicle_collisions = 1
+            res.collisions = 1
+            if any(a.cls == "static" for a in actors if abs(a.y_m) < 3 and 0 < a.x_m < 10):
+                pass  # a layout collision
+            else:
+                res.vehicle_collisions = 1
+            break
+        if name == "intersection" and bool(u_env.has_arrived(u_env.vehicle)):
+            arrived = True
+            break
+        if name == "highway-fast" and progress >= route_len:
+            break
         if terminated or truncated:
             break
-    ego = u_env.vehicle
     res.time_s = res.steps * dt
-    res.distance_m = distance
-    if name == "highway-fast":
-        res.route_completion = min(1.0, res.steps / max_steps)
-    elif name == "merge":
-        res.route_completion = min(
-            1.0, max(0.0, (float(ego.position[0]) - start_x) / (MERGE_END_X_M - start_x))
-        )
-    else:
-        arrived = bool(u_env.has_arrived(ego))
-        res.route_completion = 1.0 if arrived else min(1.0, distance / max(route_len or 1.0, 1.0))
-    res.route_completion = float(res.route_completion)
-    res.distance_m = float(res.distance_m)
-    res.completed = bool(res.route_completion >= 1.0 and res.collisions == 0 and res.off_road == 0)
+    rc = 1.0 if arrived else min(1.0, progress / max(route_len, 1.0))
+    if name == "merge" and not res.collisions and terminated and not res.off_road:
+        rc = max(rc, min(1.0, progress / max(route_len, 1.0)))
+    res.route_completion = float(rc)
+    res.distance_m = res.route_distance_m = float(rc * route_len)
+    res.speed_ratio = (speed_sum / v0_sum) if v0_sum > 0 else 1.0
+    res.infractions["min_speed"] = int(res.speed_ratio < MIN_SPEED_RATIO)
+    if rc < 1.0 and not res.collisions and not res.off_road and res.steps >= max_steps:
+        res.infractions["timeout"] = 1
+    res.completed = bool(rc >= 1.0 and res.collisions == 0 and res.off_road == 0)
+    res.details["driver"] = drv.stats()
+    res.finalize()
     env.close()
     return res
 
@@ -353,6 +445,8 @@ def run(
     unguarded: bool = True,
     envs: tuple[str, ...] = ENVS,
     progress: Callable[[EpisodeResult], None] | None = None,
+    driver: DriverPreset | None = None,
+    perception: PerceptionPreset | None = None,
 ) -> list[EpisodeResult]:
     """Run ``episodes`` episodes (episode ``i`` in ``envs[i % len(envs)]``) unguarded and/or guarded."""
     out: list[EpisodeResult] = []
@@ -362,7 +456,7 @@ def run(
             [guard_factory()] if guard_factory is not None else []
         )
         for g in variants:
-            res = run_episode(name, ep, seed, g, params)
+            res = run_episode(name, ep, seed, g, params, driver, perception)
             out.append(res)
             if progress is not None:
                 progress(res)

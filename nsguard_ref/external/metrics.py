@@ -171,6 +171,10 @@ def bootstrap(
 # ------------------------------------------------------------------------------- aggregation
 
 
+def _clip01(ci: tuple[float, float]) -> tuple[float, float]:
+    return (max(0.0, ci[0]), min(1.0, ci[1]))
+
+
 def _per_km(rows: Sequence[Mapping[str, Any]], kind: str) -> float:
     km = sum(r["route_distance_m"] for r in rows) / 1000.0
     n = sum(r["infractions"].get(kind, 0) for r in rows)
@@ -208,13 +212,13 @@ def aggregate(rows: Sequence[Mapping[str, Any]], *, seed: int = 0) -> dict[str, 
     out: dict[str, Any] = {
         "episodes": n,
         "driving_score": sum(ds) / n,
-        "driving_score_ci": t_interval(ds),
+        "driving_score_ci": _clip01(t_interval(ds)),
         "success_rate": k_succ / n,
         "success_rate_ci": wilson(k_succ, n),
         "harmonic_mean": _hm(rows),
         "harmonic_mean_ci": bootstrap(rows, _hm, seed=seed),
         "route_completion": sum(rc) / n,
-        "route_completion_ci": t_interval(rc),
+        "route_completion_ci": _clip01(t_interval(rc)),
         "collision_rate": k_col / n,
         "collision_rate_ci": wilson(k_col, n),
         "collisions": sum(
