@@ -29,6 +29,7 @@ from nsguard_ref.docs_gen import (
     DocsError,
     DocSources,
     FidelityRow,
+    _read_figure_meta,
     check,
     cover_tokens,
     default_docs_dir,
@@ -413,3 +414,18 @@ def test_proofs_page_lists_every_obligation_and_every_findings_counterexample() 
         for profile in ob.findings:
             assert f"### `{ob.name}@{profile}`" in text
             assert f"proofs/counterexamples/{ob.name}@{profile}.scene.json" in text
+
+
+@pytest.mark.parametrize("readme", ["README.md", "examples/scenes/README.md"])
+def test_readme_picture_is_a_generated_two_panel_figure(readme: str) -> None:
+    """The README's picture is one of docs/examples.md's generated figures with both panels' data
+    (the bird's-eye view and the (u, s) plane), and examples.md draws every example scene."""
+    path = ROOT / readme
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+\.svg)\)", path.read_text())
+    assert len(links) == 1, links
+    figure = (path.parent / links[0]).resolve()
+    meta = _read_figure_meta(figure)
+    assert meta is not None and {"picture", "scene"} <= set(meta), figure
+    shown = re.findall(r"\]\(figures/([^)]+)\.svg\)", (ROOT / "docs" / "examples.md").read_text())
+    scenes = sorted(p.stem for p in (ROOT / "examples" / "scenes").glob("*.json"))
+    assert sorted(shown) == scenes and figure.stem in shown
