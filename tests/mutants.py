@@ -109,8 +109,9 @@ class R1NoThrottleBlock(R1Collision):
         gap_m: float,
         v_obs_mps: float,
         bypass: bool,
+        *rest: Any,
     ) -> Obstacle:
-        ob = super()._bound(ctx, channel, what, x_m, y_m, gap_m, v_obs_mps, bypass)
+        ob = super()._bound(ctx, channel, what, x_m, y_m, gap_m, v_obs_mps, bypass, *rest)
         if ob.emergency or not ob.throttle_blocked:
             return ob
         out = ctx.formulas.evaluate("R1", gap_m, v_obs_mps, ctx.scene.ego.speed_mps)
@@ -121,8 +122,8 @@ class R1NoThrottleBlock(R1Collision):
 class R1NoChannelB(R1Collision):
     """R1 without channel B: a radar return with no detection behind it is ignored."""
 
-    def obstacles(self, ctx: RuleContext) -> list[Obstacle]:
-        return [ob for ob in super().obstacles(ctx) if ob.channel != "B"]
+    def obstacles(self, ctx: RuleContext, checks: list[Any] | None = None) -> list[Obstacle]:
+        return [ob for ob in super().obstacles(ctx, checks) if ob.channel != "B"]
 
 
 class R3ConfidenceInverted(R3RedLight):

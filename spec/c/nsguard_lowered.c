@@ -160,6 +160,12 @@ double nsg_sampled_h_next(double a_brk, double a_cmd, double d, double dt, doubl
     return -1.0/2.0*a_cmd*pow(dt, 2) + d - dt*v_ref - 1.0/2.0*pow(a_cmd, 2)*pow(dt, 2)/a_brk - a_cmd*dt*v_ref/a_brk - 1.0/2.0*pow(v_ref, 2)/a_brk;
 }
 
+/* sampled.a_cap_act */
+double nsg_sampled_a_cap_act(double a_brk, double d, double dt, double v_ref)
+{
+    return ((pow(dt, 2)*(a_brk*pow(dt, 2) + 8*d - 4*dt*v_ref)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) + 8*d - 4*dt*v_ref)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*v_ref)/a_brk)/dt + v_ref >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) + 8*d - 4*dt*v_ref)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*v_ref)/a_brk)/pow(dt, 2)) : (((d > 0) ? (-1.0/2.0*pow(v_ref, 2)/d) : (-a_brk))));
+}
+
 /* sampled.a_cap */
 double nsg_sampled_a_cap(double a_brk, double a_thr, double d, double delta_brake, double dt, double v_ref)
 {

@@ -91,6 +91,7 @@ double nsg_sampled_d_delay(double a_thr, double d, double delta_brake, double v_
 double nsg_sampled_v_next(double a_cmd, double dt, double v_ref); /* sampled.v_next */
 double nsg_sampled_d_next(double a_cmd, double d, double dt, double v_ref); /* sampled.d_next */
 double nsg_sampled_h_next(double a_brk, double a_cmd, double d, double dt, double v_ref); /* sampled.h_next */
+double nsg_sampled_a_cap_act(double a_brk, double d, double dt, double v_ref); /* sampled.a_cap_act */
 double nsg_sampled_a_cap(double a_brk, double a_thr, double d, double delta_brake, double dt, double v_ref); /* sampled.a_cap */
 double nsg_sampled_u_cap(double a_brk, double a_thr, double d, double delta_brake, double dt, double v_ref); /* sampled.u_cap */
 
