@@ -48,8 +48,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="DIR",
         type=Path,
         default=None,
-        help="write each deciding query as SMT-LIB2 into DIR and re-check it with cvc5 "
-        "(the derived exports it needs and cvc5.json go there too)",
+        help="write each deciding query as SMT-LIB2 into DIR",
+    )
+    parser.add_argument(
+        "--second-solver",
+        action="store_true",
+        help="with --smt2: re-check every export with cvc5 under its resource budget, down the ladder "
+        "of derived exports where needed; the derived exports and cvc5.json go into DIR (long: "
+        "minutes per hard query)",
     )
     parser.add_argument(
         "--report", metavar="FILE", type=Path, default=None, help="write the JSON report (with total time)"
@@ -134,8 +140,12 @@ def run(args: argparse.Namespace) -> int:
     if args.smt2 is not None:
         for r in results:
             smt2.write(r.smt2, args.smt2, r.name, r.profile)
-        summary = smt2.write_second_solver(CATALOGUE, results, args.smt2)
-        print(f"nsguard-ref prove: {summary}", file=sys.stderr)
+        if args.second_solver:
+            summary = smt2.write_second_solver(CATALOGUE, results, args.smt2)
+            print(f"nsguard-ref prove: {summary}", file=sys.stderr)
+    elif args.second_solver:
+        print("nsguard-ref prove: --second-solver needs --smt2 DIR", file=sys.stderr)
+        return 2
     if args.junit is not None:
         args.junit.parent.mkdir(parents=True, exist_ok=True)
         args.junit.write_text(rep.junit(results, total))

@@ -412,7 +412,7 @@ def recheck_all(
 
 
 RECORD = "cvc5.json"
-"""The re-check's record, next to the exports (``nsguard-ref prove --smt2 DIR`` writes it)."""
+"""The re-check's record, next to the exports (``nsguard-ref prove --smt2 DIR --second-solver`` writes it)."""
 
 
 def write_record(directory: Path, rechecks: Sequence[Recheck]) -> Path:
