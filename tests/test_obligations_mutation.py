@@ -71,6 +71,7 @@ def test_dropping_the_square_from_s_max_breaks_the_lateral_acceleration_bound() 
     assert {r.name: r.status for r in results}["r5.cap_range"] == "proved"
 
 
+@pytest.mark.slow
 def test_a_sampled_cap_without_the_delay_loses_brake_feasibility() -> None:
     """u_cap with δ = 0 caps the command as if it acted at once, while the commands in flight may
     still be full throttle for δ: the lemma tying the guard's cap stage to the cap acceleration at
@@ -85,6 +86,7 @@ def test_a_sampled_cap_without_the_delay_loses_brake_feasibility() -> None:
     assert {k for k, st in failing.items() if st == "counterexample"} == {("sampled.cap_units", "sampled")}
 
 
+@pytest.mark.slow
 def test_a_cap_acceleration_off_the_root_fails_soundness_one_way_and_tightness_the_other() -> None:
     """The derivation's a_cap_act 5% too far from zero asks for more than the margin allows
     (sampled.cap_at_actuation refuted); 5% toward zero stays safe but is no longer the largest

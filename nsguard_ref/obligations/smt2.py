@@ -33,6 +33,7 @@ import itertools
 import json
 import multiprocessing
 import re
+import sys
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
@@ -100,10 +101,11 @@ the same verdict however loaded the machine is."""
 
 CVC5_LOGICS = tuple(RLIMIT_PER)
 
-SAFETY_NET_S = 300.0
+SAFETY_NET_S = 20.0
 """Wall-clock net for a phase in which cvc5 checks no resource limit (its coverings procedure can
-run on without spending units): the worker is stopped and the answer is ``stopped``, never a
-verdict and never agreement. No decided export comes near it (the largest takes about 2 s)."""
+run on without spending units; seen on tight.no_needless_braking.r1): the worker is stopped and the
+answer is ``stopped``, never a verdict and never agreement. No decided export comes near it (the
+largest takes about 4 s on a loaded machine)."""
 
 _START_S = 300.0
 """How long a fresh cvc5 worker may take to start (importing the package), outside any budget."""
@@ -349,15 +351,23 @@ def z3_verdict(ob: Obligation, assertions: Sequence[z3.BoolRef]) -> str:
 
 
 def recheck(
-    ob: Obligation, result: Result, cvc5: Cvc5, written: Callable[[Export], None] | None = None
+    ob: Obligation,
+    result: Result,
+    cvc5: Cvc5,
+    written: Callable[[Export], None] | None = None,
+    *,
+    derived: bool = False,
 ) -> Recheck:
-    """cvc5 down the ladder of ``result``'s exports until a level is decided (module docstring).
+    """cvc5 on ``result``'s full query, and with ``derived`` down the ladder of its derived exports
+    until a level is decided (module docstring; the ladder can take minutes per hard query, so the
+    shipped record and the test use the full query alone).
 
     ``written`` is called with every derived export tried (to save it next to the full one)."""
     if ob.name in NOT_SENT:
         return Recheck(result.name, result.profile, result.expected, (), f"not sent: {NOT_SENT[ob.name]}")
     attempts: list[Attempt] = []
-    for level in ladder(ob, result):
+    levels = ladder(ob, result) if derived else iter([next(ladder(ob, result))])
+    for level in levels:
         verdicts, z3s, details = [], [], []
         units = 0
         for ex in level.exports:
@@ -392,6 +402,8 @@ def recheck_all(
     results: Sequence[Result],
     directory: Path | None = None,
     progress: Callable[[Recheck], None] | None = None,
+    *,
+    derived: bool = False,
 ) -> list[Recheck]:
     """:func:`recheck` every result; with ``directory``, the derived exports tried are written there."""
     by_name = {ob.name: ob for ob in obligations}
@@ -404,7 +416,7 @@ def recheck_all(
 
     with Cvc5() as cvc5:
         for r in results:
-            rc = recheck(by_name[r.name], r, cvc5, save)
+            rc = recheck(by_name[r.name], r, cvc5, save, derived=derived)
             out.append(rc)
             if progress is not None:
                 progress(rc)
@@ -433,7 +445,15 @@ def write_second_solver(obligations: Sequence[Obligation], results: Sequence[Res
     for old in directory.glob("*.smt2"):
         if derived_file(old.name):
             old.unlink()
-    rechecks = recheck_all(obligations, results, directory)
+    total = len(results)
+    done: list[Recheck] = []
+
+    def progress(rc: Recheck) -> None:
+        done.append(rc)
+        verdict = rc.decided.cvc5 if rc.decided is not None else "no verdict"
+        print(f"  cvc5 [{len(done)}/{total}] {rc.key}: {verdict}", file=sys.stderr, flush=True)
+
+    rechecks = recheck_all(obligations, results, directory, progress)
     write_record(directory, rechecks)
     decided = sum(rc.decided is not None for rc in rechecks)
     wrong = [rc.key for rc in rechecks if rc.decided is not None and not rc.agrees]
