@@ -100,11 +100,16 @@ def test_cvc5_agrees_with_z3_on_every_exported_query(results: list[Result]) -> N
     assert undocumented == []
     assert set(smt2.SINGLE_SOLVER) <= {rc.name for rc in rechecks if rc.decided is None}  # none stale
     recorded = json.loads((PROOFS / "smt2" / smt2.RECORD).read_text())
+
+    def decided(verdict: str) -> str:  # unknown (the budget) and stopped (the hang net) alike
+        return verdict if verdict in ("sat", "unsat") else "none"
+
     routes = {
-        (r["name"], r["profile"]): [(a["route"], a["cvc5"]) for a in r["attempts"]]
+        (r["name"], r["profile"]): [(a["route"], decided(a["cvc5"])) for a in r["attempts"]]
         for r in recorded["results"]
     }
-    assert routes == {(rc.name, rc.profile): [(a.route, a.cvc5) for a in rc.attempts] for rc in rechecks}
+    now = {(rc.name, rc.profile): [(a.route, decided(a.cvc5)) for a in rc.attempts] for rc in rechecks}
+    assert routes == now
 
 
 def _planted(text: str) -> str:

@@ -1522,9 +1522,10 @@ CLASS_LIMITS: tuple[tuple[str, str, str | None], ...] = (
     ),
     (
         "Parameters",
-        "The cap lemmas and the step invariants are proved at each profile's values; with every "
-        "parameter free the nonlinear queries do not finish (nlsat ran out of 300 s on "
-        "sampled.cap_sound).",
+        "Under sampled the step invariants and the whole lemma tree of the cap hold with every "
+        "parameter free over its range (any valid profile). Still at the profile's values: the "
+        "no-needless-braking obligations under sampled, and each finding (so its counterexample "
+        "replays through that profile's guard).",
         None,
     ),
 )

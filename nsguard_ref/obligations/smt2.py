@@ -126,10 +126,46 @@ _QP = (
     "ten KKT multipliers with disjunctive complementarity and a quadratic goal (2^10 cases, more "
     "than a split exports): no cvc5 verdict within the budget on the query or its derived forms"
 )
+_BUDGET_R1 = (
+    "every R1 parameter free, divisions by square-root terms of a_ego and a_obs: no cvc5 verdict on "
+    "the full query within the budget (nor, measured once, on its inlined and fixed forms in 2-3M units)"
+)
+_BUDGET_CAP = (
+    "the plant's stopping branch (a division by the acceleration) with the period, delay and rates "
+    "free: no cvc5 verdict on the full query within the budget or the hang net; the derived ladder "
+    "(recheck(derived=True)) is not part of the shipped record"
+)
 SINGLE_SOLVER: Mapping[str, str] = {
     "qp.optimal": _QP + "; cvc5 does re-check qp.certificate_is_projection.m6, which implies it",
     "qp.non_expansive": _QP + " (twenty multipliers, two projections)",
     "qp.clamp_equals_projection": _QP + " (and the clamp's ten if-then-else terms)",
+    "qp.projection_identity.m6": "a polynomial identity over a free 6x2 D and g: cvc5 decides the "
+    "inlined form at 183,544 QF_NRA units, above the shipped budget",
+    "qp.projection_identity.m8": "a polynomial identity over a free 8x2 D and g: no verdict within "
+    "the budget",
+    **dict.fromkeys(
+        (
+            "r1.v_allow_sound",
+            "r1.v_allow_tight",
+            "r1.v_allow_monotone_v_obs",
+        ),
+        _BUDGET_R1,
+    ),
+    **dict.fromkeys(
+        (
+            "sampled.cap_at_actuation",
+            "sampled.cap_maximal",
+            "sampled.cap_monotone_d",
+            "sampled.cap_units",
+            "sampled.cap_units_converse",
+            "sampled.margin_monotone_accel",
+            "sampled.margin_monotone_state",
+            "step.invariant.r1",
+            "tight.no_needless_braking.r1",
+            "tight.no_needless_braking.r3",
+        ),
+        _BUDGET_CAP,
+    ),
 }
 """Obligation → why cvc5 gives no verdict on any of its exports (every profile it runs under).
 An obligation left undecided by cvc5 and not listed here fails the re-check test."""

@@ -17,7 +17,8 @@
 (assert
  (>= 3.0 delta_brake_s))
 (assert
- (let ((?x292 (+ (* v_ego_mps delta_brake_s) (* (* (/ 1.0 2.0) (* v_ego_mps v_ego_mps)) (/ 1.0 a_ego_mps2)))))
-(let (($x215 (and (= ?x292 ?x292))))
-(not $x215))))
+ (let ((?x19 (* v_ego_mps delta_brake_s)))
+(let ((?x24 (+ ?x19 (* (* (/ 1.0 2.0) (* v_ego_mps v_ego_mps)) (/ 1.0 a_ego_mps2)))))
+(let (($x26 (and (= ?x24 ?x24))))
+(not $x26)))))
 (check-sat)

@@ -22,9 +22,11 @@
 (assert
  (>= 3.0 delta_brake_s))
 (assert
- (let ((?x283 (+ v_ego_mps (* rss_accel_max_mps2 delta_brake_s))))
-(let ((?x1062 (+ (* v_ego_mps delta_brake_s) (* (* (/ 1.0 2.0) rss_accel_max_mps2) (* delta_brake_s delta_brake_s)))))
-(let ((?x1114 (+ ?x1062 (* (* (/ 1.0 2.0) (/ 1.0 a_ego_mps2)) (* ?x283 ?x283)))))
-(let (($x948 (and (= ?x1114 ?x1114))))
-(not $x948))))))
+ (let ((?x28 (* rss_accel_max_mps2 delta_brake_s)))
+(let ((?x29 (+ v_ego_mps ?x28)))
+(let ((?x23 (* v_ego_mps delta_brake_s)))
+(let ((?x33 (+ ?x23 (* (* (/ 1.0 2.0) rss_accel_max_mps2) (* delta_brake_s delta_brake_s)))))
+(let ((?x34 (+ ?x33 (* (* (/ 1.0 2.0) (/ 1.0 a_ego_mps2)) (* ?x29 ?x29)))))
+(let (($x36 (and (= ?x34 ?x34))))
+(not $x36))))))))
 (check-sat)

@@ -17,8 +17,8 @@
 (assert
  (>= 3.0 delta_brake_s))
 (assert
- (let ((?x68 (* v_ego_mps delta_brake_s)))
-(let ((?x373 (+ ?x68 (* (* (/ 1.0 2.0) (* v_ego_mps v_ego_mps)) (/ 1.0 a_ego_mps2)))))
-(let (($x259 (and (= ?x373 ?x373))))
-(not $x259)))))
+ (let ((?x19 (* v_ego_mps delta_brake_s)))
+(let ((?x24 (+ ?x19 (* (* (/ 1.0 2.0) (* v_ego_mps v_ego_mps)) (/ 1.0 a_ego_mps2)))))
+(let (($x26 (and (= ?x24 ?x24))))
+(not $x26)))))
 (check-sat)

@@ -54,31 +54,31 @@
 (assert
  (<= r1_v_allow_1 r1_v_allow_2))
 (assert
- (let (($x270 (<= r1_v_allow_1 r1_v_allow_2)))
- (=> $x270 (<= r1_g_template_1 r1_g_template_2))))
+ (let (($x167 (<= r1_v_allow_1 r1_v_allow_2)))
+ (=> $x167 (<= r1_g_template_1 r1_g_template_2))))
 (assert
  (and (>= r1_g_template_1 (- 1.0)) (<= r1_g_template_1 1.0)))
 (assert
  (and (>= r1_g_template_2 (- 1.0)) (<= r1_g_template_2 1.0)))
 (assert
- (let (($x29 (<= (+ v_obs_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
- (= r1_blocked_1 $x29)))
+ (let (($x95 (<= (+ v_obs_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
+ (= r1_blocked_1 $x95)))
 (assert
- (let (($x418 (<= gap_1_m d_emergency_m)))
- (= r1_emergency_1 $x418)))
+ (let (($x101 (<= gap_1_m d_emergency_m)))
+ (= r1_emergency_1 $x101)))
 (assert
- (let ((?x295 (ite r1_blocked_1 (ite (> 0.0 r1_g_template_1) r1_g_template_1 0.0) r1_g_template_1)))
- (= r1_g_coll_1 (ite r1_emergency_1 (- 1.0) ?x295))))
+ (let ((?x106 (ite r1_blocked_1 (ite (> 0.0 r1_g_template_1) r1_g_template_1 0.0) r1_g_template_1)))
+ (= r1_g_coll_1 (ite r1_emergency_1 (- 1.0) ?x106))))
 (assert
- (let (($x29 (<= (+ v_obs_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
- (= r1_blocked_2 $x29)))
+ (let (($x95 (<= (+ v_obs_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
+ (= r1_blocked_2 $x95)))
 (assert
- (let (($x106 (<= gap_2_m d_emergency_m)))
- (= r1_emergency_2 $x106)))
+ (let (($x159 (<= gap_2_m d_emergency_m)))
+ (= r1_emergency_2 $x159)))
 (assert
- (let ((?x95 (ite r1_blocked_2 (ite (> 0.0 r1_g_template_2) r1_g_template_2 0.0) r1_g_template_2)))
- (= r1_g_coll_2 (ite r1_emergency_2 (- 1.0) ?x95))))
+ (let ((?x164 (ite r1_blocked_2 (ite (> 0.0 r1_g_template_2) r1_g_template_2 0.0) r1_g_template_2)))
+ (= r1_g_coll_2 (ite r1_emergency_2 (- 1.0) ?x164))))
 (assert
- (let (($x358 (<= r1_g_coll_1 r1_g_coll_2)))
-(not $x358)))
+ (let (($x176 (<= r1_g_coll_1 r1_g_coll_2)))
+(not $x176)))
 (check-sat)

@@ -73,8 +73,8 @@
 (assert
  (<= r1_v_allow_1 r1_v_allow_2))
 (assert
- (let (($x1342 (<= r1_v_allow_1 r1_v_allow_2)))
- (=> $x1342 (<= r1_g_template_1 r1_g_template_2))))
+ (let (($x335 (<= r1_v_allow_1 r1_v_allow_2)))
+ (=> $x335 (<= r1_g_template_1 r1_g_template_2))))
 (assert
  (and (>= r1_g_template_1 (- 1.0)) (<= r1_g_template_1 1.0)))
 (assert
@@ -88,26 +88,26 @@
 (assert
  (= r1_g_capped_1 (ite (< r1_u_cap_1 r1_g_template_1) r1_u_cap_1 r1_g_template_1)))
 (assert
- (let (($x886 (<= (+ v_obs_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
- (= r1_blocked_1 $x886)))
+ (let (($x212 (<= (+ v_obs_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
+ (= r1_blocked_1 $x212)))
 (assert
- (let (($x881 (<= gap_1_m d_emergency_m)))
- (= r1_emergency_1 $x881)))
+ (let (($x218 (<= gap_1_m d_emergency_m)))
+ (= r1_emergency_1 $x218)))
 (assert
- (let ((?x707 (ite r1_blocked_1 (ite (> 0.0 r1_g_capped_1) r1_g_capped_1 0.0) r1_g_capped_1)))
- (= r1_g_coll_1 (ite r1_emergency_1 (- 1.0) ?x707))))
+ (let ((?x223 (ite r1_blocked_1 (ite (> 0.0 r1_g_capped_1) r1_g_capped_1 0.0) r1_g_capped_1)))
+ (= r1_g_coll_1 (ite r1_emergency_1 (- 1.0) ?x223))))
 (assert
  (= r1_g_capped_2 (ite (< r1_u_cap_2 r1_g_template_2) r1_u_cap_2 r1_g_template_2)))
 (assert
- (let (($x886 (<= (+ v_obs_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
- (= r1_blocked_2 $x886)))
+ (let (($x212 (<= (+ v_obs_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
+ (= r1_blocked_2 $x212)))
 (assert
- (let (($x506 (<= gap_2_m d_emergency_m)))
- (= r1_emergency_2 $x506)))
+ (let (($x327 (<= gap_2_m d_emergency_m)))
+ (= r1_emergency_2 $x327)))
 (assert
- (let ((?x112 (ite r1_blocked_2 (ite (> 0.0 r1_g_capped_2) r1_g_capped_2 0.0) r1_g_capped_2)))
- (= r1_g_coll_2 (ite r1_emergency_2 (- 1.0) ?x112))))
+ (let ((?x332 (ite r1_blocked_2 (ite (> 0.0 r1_g_capped_2) r1_g_capped_2 0.0) r1_g_capped_2)))
+ (= r1_g_coll_2 (ite r1_emergency_2 (- 1.0) ?x332))))
 (assert
- (let (($x68 (<= r1_g_coll_1 r1_g_coll_2)))
-(not $x68)))
+ (let (($x351 (<= r1_g_coll_1 r1_g_coll_2)))
+(not $x351)))
 (check-sat)

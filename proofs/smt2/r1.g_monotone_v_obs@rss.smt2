@@ -59,31 +59,31 @@
 (assert
  (<= r1_v_allow_1 r1_v_allow_2))
 (assert
- (let (($x349 (<= r1_v_allow_1 r1_v_allow_2)))
- (=> $x349 (<= r1_g_template_1 r1_g_template_2))))
+ (let (($x179 (<= r1_v_allow_1 r1_v_allow_2)))
+ (=> $x179 (<= r1_g_template_1 r1_g_template_2))))
 (assert
  (and (>= r1_g_template_1 (- 1.0)) (<= r1_g_template_1 1.0)))
 (assert
  (and (>= r1_g_template_2 (- 1.0)) (<= r1_g_template_2 1.0)))
 (assert
- (let (($x215 (<= (+ v_obs_1_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
- (= r1_blocked_1 $x215)))
+ (let (($x108 (<= (+ v_obs_1_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
+ (= r1_blocked_1 $x108)))
 (assert
- (let (($x890 (<= gap_m d_emergency_m)))
- (= r1_emergency_1 $x890)))
+ (let (($x114 (<= gap_m d_emergency_m)))
+ (= r1_emergency_1 $x114)))
 (assert
- (let ((?x216 (ite r1_blocked_1 (ite (> 0.0 r1_g_template_1) r1_g_template_1 0.0) r1_g_template_1)))
- (= r1_g_coll_1 (ite r1_emergency_1 (- 1.0) ?x216))))
+ (let ((?x119 (ite r1_blocked_1 (ite (> 0.0 r1_g_template_1) r1_g_template_1 0.0) r1_g_template_1)))
+ (= r1_g_coll_1 (ite r1_emergency_1 (- 1.0) ?x119))))
 (assert
- (let (($x189 (<= (+ v_obs_2_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
- (= r1_blocked_2 $x189)))
+ (let (($x169 (<= (+ v_obs_2_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
+ (= r1_blocked_2 $x169)))
 (assert
- (let (($x890 (<= gap_m d_emergency_m)))
- (= r1_emergency_2 $x890)))
+ (let (($x114 (<= gap_m d_emergency_m)))
+ (= r1_emergency_2 $x114)))
 (assert
- (let ((?x524 (ite r1_blocked_2 (ite (> 0.0 r1_g_template_2) r1_g_template_2 0.0) r1_g_template_2)))
- (= r1_g_coll_2 (ite r1_emergency_2 (- 1.0) ?x524))))
+ (let ((?x176 (ite r1_blocked_2 (ite (> 0.0 r1_g_template_2) r1_g_template_2 0.0) r1_g_template_2)))
+ (= r1_g_coll_2 (ite r1_emergency_2 (- 1.0) ?x176))))
 (assert
- (let (($x601 (<= r1_g_coll_1 r1_g_coll_2)))
-(not $x601)))
+ (let (($x188 (<= r1_g_coll_1 r1_g_coll_2)))
+(not $x188)))
 (check-sat)

@@ -73,8 +73,8 @@
 (assert
  (<= r1_v_allow_1 r1_v_allow_2))
 (assert
- (let (($x1342 (<= r1_v_allow_1 r1_v_allow_2)))
- (=> $x1342 (<= r1_g_template_1 r1_g_template_2))))
+ (let (($x308 (<= r1_v_allow_1 r1_v_allow_2)))
+ (=> $x308 (<= r1_g_template_1 r1_g_template_2))))
 (assert
  (and (>= r1_g_template_1 (- 1.0)) (<= r1_g_template_1 1.0)))
 (assert
@@ -88,26 +88,26 @@
 (assert
  (= r1_g_capped_1 (ite (< r1_u_cap_1 r1_g_template_1) r1_u_cap_1 r1_g_template_1)))
 (assert
- (let (($x272 (<= (+ v_obs_1_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
- (= r1_blocked_1 $x272)))
+ (let (($x212 (<= (+ v_obs_1_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
+ (= r1_blocked_1 $x212)))
 (assert
- (let (($x49 (<= gap_m d_emergency_m)))
- (= r1_emergency_1 $x49)))
+ (let (($x218 (<= gap_m d_emergency_m)))
+ (= r1_emergency_1 $x218)))
 (assert
- (let ((?x707 (ite r1_blocked_1 (ite (> 0.0 r1_g_capped_1) r1_g_capped_1 0.0) r1_g_capped_1)))
- (= r1_g_coll_1 (ite r1_emergency_1 (- 1.0) ?x707))))
+ (let ((?x223 (ite r1_blocked_1 (ite (> 0.0 r1_g_capped_1) r1_g_capped_1 0.0) r1_g_capped_1)))
+ (= r1_g_coll_1 (ite r1_emergency_1 (- 1.0) ?x223))))
 (assert
  (= r1_g_capped_2 (ite (< r1_u_cap_2 r1_g_template_2) r1_u_cap_2 r1_g_template_2)))
 (assert
- (let (($x596 (<= (+ v_obs_2_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
- (= r1_blocked_2 $x596)))
+ (let (($x298 (<= (+ v_obs_2_mps (* (- 1.0) v_ego_mps)) v_pull_away_mps)))
+ (= r1_blocked_2 $x298)))
 (assert
- (let (($x49 (<= gap_m d_emergency_m)))
- (= r1_emergency_2 $x49)))
+ (let (($x218 (<= gap_m d_emergency_m)))
+ (= r1_emergency_2 $x218)))
 (assert
- (let ((?x112 (ite r1_blocked_2 (ite (> 0.0 r1_g_capped_2) r1_g_capped_2 0.0) r1_g_capped_2)))
- (= r1_g_coll_2 (ite r1_emergency_2 (- 1.0) ?x112))))
+ (let ((?x305 (ite r1_blocked_2 (ite (> 0.0 r1_g_capped_2) r1_g_capped_2 0.0) r1_g_capped_2)))
+ (= r1_g_coll_2 (ite r1_emergency_2 (- 1.0) ?x305))))
 (assert
- (let (($x68 (<= r1_g_coll_1 r1_g_coll_2)))
-(not $x68)))
+ (let (($x324 (<= r1_g_coll_1 r1_g_coll_2)))
+(not $x324)))
 (check-sat)

@@ -53,9 +53,9 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x311 (* x_m (/ 1.0 v_ego_mps))))
- (let ((?x135 (ite (< 0.0 v_ego_mps) (ite (< ?x311 ped_t_reach_max_s) ?x311 ped_t_reach_max_s) ped_t_reach_max_s)))
- (= r4_t_reach ?x135))))
+ (let ((?x19 (* x_m (/ 1.0 v_ego_mps))))
+ (let ((?x22 (ite (< 0.0 v_ego_mps) (ite (< ?x19 ped_t_reach_max_s) ?x19 ped_t_reach_max_s) ped_t_reach_max_s)))
+ (= r4_t_reach ?x22))))
 (assert
  (= r4_corridor (+ omega_ped_m (* r4_t_reach v_ped_max_mps))))
 (assert
@@ -67,19 +67,19 @@
 (assert
  (>= sqrt6_0 0.0))
 (assert
- (let ((?x14 (* (* 2.0 a_ped_mps2) (ite (< 0.0 r4_d) r4_d 0.0))))
- (let ((?x34 (* sqrt6_0 sqrt6_0)))
- (= ?x34 ?x14))))
+ (let ((?x78 (* (* 2.0 a_ped_mps2) (ite (< 0.0 r4_d) r4_d 0.0))))
+ (let ((?x80 (* sqrt6_0 sqrt6_0)))
+ (= ?x80 ?x78))))
 (assert
- (let ((?x229 (* (- 1.0) r4_v_ref)))
- (let ((?x61 (+ ?x229 sqrt6_0)))
- (let ((?x78 (/ 1.0 v_comfort_mps)))
- (let ((?x251 (* ?x78 ?x61)))
- (let ((?x222 (ite (< (- 1.0) ?x251) ?x251 (- 1.0))))
- (= r4_g_template (ite (> 1.0 ?x222) ?x222 1.0))))))))
+ (let ((?x73 (* (- 1.0) r4_v_ref)))
+ (let ((?x82 (+ ?x73 sqrt6_0)))
+ (let ((?x71 (/ 1.0 v_comfort_mps)))
+ (let ((?x83 (* ?x71 ?x82)))
+ (let ((?x85 (ite (< (- 1.0) ?x83) ?x83 (- 1.0))))
+ (= r4_g_template (ite (> 1.0 ?x85) ?x85 1.0))))))))
 (assert
  (= r4_g_ped (ite r4_inside r4_g_template 1.0)))
 (assert
- (let (($x56 (and (>= r4_g_ped (- 1.0)) (<= r4_g_ped 1.0))))
-(not $x56)))
+ (let (($x94 (and (>= r4_g_ped (- 1.0)) (<= r4_g_ped 1.0))))
+(not $x94)))
 (check-sat)

@@ -53,10 +53,9 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x1123 (/ 1.0 v_ego_mps)))
- (let ((?x362 (* x_m ?x1123)))
- (let ((?x1844 (ite (< 0.0 v_ego_mps) (ite (< ?x362 ped_t_reach_max_s) ?x362 ped_t_reach_max_s) ped_t_reach_max_s)))
- (= r4_t_reach ?x1844)))))
+ (let ((?x19 (* x_m (/ 1.0 v_ego_mps))))
+ (let ((?x22 (ite (< 0.0 v_ego_mps) (ite (< ?x19 ped_t_reach_max_s) ?x19 ped_t_reach_max_s) ped_t_reach_max_s)))
+ (= r4_t_reach ?x22))))
 (assert
  (= r4_corridor (+ omega_ped_m (* r4_t_reach v_ped_max_mps))))
 (assert
@@ -68,19 +67,19 @@
 (assert
  (>= sqrt6_0 0.0))
 (assert
- (let ((?x456 (* (* 2.0 a_ped_mps2) (ite (< 0.0 r4_d) r4_d 0.0))))
- (let ((?x1251 (* sqrt6_0 sqrt6_0)))
- (= ?x1251 ?x456))))
+ (let ((?x78 (* (* 2.0 a_ped_mps2) (ite (< 0.0 r4_d) r4_d 0.0))))
+ (let ((?x80 (* sqrt6_0 sqrt6_0)))
+ (= ?x80 ?x78))))
 (assert
- (let ((?x475 (* (- 1.0) r4_v_ref)))
- (let ((?x1349 (+ ?x475 sqrt6_0)))
- (let ((?x613 (/ 1.0 v_comfort_mps)))
- (let ((?x854 (* ?x613 ?x1349)))
- (let ((?x158 (ite (< (- 1.0) ?x854) ?x854 (- 1.0))))
- (= r4_g_template (ite (> 1.0 ?x158) ?x158 1.0))))))))
+ (let ((?x73 (* (- 1.0) r4_v_ref)))
+ (let ((?x82 (+ ?x73 sqrt6_0)))
+ (let ((?x71 (/ 1.0 v_comfort_mps)))
+ (let ((?x83 (* ?x71 ?x82)))
+ (let ((?x85 (ite (< (- 1.0) ?x83) ?x83 (- 1.0))))
+ (= r4_g_template (ite (> 1.0 ?x85) ?x85 1.0))))))))
 (assert
  (= r4_g_ped (ite r4_inside r4_g_template 1.0)))
 (assert
- (let (($x64 (and (>= r4_g_ped (- 1.0)) (<= r4_g_ped 1.0))))
-(not $x64)))
+ (let (($x94 (and (>= r4_g_ped (- 1.0)) (<= r4_g_ped 1.0))))
+(not $x94)))
 (check-sat)

@@ -39,29 +39,29 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x86 (* (- 1.0) front_overhang_m)))
- (= r3_d (+ (+ stop_line_m (* (- 1.0) tl_buffer_m)) ?x86))))
+ (let ((?x24 (* (- 1.0) front_overhang_m)))
+ (= r3_d (+ (+ stop_line_m (* (- 1.0) tl_buffer_m)) ?x24))))
 (assert
  (>= sqrt2_0 0.0))
 (assert
- (let ((?x52 (* (* 2.0 a_red_mps2) (ite (< 0.0 r3_d) r3_d 0.0))))
- (let ((?x49 (* sqrt2_0 sqrt2_0)))
- (= ?x49 ?x52))))
+ (let ((?x45 (* (* 2.0 a_red_mps2) (ite (< 0.0 r3_d) r3_d 0.0))))
+ (let ((?x47 (* sqrt2_0 sqrt2_0)))
+ (= ?x47 ?x45))))
 (assert
- (let ((?x79 (* (- 1.0) v_ego_mps)))
- (let ((?x92 (+ ?x79 sqrt2_0)))
- (let ((?x78 (/ 1.0 v_comfort_mps)))
- (let ((?x88 (* ?x78 ?x92)))
- (let ((?x84 (ite (< (- 1.0) ?x88) ?x88 (- 1.0))))
- (= r3_g_template (ite (> 1.0 ?x84) ?x84 1.0))))))))
+ (let ((?x40 (* (- 1.0) v_ego_mps)))
+ (let ((?x49 (+ ?x40 sqrt2_0)))
+ (let ((?x38 (/ 1.0 v_comfort_mps)))
+ (let ((?x50 (* ?x38 ?x49)))
+ (let ((?x52 (ite (< (- 1.0) ?x50) ?x50 (- 1.0))))
+ (= r3_g_template (ite (> 1.0 ?x52) ?x52 1.0))))))))
 (assert
- (let ((?x103 (+ 1.0 (* (* (- 1.0) confidence) (+ 1.0 (* (- 1.0) r3_g_template))))))
- (= r3_g_graded ?x103)))
+ (let ((?x61 (+ 1.0 (* (* (- 1.0) confidence) (+ 1.0 (* (- 1.0) r3_g_template))))))
+ (= r3_g_graded ?x61)))
 (assert
  (= r3_passed (< stop_line_m (* (- 1.0) tl_buffer_m))))
 (assert
  (= r3_g_red (ite r3_passed 1.0 r3_g_graded)))
 (assert
- (let (($x87 (and (>= r3_g_red (- 1.0)) (<= r3_g_red 1.0))))
-(not $x87)))
+ (let (($x71 (and (>= r3_g_red (- 1.0)) (<= r3_g_red 1.0))))
+(not $x71)))
 (check-sat)

@@ -21,13 +21,13 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x79 (* (- 1.0) v_ego_mps)))
- (let ((?x111 (+ v_limit_mps ?x79)))
- (let ((?x78 (/ 1.0 v_comfort_mps)))
- (let ((?x293 (* ?x78 ?x111)))
- (let ((?x312 (ite (> ?x293 g_speed_min) ?x293 g_speed_min)))
- (= r2_g_speed (ite (> 1.0 ?x312) ?x312 1.0))))))))
+ (let ((?x22 (* (- 1.0) v_ego_mps)))
+ (let ((?x23 (+ v_limit_mps ?x22)))
+ (let ((?x21 (/ 1.0 v_comfort_mps)))
+ (let ((?x24 (* ?x21 ?x23)))
+ (let ((?x26 (ite (> ?x24 g_speed_min) ?x24 g_speed_min)))
+ (= r2_g_speed (ite (> 1.0 ?x26) ?x26 1.0))))))))
 (assert
- (let (($x289 (and (>= r2_g_speed (- 1.0)) (<= r2_g_speed 1.0))))
-(not $x289)))
+ (let (($x32 (and (>= r2_g_speed (- 1.0)) (<= r2_g_speed 1.0))))
+(not $x32)))
 (check-sat)

@@ -21,13 +21,13 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x619 (* (- 1.0) v_ego_mps)))
- (let ((?x1716 (+ v_limit_mps ?x619)))
- (let ((?x613 (/ 1.0 v_comfort_mps)))
- (let ((?x143 (* ?x613 ?x1716)))
- (let ((?x190 (ite (> ?x143 g_speed_min) ?x143 g_speed_min)))
- (= r2_g_speed (ite (> 1.0 ?x190) ?x190 1.0))))))))
+ (let ((?x22 (* (- 1.0) v_ego_mps)))
+ (let ((?x23 (+ v_limit_mps ?x22)))
+ (let ((?x21 (/ 1.0 v_comfort_mps)))
+ (let ((?x24 (* ?x21 ?x23)))
+ (let ((?x26 (ite (> ?x24 g_speed_min) ?x24 g_speed_min)))
+ (= r2_g_speed (ite (> 1.0 ?x26) ?x26 1.0))))))))
 (assert
- (let (($x1052 (and (>= r2_g_speed (- 1.0)) (<= r2_g_speed 1.0))))
-(not $x1052)))
+ (let (($x32 (and (>= r2_g_speed (- 1.0)) (<= r2_g_speed 1.0))))
+(not $x32)))
 (check-sat)

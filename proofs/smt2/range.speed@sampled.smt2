@@ -21,13 +21,13 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x24 (* (- 1.0) v_ego_mps)))
- (let ((?x475 (+ v_limit_mps ?x24)))
- (let ((?x953 (/ 1.0 v_comfort_mps)))
- (let ((?x1022 (* ?x953 ?x475)))
- (let ((?x120 (ite (> ?x1022 g_speed_min) ?x1022 g_speed_min)))
- (= r2_g_speed (ite (> 1.0 ?x120) ?x120 1.0))))))))
+ (let ((?x22 (* (- 1.0) v_ego_mps)))
+ (let ((?x23 (+ v_limit_mps ?x22)))
+ (let ((?x21 (/ 1.0 v_comfort_mps)))
+ (let ((?x24 (* ?x21 ?x23)))
+ (let ((?x26 (ite (> ?x24 g_speed_min) ?x24 g_speed_min)))
+ (= r2_g_speed (ite (> 1.0 ?x26) ?x26 1.0))))))))
 (assert
- (let (($x193 (and (>= r2_g_speed (- 1.0)) (<= r2_g_speed 1.0))))
-(not $x193)))
+ (let (($x32 (and (>= r2_g_speed (- 1.0)) (<= r2_g_speed 1.0))))
+(not $x32)))
 (check-sat)

@@ -17,8 +17,8 @@
 (assert
  (>= 12.0 a_brake_max_mps2))
 (assert
- (let ((?x788 (/ 1.0 a_brake_max_mps2)))
- (>= (+ d_act_m (* (* (- (/ 1.0 2.0)) (* v_act_mps v_act_mps)) ?x788)) 0.0)))
+ (let ((?x16 (/ 1.0 a_brake_max_mps2)))
+ (>= (+ d_act_m (* (* (- (/ 1.0 2.0)) (* v_act_mps v_act_mps)) ?x16)) 0.0)))
 (assert
  (<= (/ 1152921504606847.0 1152921504606846976.0) dt_s))
 (assert
@@ -26,18 +26,18 @@
 (assert
  (= a_mps2 (* (- 1.0) a_brake_max_mps2)))
 (assert
- (let ((?x391 (+ v_act_mps (* a_mps2 dt_s))))
- (let (($x497 (<= 0.0 ?x391)))
- (let ((?x306 (ite $x497 ?x391 0.0)))
- (= v_next_mps ?x306)))))
+ (let ((?x32 (+ v_act_mps (* a_mps2 dt_s))))
+ (let (($x33 (<= 0.0 ?x32)))
+ (let ((?x34 (ite $x33 ?x32 0.0)))
+ (= v_next_mps ?x34)))))
 (assert
- (let ((?x453 (+ d_act_m (* (* (/ 1.0 2.0) (/ 1.0 a_mps2)) (* v_act_mps v_act_mps)))))
- (let ((?x487 (+ (+ d_act_m (* (* (- 1.0) v_act_mps) dt_s)) (* (* (- (/ 1.0 2.0)) a_mps2) (* dt_s dt_s)))))
- (let ((?x391 (+ v_act_mps (* a_mps2 dt_s))))
- (let (($x497 (<= 0.0 ?x391)))
- (= d_next_m (ite $x497 ?x487 ?x453)))))))
+ (let ((?x48 (+ d_act_m (* (* (/ 1.0 2.0) (/ 1.0 a_mps2)) (* v_act_mps v_act_mps)))))
+ (let ((?x43 (+ (+ d_act_m (* (* (- 1.0) v_act_mps) dt_s)) (* (* (- (/ 1.0 2.0)) a_mps2) (* dt_s dt_s)))))
+ (let ((?x32 (+ v_act_mps (* a_mps2 dt_s))))
+ (let (($x33 (<= 0.0 ?x32)))
+ (= d_next_m (ite $x33 ?x43 ?x48)))))))
 (assert
- (let ((?x788 (/ 1.0 a_brake_max_mps2)))
-(let (($x522 (>= (+ d_next_m (* (* (- (/ 1.0 2.0)) (* v_next_mps v_next_mps)) ?x788)) 0.0)))
-(not $x522))))
+ (let ((?x16 (/ 1.0 a_brake_max_mps2)))
+(let (($x55 (>= (+ d_next_m (* (* (- (/ 1.0 2.0)) (* v_next_mps v_next_mps)) ?x16)) 0.0)))
+(not $x55))))
 (check-sat)

@@ -17,8 +17,8 @@
 (assert
  (>= 12.0 a_brake_max_mps2))
 (assert
- (let ((?x847 (/ 1.0 a_brake_max_mps2)))
- (>= (+ d_act_m (* (* (- (/ 1.0 2.0)) (* v_act_mps v_act_mps)) ?x847)) 0.0)))
+ (let ((?x16 (/ 1.0 a_brake_max_mps2)))
+ (>= (+ d_act_m (* (* (- (/ 1.0 2.0)) (* v_act_mps v_act_mps)) ?x16)) 0.0)))
 (assert
  (<= (/ 1152921504606847.0 1152921504606846976.0) dt_s))
 (assert
@@ -26,18 +26,18 @@
 (assert
  (= a_mps2 (* (- 1.0) a_brake_max_mps2)))
 (assert
- (let ((?x883 (+ v_act_mps (* a_mps2 dt_s))))
- (let (($x1463 (<= 0.0 ?x883)))
- (let ((?x1488 (ite $x1463 ?x883 0.0)))
- (= v_next_mps ?x1488)))))
+ (let ((?x32 (+ v_act_mps (* a_mps2 dt_s))))
+ (let (($x33 (<= 0.0 ?x32)))
+ (let ((?x34 (ite $x33 ?x32 0.0)))
+ (= v_next_mps ?x34)))))
 (assert
- (let ((?x795 (+ d_act_m (* (* (/ 1.0 2.0) (/ 1.0 a_mps2)) (* v_act_mps v_act_mps)))))
- (let ((?x1412 (+ (+ d_act_m (* (* (- 1.0) v_act_mps) dt_s)) (* (* (- (/ 1.0 2.0)) a_mps2) (* dt_s dt_s)))))
- (let ((?x883 (+ v_act_mps (* a_mps2 dt_s))))
- (let (($x1463 (<= 0.0 ?x883)))
- (= d_next_m (ite $x1463 ?x1412 ?x795)))))))
+ (let ((?x48 (+ d_act_m (* (* (/ 1.0 2.0) (/ 1.0 a_mps2)) (* v_act_mps v_act_mps)))))
+ (let ((?x43 (+ (+ d_act_m (* (* (- 1.0) v_act_mps) dt_s)) (* (* (- (/ 1.0 2.0)) a_mps2) (* dt_s dt_s)))))
+ (let ((?x32 (+ v_act_mps (* a_mps2 dt_s))))
+ (let (($x33 (<= 0.0 ?x32)))
+ (= d_next_m (ite $x33 ?x43 ?x48)))))))
 (assert
- (let ((?x847 (/ 1.0 a_brake_max_mps2)))
-(let (($x1925 (>= (+ d_next_m (* (* (- (/ 1.0 2.0)) (* v_next_mps v_next_mps)) ?x847)) 0.0)))
-(not $x1925))))
+ (let ((?x16 (/ 1.0 a_brake_max_mps2)))
+(let (($x55 (>= (+ d_next_m (* (* (- (/ 1.0 2.0)) (* v_next_mps v_next_mps)) ?x16)) 0.0)))
+(not $x55))))
 (check-sat)

@@ -5,9 +5,20 @@
 (set-info :status unknown)
 (declare-fun v_mps () Real)
 (declare-fun v_obs_mps () Real)
+(declare-fun a_ego_mps2 () Real)
+(declare-fun a_obs_mps2 () Real)
+(declare-fun delta_brake_s () Real)
+(declare-fun v_comfort_mps () Real)
+(declare-fun a_brake_max_mps2 () Real)
+(declare-fun a_throttle_max_mps2 () Real)
+(declare-fun dt_s () Real)
+(declare-fun v_pull_away_mps () Real)
+(declare-fun d_emergency_m () Real)
 (declare-fun v_act_mps () Real)
 (declare-fun hazard_m () Real)
 (declare-fun d_act_m () Real)
+(declare-fun d_worst_m () Real)
+(declare-fun v_worst_mps () Real)
 (declare-fun g_speed () Real)
 (declare-fun g_red () Real)
 (declare-fun g_ped () Real)
@@ -37,20 +48,56 @@
 (declare-fun r1_g_capped () Real)
 (declare-fun r1_blocked () Bool)
 (declare-fun r1_emergency () Bool)
+(declare-fun a_mps2 () Real)
+(declare-fun a_tau_mps2 () Real)
 (assert
  (<= 0.0 v_mps))
 (assert
  (<= 0.0 v_obs_mps))
 (assert
+ (<= (/ 1.0 2.0) a_ego_mps2))
+(assert
+ (>= 12.0 a_ego_mps2))
+(assert
+ (<= (/ 1.0 2.0) a_obs_mps2))
+(assert
+ (>= 12.0 a_obs_mps2))
+(assert
+ (<= 0.0 delta_brake_s))
+(assert
+ (>= 3.0 delta_brake_s))
+(assert
+ (<= (/ 3602879701896397.0 36028797018963968.0) v_comfort_mps))
+(assert
+ (>= 20.0 v_comfort_mps))
+(assert
+ (<= 1.0 a_brake_max_mps2))
+(assert
+ (>= 12.0 a_brake_max_mps2))
+(assert
+ (<= (/ 3602879701896397.0 36028797018963968.0) a_throttle_max_mps2))
+(assert
+ (>= 10.0 a_throttle_max_mps2))
+(assert
+ (<= (/ 1152921504606847.0 1152921504606846976.0) dt_s))
+(assert
+ (>= 1.0 dt_s))
+(assert
+ (<= 0.0 v_pull_away_mps))
+(assert
+ (>= 10.0 v_pull_away_mps))
+(assert
+ (<= 0.0 d_emergency_m))
+(assert
+ (>= 10.0 d_emergency_m))
+(assert
  (<= 0.0 v_act_mps))
 (assert
- (let ((?x666 (* (/ 5404319552844595.0 18014398509481984.0) (/ 5404319552844595.0 18014398509481984.0))))
- (let ((?x1803 (* (* (- (/ 1.0 2.0)) (/ 7.0 2.0)) ?x666)))
- (let ((?x1426 (+ (+ hazard_m (* (* (- 1.0) v_mps) (/ 5404319552844595.0 18014398509481984.0))) ?x1803)))
- (and (<= v_act_mps (+ v_mps (* (/ 5404319552844595.0 18014398509481984.0) (/ 7.0 2.0)))) (>= d_act_m ?x1426) (<= d_act_m hazard_m))))))
+ (and (<= v_act_mps v_worst_mps) (>= d_act_m d_worst_m) (<= d_act_m hazard_m)))
 (assert
- (let ((?x1431 (+ d_act_m (* (* (- (/ 1.0 2.0)) (* v_act_mps v_act_mps)) (/ 1.0 8.0)))))
- (>= ?x1431 0.0)))
+ (let ((?x111 (/ 1.0 a_brake_max_mps2)))
+ (let ((?x252 (+ d_act_m (* (* (- (/ 1.0 2.0)) (* v_act_mps v_act_mps)) ?x111))))
+ (>= ?x252 0.0))))
 (assert
  (<= (- 1.0) g_speed))
 (assert
@@ -76,55 +123,71 @@
 (assert
  (>= 1.0 s0))
 (assert
- (let (($x83 (or (= lambda_7 0.0) (= x_s 1.0))))
- (let (($x1114 (or (= lambda_6 0.0) (= x_u 1.0))))
- (let (($x836 (= lambda_5 0.0)))
- (let (($x819 (= lambda_0 0.0)))
- (let (($x1076 (and (or $x819 (= x_u (+ 0.0 (* 1.0 r1_g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x836 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x1114 $x83 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
- (let ((?x727 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
- (let ((?x1531 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
- (let (($x144 (>= lambda_9 0.0)))
- (let (($x1039 (>= lambda_8 0.0)))
- (let (($x1306 (>= lambda_7 0.0)))
- (let (($x1451 (>= lambda_6 0.0)))
- (let (($x1815 (>= lambda_5 0.0)))
- (let (($x863 (>= lambda_4 0.0)))
- (let (($x1902 (>= lambda_3 0.0)))
- (let (($x859 (>= lambda_2 0.0)))
- (let (($x1348 (>= lambda_1 0.0)))
- (let (($x2054 (>= lambda_0 0.0)))
- (let (($x909 (<= x_s 1.0)))
- (let (($x34 (<= x_u 1.0)))
- (let (($x816 (and (<= x_u (+ 0.0 (* 1.0 r1_g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 g_red))) (<= x_u (+ 0.0 (* 1.0 g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x34 $x909 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
- (and $x816 (and $x2054 $x1348 $x859 $x1902 $x863 $x1815 $x1451 $x1306 $x1039 $x144) (and (= x_u (- ?x1531 (- lambda_8))) (= x_s ?x727)) $x1076))))))))))))))))))))))
+ (let (($x372 (or (= lambda_7 0.0) (= x_s 1.0))))
+ (let (($x369 (or (= lambda_6 0.0) (= x_u 1.0))))
+ (let (($x364 (= lambda_5 0.0)))
+ (let (($x349 (= lambda_0 0.0)))
+ (let (($x379 (and (or $x349 (= x_u (+ 0.0 (* 1.0 r1_g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x364 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x369 $x372 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
+ (let ((?x323 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
+ (let ((?x318 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
+ (let (($x346 (>= lambda_9 0.0)))
+ (let (($x345 (>= lambda_8 0.0)))
+ (let (($x344 (>= lambda_7 0.0)))
+ (let (($x343 (>= lambda_6 0.0)))
+ (let (($x342 (>= lambda_5 0.0)))
+ (let (($x341 (>= lambda_4 0.0)))
+ (let (($x340 (>= lambda_3 0.0)))
+ (let (($x339 (>= lambda_2 0.0)))
+ (let (($x338 (>= lambda_1 0.0)))
+ (let (($x337 (>= lambda_0 0.0)))
+ (let (($x333 (<= x_s 1.0)))
+ (let (($x332 (<= x_u 1.0)))
+ (let (($x336 (and (<= x_u (+ 0.0 (* 1.0 r1_g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 g_red))) (<= x_u (+ 0.0 (* 1.0 g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x332 $x333 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
+ (and $x336 (and $x337 $x338 $x339 $x340 $x341 $x342 $x343 $x344 $x345 $x346) (and (= x_u (- ?x318 (- lambda_8))) (= x_s ?x323)) $x379))))))))))))))))))))))
 (assert
  (<= 0.0 tau_s))
 (assert
- (>= (/ 3602879701896397.0 72057594037927936.0) tau_s))
+ (<= tau_s dt_s))
 (assert
- (let (($x38 (<= r1_u_cap 1.0)))
- (let (($x964 (>= r1_u_cap (- 1.0))))
- (and $x964 $x38))))
+ (let (($x443 (<= r1_u_cap 1.0)))
+ (let (($x442 (>= r1_u_cap (- 1.0))))
+ (and $x442 $x443))))
 (assert
  (=> (<= d_m hazard_m) (<= r1_u_cap u_cap_hazard)))
 (assert
- (let (($x1358 (and (>= h_next_m 0.0) (>= d_tau_next_m 0.0))))
- (=> (<= x_u u_cap_hazard) $x1358)))
+ (let (($x441 (and (>= h_next_m 0.0) (>= d_tau_next_m 0.0))))
+ (=> (<= x_u u_cap_hazard) $x441)))
 (assert
- (let (($x1437 (<= 0.0 v_obs_mps)))
- (let ((?x104 (ite $x1437 (* (* (- (/ 1.0 2.0)) (* v_obs_mps v_obs_mps)) (/ 1.0 8.0)) (* (* (/ 1.0 2.0) (* v_obs_mps v_obs_mps)) (/ 1.0 4.0)))))
- (= hazard_m (+ d_m (* (- 1.0) ?x104))))))
+ (let (($x11 (<= 0.0 v_obs_mps)))
+ (let ((?x32 (ite $x11 (* (* (- (/ 1.0 2.0)) (* v_obs_mps v_obs_mps)) (/ 1.0 a_obs_mps2)) (* (* (/ 1.0 2.0) (* v_obs_mps v_obs_mps)) (/ 1.0 a_ego_mps2)))))
+ (= hazard_m (+ d_m (* (- 1.0) ?x32))))))
 (assert
  (= r1_g_capped (ite (< r1_u_cap r1_g_template) r1_u_cap r1_g_template)))
 (assert
- (let (($x2052 (>= 1.0 (+ v_obs_mps (* (- 1.0) v_mps)))))
- (= r1_blocked $x2052)))
+ (= r1_blocked (<= (+ v_obs_mps (* (- 1.0) v_mps)) v_pull_away_mps)))
 (assert
- (= r1_emergency (>= (/ 3.0 2.0) d_m)))
+ (= r1_emergency (<= d_m d_emergency_m)))
 (assert
- (let ((?x674 (ite r1_blocked (ite (> 0.0 r1_g_capped) r1_g_capped 0.0) r1_g_capped)))
- (= r1_g_coll (ite r1_emergency (- 1.0) ?x674))))
+ (let ((?x233 (ite r1_blocked (ite (> 0.0 r1_g_capped) r1_g_capped 0.0) r1_g_capped)))
+ (= r1_g_coll (ite r1_emergency (- 1.0) ?x233))))
 (assert
- (let (($x1358 (and (>= h_next_m 0.0) (>= d_tau_next_m 0.0))))
-(not $x1358)))
+ (let ((?x123 (* delta_brake_s a_throttle_max_mps2)))
+ (let ((?x124 (+ v_mps ?x123)))
+ (= v_worst_mps ?x124))))
+(assert
+ (let ((?x47 (* delta_brake_s delta_brake_s)))
+ (let ((?x199 (* (* (- (/ 1.0 2.0)) a_throttle_max_mps2) ?x47)))
+ (let ((?x243 (+ (+ hazard_m (* (* (- 1.0) v_mps) delta_brake_s)) ?x199)))
+ (= d_worst_m ?x243)))))
+(assert
+ (let (($x382 (<= 0.0 x_u)))
+ (let ((?x385 (ite $x382 (* x_u a_throttle_max_mps2) (* x_u a_brake_max_mps2))))
+ (= a_mps2 ?x385))))
+(assert
+ (let (($x382 (<= 0.0 x_u)))
+ (let ((?x385 (ite $x382 (* x_u a_throttle_max_mps2) (* x_u a_brake_max_mps2))))
+ (= a_tau_mps2 ?x385))))
+(assert
+ (let (($x441 (and (>= h_next_m 0.0) (>= d_tau_next_m 0.0))))
+(not $x441)))
 (check-sat)

@@ -5,9 +5,20 @@
 (set-info :status unknown)
 (declare-fun v_mps () Real)
 (declare-fun confidence () Real)
+(declare-fun p_cap_min () Real)
+(declare-fun a_red_mps2 () Real)
+(declare-fun v_comfort_mps () Real)
+(declare-fun a_brake_max_mps2 () Real)
+(declare-fun a_throttle_max_mps2 () Real)
+(declare-fun delta_brake_s () Real)
+(declare-fun dt_s () Real)
+(declare-fun tl_buffer_m () Real)
+(declare-fun front_overhang_m () Real)
 (declare-fun v_act_mps () Real)
 (declare-fun d_m () Real)
 (declare-fun d_act_m () Real)
+(declare-fun d_worst_m () Real)
+(declare-fun v_worst_mps () Real)
 (declare-fun g_coll () Real)
 (declare-fun g_speed () Real)
 (declare-fun g_ped () Real)
@@ -38,6 +49,8 @@
 (declare-fun r3_g_capped () Real)
 (declare-fun r3_sure () Bool)
 (declare-fun r3_passed () Bool)
+(declare-fun a_mps2 () Real)
+(declare-fun a_tau_mps2 () Real)
 (assert
  (<= 0.0 v_mps))
 (assert
@@ -45,17 +58,51 @@
 (assert
  (>= 1.0 confidence))
 (assert
- (<= (/ 1.0 2.0) confidence))
+ (<= 0.0 p_cap_min))
+(assert
+ (>= 1.0 p_cap_min))
+(assert
+ (>= confidence p_cap_min))
+(assert
+ (<= (/ 1.0 2.0) a_red_mps2))
+(assert
+ (>= 12.0 a_red_mps2))
+(assert
+ (<= (/ 3602879701896397.0 36028797018963968.0) v_comfort_mps))
+(assert
+ (>= 20.0 v_comfort_mps))
+(assert
+ (<= 1.0 a_brake_max_mps2))
+(assert
+ (>= 12.0 a_brake_max_mps2))
+(assert
+ (<= (/ 3602879701896397.0 36028797018963968.0) a_throttle_max_mps2))
+(assert
+ (>= 10.0 a_throttle_max_mps2))
+(assert
+ (<= 0.0 delta_brake_s))
+(assert
+ (>= 3.0 delta_brake_s))
+(assert
+ (<= (/ 1152921504606847.0 1152921504606846976.0) dt_s))
+(assert
+ (>= 1.0 dt_s))
+(assert
+ (<= 0.0 tl_buffer_m))
+(assert
+ (>= 20.0 tl_buffer_m))
+(assert
+ (<= 0.0 front_overhang_m))
+(assert
+ (>= 5.0 front_overhang_m))
 (assert
  (<= 0.0 v_act_mps))
 (assert
- (let ((?x666 (* (/ 5404319552844595.0 18014398509481984.0) (/ 5404319552844595.0 18014398509481984.0))))
- (let ((?x1803 (* (* (- (/ 1.0 2.0)) (/ 7.0 2.0)) ?x666)))
- (let ((?x1814 (+ (+ d_m (* (* (- 1.0) v_mps) (/ 5404319552844595.0 18014398509481984.0))) ?x1803)))
- (and (<= v_act_mps (+ v_mps (* (/ 5404319552844595.0 18014398509481984.0) (/ 7.0 2.0)))) (>= d_act_m ?x1814) (<= d_act_m d_m))))))
+ (and (<= v_act_mps v_worst_mps) (>= d_act_m d_worst_m) (<= d_act_m d_m)))
 (assert
- (let ((?x1431 (+ d_act_m (* (* (- (/ 1.0 2.0)) (* v_act_mps v_act_mps)) (/ 1.0 8.0)))))
- (>= ?x1431 0.0)))
+ (let ((?x72 (/ 1.0 a_brake_max_mps2)))
+ (let ((?x216 (+ d_act_m (* (* (- (/ 1.0 2.0)) (* v_act_mps v_act_mps)) ?x72))))
+ (>= ?x216 0.0))))
 (assert
  (<= (- 1.0) g_coll))
 (assert
@@ -81,54 +128,71 @@
 (assert
  (>= 1.0 s0))
 (assert
- (let (($x83 (or (= lambda_7 0.0) (= x_s 1.0))))
- (let (($x1114 (or (= lambda_6 0.0) (= x_u 1.0))))
- (let (($x836 (= lambda_5 0.0)))
- (let (($x1073 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 r3_g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x836 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x1114 $x83 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
- (let ((?x727 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
- (let ((?x1531 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
- (let (($x144 (>= lambda_9 0.0)))
- (let (($x1039 (>= lambda_8 0.0)))
- (let (($x1306 (>= lambda_7 0.0)))
- (let (($x1451 (>= lambda_6 0.0)))
- (let (($x1815 (>= lambda_5 0.0)))
- (let (($x863 (>= lambda_4 0.0)))
- (let (($x1902 (>= lambda_3 0.0)))
- (let (($x859 (>= lambda_2 0.0)))
- (let (($x1348 (>= lambda_1 0.0)))
- (let (($x2054 (>= lambda_0 0.0)))
- (let (($x909 (<= x_s 1.0)))
- (let (($x34 (<= x_u 1.0)))
- (let (($x1474 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 r3_g_red))) (<= x_u (+ 0.0 (* 1.0 g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x34 $x909 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
- (and $x1474 (and $x2054 $x1348 $x859 $x1902 $x863 $x1815 $x1451 $x1306 $x1039 $x144) (and (= x_u (- ?x1531 (- lambda_8))) (= x_s ?x727)) $x1073)))))))))))))))))))))
+ (let (($x336 (or (= lambda_7 0.0) (= x_s 1.0))))
+ (let (($x333 (or (= lambda_6 0.0) (= x_u 1.0))))
+ (let (($x328 (= lambda_5 0.0)))
+ (let (($x343 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 r3_g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x328 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x333 $x336 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
+ (let ((?x287 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
+ (let ((?x282 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
+ (let (($x310 (>= lambda_9 0.0)))
+ (let (($x309 (>= lambda_8 0.0)))
+ (let (($x308 (>= lambda_7 0.0)))
+ (let (($x307 (>= lambda_6 0.0)))
+ (let (($x306 (>= lambda_5 0.0)))
+ (let (($x305 (>= lambda_4 0.0)))
+ (let (($x304 (>= lambda_3 0.0)))
+ (let (($x303 (>= lambda_2 0.0)))
+ (let (($x302 (>= lambda_1 0.0)))
+ (let (($x301 (>= lambda_0 0.0)))
+ (let (($x297 (<= x_s 1.0)))
+ (let (($x296 (<= x_u 1.0)))
+ (let (($x300 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 r3_g_red))) (<= x_u (+ 0.0 (* 1.0 g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x296 $x297 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
+ (and $x300 (and $x301 $x302 $x303 $x304 $x305 $x306 $x307 $x308 $x309 $x310) (and (= x_u (- ?x282 (- lambda_8))) (= x_s ?x287)) $x343)))))))))))))))))))))
 (assert
  (<= 0.0 tau_s))
 (assert
- (>= (/ 3602879701896397.0 72057594037927936.0) tau_s))
+ (<= tau_s dt_s))
 (assert
- (let (($x1758 (<= r3_u_cap 1.0)))
- (let (($x96 (>= r3_u_cap (- 1.0))))
- (and $x96 $x1758))))
+ (let (($x407 (<= r3_u_cap 1.0)))
+ (let (($x406 (>= r3_u_cap (- 1.0))))
+ (and $x406 $x407))))
 (assert
  (= r3_u_cap u_cap_r1))
 (assert
- (let (($x1358 (and (>= h_next_m 0.0) (>= d_tau_next_m 0.0))))
- (=> (<= x_u u_cap_r1) $x1358)))
+ (let (($x405 (and (>= h_next_m 0.0) (>= d_tau_next_m 0.0))))
+ (=> (<= x_u u_cap_r1) $x405)))
 (assert
  (= r3_d d_m))
 (assert
- (let ((?x1463 (+ 1.0 (* (* (- 1.0) confidence) (+ 1.0 (* (- 1.0) r3_g_template))))))
- (= r3_g_graded ?x1463)))
+ (let ((?x55 (+ 1.0 (* (* (- 1.0) confidence) (+ 1.0 (* (- 1.0) r3_g_template))))))
+ (= r3_g_graded ?x55)))
 (assert
  (= r3_g_capped (ite (< r3_u_cap r3_g_graded) r3_u_cap r3_g_graded)))
 (assert
- (let (($x63 (<= (/ 1.0 2.0) confidence)))
- (= r3_sure $x63)))
+ (let (($x16 (>= confidence p_cap_min)))
+ (= r3_sure $x16)))
 (assert
- (= r3_passed (< (+ (+ d_m 2.0) (/ 5.0 2.0)) (* (- 1.0) 2.0))))
+ (let ((?x193 (* (- 1.0) tl_buffer_m)))
+ (= r3_passed (< (+ (+ d_m tl_buffer_m) front_overhang_m) ?x193))))
 (assert
  (= r3_g_red (ite r3_passed 1.0 (ite r3_sure r3_g_capped r3_g_graded))))
 (assert
- (let (($x1358 (and (>= h_next_m 0.0) (>= d_tau_next_m 0.0))))
-(not $x1358)))
+ (let ((?x86 (+ v_mps (* delta_brake_s a_throttle_max_mps2))))
+ (= v_worst_mps ?x86)))
+(assert
+ (let ((?x82 (* delta_brake_s delta_brake_s)))
+ (let ((?x163 (* (* (- (/ 1.0 2.0)) a_throttle_max_mps2) ?x82)))
+ (let ((?x207 (+ (+ d_m (* (* (- 1.0) v_mps) delta_brake_s)) ?x163)))
+ (= d_worst_m ?x207)))))
+(assert
+ (let (($x346 (<= 0.0 x_u)))
+ (let ((?x349 (ite $x346 (* x_u a_throttle_max_mps2) (* x_u a_brake_max_mps2))))
+ (= a_mps2 ?x349))))
+(assert
+ (let (($x346 (<= 0.0 x_u)))
+ (let ((?x349 (ite $x346 (* x_u a_throttle_max_mps2) (* x_u a_brake_max_mps2))))
+ (= a_tau_mps2 ?x349))))
+(assert
+ (let (($x405 (and (>= h_next_m 0.0) (>= d_tau_next_m 0.0))))
+(not $x405)))
 (check-sat)

@@ -5,9 +5,22 @@
 (set-info :status unknown)
 (declare-fun v_mps () Real)
 (declare-fun v_toward_mps () Real)
+(declare-fun ped_buffer_m () Real)
+(declare-fun front_overhang_m () Real)
 (declare-fun d_m () Real)
+(declare-fun ped_t_reach_max_s () Real)
+(declare-fun omega_ped_m () Real)
+(declare-fun v_ped_max_mps () Real)
+(declare-fun a_ped_mps2 () Real)
+(declare-fun v_comfort_mps () Real)
+(declare-fun a_brake_max_mps2 () Real)
+(declare-fun a_throttle_max_mps2 () Real)
+(declare-fun delta_brake_s () Real)
+(declare-fun dt_s () Real)
 (declare-fun v_act_mps () Real)
 (declare-fun d_act_m () Real)
+(declare-fun d_worst_m () Real)
+(declare-fun v_worst_mps () Real)
 (declare-fun g_coll () Real)
 (declare-fun g_speed () Real)
 (declare-fun g_red () Real)
@@ -39,23 +52,67 @@
 (declare-fun r4_d () Real)
 (declare-fun r4_g_template () Real)
 (declare-fun r4_g_capped () Real)
+(declare-fun a_mps2 () Real)
+(declare-fun a_tau_mps2 () Real)
 (assert
  (<= 0.0 v_mps))
 (assert
  (>= 0.0 v_toward_mps))
 (assert
- (let ((?x1356 (+ (+ d_m 3.0) (/ 5.0 2.0))))
- (> ?x1356 0.0)))
+ (<= 0.0 ped_buffer_m))
+(assert
+ (>= 20.0 ped_buffer_m))
+(assert
+ (<= 0.0 front_overhang_m))
+(assert
+ (>= 5.0 front_overhang_m))
+(assert
+ (let ((?x21 (+ (+ d_m ped_buffer_m) front_overhang_m)))
+ (> ?x21 0.0)))
+(assert
+ (<= 0.0 ped_t_reach_max_s))
+(assert
+ (>= 30.0 ped_t_reach_max_s))
+(assert
+ (<= 0.0 omega_ped_m))
+(assert
+ (>= 10.0 omega_ped_m))
+(assert
+ (<= 0.0 v_ped_max_mps))
+(assert
+ (>= 5.0 v_ped_max_mps))
+(assert
+ (<= (/ 1.0 2.0) a_ped_mps2))
+(assert
+ (>= 12.0 a_ped_mps2))
+(assert
+ (<= (/ 3602879701896397.0 36028797018963968.0) v_comfort_mps))
+(assert
+ (>= 20.0 v_comfort_mps))
+(assert
+ (<= 1.0 a_brake_max_mps2))
+(assert
+ (>= 12.0 a_brake_max_mps2))
+(assert
+ (<= (/ 3602879701896397.0 36028797018963968.0) a_throttle_max_mps2))
+(assert
+ (>= 10.0 a_throttle_max_mps2))
+(assert
+ (<= 0.0 delta_brake_s))
+(assert
+ (>= 3.0 delta_brake_s))
+(assert
+ (<= (/ 1152921504606847.0 1152921504606846976.0) dt_s))
+(assert
+ (>= 1.0 dt_s))
 (assert
  (<= 0.0 v_act_mps))
 (assert
- (let ((?x666 (* (/ 5404319552844595.0 18014398509481984.0) (/ 5404319552844595.0 18014398509481984.0))))
- (let ((?x1803 (* (* (- (/ 1.0 2.0)) (/ 7.0 2.0)) ?x666)))
- (let ((?x1814 (+ (+ d_m (* (* (- 1.0) v_mps) (/ 5404319552844595.0 18014398509481984.0))) ?x1803)))
- (and (<= v_act_mps (+ v_mps (* (/ 5404319552844595.0 18014398509481984.0) (/ 7.0 2.0)))) (>= d_act_m ?x1814) (<= d_act_m d_m))))))
+ (and (<= v_act_mps v_worst_mps) (>= d_act_m d_worst_m) (<= d_act_m d_m)))
 (assert
- (let ((?x1431 (+ d_act_m (* (* (- (/ 1.0 2.0)) (* v_act_mps v_act_mps)) (/ 1.0 8.0)))))
- (>= ?x1431 0.0)))
+ (let ((?x100 (/ 1.0 a_brake_max_mps2)))
+ (let ((?x229 (+ d_act_m (* (* (- (/ 1.0 2.0)) (* v_act_mps v_act_mps)) ?x100))))
+ (>= ?x229 0.0))))
 (assert
  (<= (- 1.0) g_coll))
 (assert
@@ -81,49 +138,50 @@
 (assert
  (>= 1.0 s0))
 (assert
- (let (($x83 (or (= lambda_7 0.0) (= x_s 1.0))))
- (let (($x1114 (or (= lambda_6 0.0) (= x_u 1.0))))
- (let (($x836 (= lambda_5 0.0)))
- (let (($x1774 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 r4_g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x836 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x1114 $x83 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
- (let ((?x727 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
- (let ((?x1531 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
- (let (($x144 (>= lambda_9 0.0)))
- (let (($x1039 (>= lambda_8 0.0)))
- (let (($x1306 (>= lambda_7 0.0)))
- (let (($x1451 (>= lambda_6 0.0)))
- (let (($x1815 (>= lambda_5 0.0)))
- (let (($x863 (>= lambda_4 0.0)))
- (let (($x1902 (>= lambda_3 0.0)))
- (let (($x859 (>= lambda_2 0.0)))
- (let (($x1348 (>= lambda_1 0.0)))
- (let (($x2054 (>= lambda_0 0.0)))
- (let (($x909 (<= x_s 1.0)))
- (let (($x34 (<= x_u 1.0)))
- (let (($x778 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 g_red))) (<= x_u (+ 0.0 (* 1.0 r4_g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x34 $x909 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
- (and $x778 (and $x2054 $x1348 $x859 $x1902 $x863 $x1815 $x1451 $x1306 $x1039 $x144) (and (= x_u (- ?x1531 (- lambda_8))) (= x_s ?x727)) $x1774)))))))))))))))))))))
+ (let (($x349 (or (= lambda_7 0.0) (= x_s 1.0))))
+ (let (($x346 (or (= lambda_6 0.0) (= x_u 1.0))))
+ (let (($x341 (= lambda_5 0.0)))
+ (let (($x356 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 r4_g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x341 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x346 $x349 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
+ (let ((?x300 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
+ (let ((?x295 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
+ (let (($x323 (>= lambda_9 0.0)))
+ (let (($x322 (>= lambda_8 0.0)))
+ (let (($x321 (>= lambda_7 0.0)))
+ (let (($x320 (>= lambda_6 0.0)))
+ (let (($x319 (>= lambda_5 0.0)))
+ (let (($x318 (>= lambda_4 0.0)))
+ (let (($x317 (>= lambda_3 0.0)))
+ (let (($x316 (>= lambda_2 0.0)))
+ (let (($x315 (>= lambda_1 0.0)))
+ (let (($x314 (>= lambda_0 0.0)))
+ (let (($x310 (<= x_s 1.0)))
+ (let (($x309 (<= x_u 1.0)))
+ (let (($x313 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 g_red))) (<= x_u (+ 0.0 (* 1.0 r4_g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x309 $x310 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
+ (and $x313 (and $x314 $x315 $x316 $x317 $x318 $x319 $x320 $x321 $x322 $x323) (and (= x_u (- ?x295 (- lambda_8))) (= x_s ?x300)) $x356)))))))))))))))))))))
 (assert
  (<= 0.0 tau_s))
 (assert
- (>= (/ 3602879701896397.0 72057594037927936.0) tau_s))
+ (<= tau_s dt_s))
 (assert
- (let (($x1440 (<= r4_u_cap 1.0)))
- (let (($x910 (>= r4_u_cap (- 1.0))))
- (and $x910 $x1440))))
+ (let (($x420 (<= r4_u_cap 1.0)))
+ (let (($x419 (>= r4_u_cap (- 1.0))))
+ (and $x419 $x420))))
 (assert
  (= r4_u_cap u_cap_r1))
 (assert
- (let (($x1358 (and (>= h_next_m 0.0) (>= d_tau_next_m 0.0))))
- (=> (<= x_u u_cap_r1) $x1358)))
+ (let (($x418 (and (>= h_next_m 0.0) (>= d_tau_next_m 0.0))))
+ (=> (<= x_u u_cap_r1) $x418)))
 (assert
- (let ((?x1356 (+ (+ d_m 3.0) (/ 5.0 2.0))))
- (let ((?x700 (/ 1.0 v_mps)))
- (let ((?x915 (* ?x700 ?x1356)))
- (= r4_t_reach (ite (< 0.0 v_mps) (ite (> 4.0 ?x915) ?x915 4.0) 4.0))))))
+ (let ((?x21 (+ (+ d_m ped_buffer_m) front_overhang_m)))
+ (let ((?x30 (/ 1.0 v_mps)))
+ (let ((?x31 (* ?x30 ?x21)))
+ (let ((?x34 (ite (< 0.0 v_mps) (ite (< ?x31 ped_t_reach_max_s) ?x31 ped_t_reach_max_s) ped_t_reach_max_s)))
+ (= r4_t_reach ?x34))))))
 (assert
- (= r4_corridor (+ (/ 7.0 4.0) (* r4_t_reach (/ 3.0 2.0)))))
+ (= r4_corridor (+ omega_ped_m (* r4_t_reach v_ped_max_mps))))
 (assert
- (let (($x219 (<= 0.0 r4_corridor)))
- (= r4_inside $x219)))
+ (let (($x48 (<= 0.0 r4_corridor)))
+ (= r4_inside $x48)))
 (assert
  (= r4_v_ref (+ v_mps (ite (< 0.0 v_toward_mps) v_toward_mps 0.0))))
 (assert
@@ -133,6 +191,22 @@
 (assert
  (= r4_g_ped (ite r4_inside r4_g_capped 1.0)))
 (assert
- (let (($x1358 (and (>= h_next_m 0.0) (>= d_tau_next_m 0.0))))
-(not $x1358)))
+ (let ((?x114 (+ v_mps (* delta_brake_s a_throttle_max_mps2))))
+ (= v_worst_mps ?x114)))
+(assert
+ (let ((?x110 (* delta_brake_s delta_brake_s)))
+ (let ((?x192 (* (* (- (/ 1.0 2.0)) a_throttle_max_mps2) ?x110)))
+ (let ((?x220 (+ (+ d_m (* (* (- 1.0) v_mps) delta_brake_s)) ?x192)))
+ (= d_worst_m ?x220)))))
+(assert
+ (let (($x359 (<= 0.0 x_u)))
+ (let ((?x362 (ite $x359 (* x_u a_throttle_max_mps2) (* x_u a_brake_max_mps2))))
+ (= a_mps2 ?x362))))
+(assert
+ (let (($x359 (<= 0.0 x_u)))
+ (let ((?x362 (ite $x359 (* x_u a_throttle_max_mps2) (* x_u a_brake_max_mps2))))
+ (= a_tau_mps2 ?x362))))
+(assert
+ (let (($x418 (and (>= h_next_m 0.0) (>= d_tau_next_m 0.0))))
+(not $x418)))
 (check-sat)

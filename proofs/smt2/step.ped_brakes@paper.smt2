@@ -51,8 +51,8 @@
 (assert
  (>= 5.0 front_overhang_m))
 (assert
- (let ((?x1050 (+ (+ d_m ped_buffer_m) front_overhang_m)))
- (> ?x1050 0.0)))
+ (let ((?x20 (+ (+ d_m ped_buffer_m) front_overhang_m)))
+ (> ?x20 0.0)))
 (assert
  (<= 0.0 ped_t_reach_max_s))
 (assert
@@ -76,10 +76,10 @@
 (assert
  (>= sqrt9_0 0.0))
 (assert
- (let ((?x1051 (* 2.0 a_ped_mps2)))
- (let ((?x504 (* ?x1051 (ite (< 0.0 d_m) d_m 0.0))))
- (let ((?x758 (* sqrt9_0 sqrt9_0)))
- (= ?x758 ?x504)))))
+ (let ((?x72 (* 2.0 a_ped_mps2)))
+ (let ((?x93 (* ?x72 (ite (< 0.0 d_m) d_m 0.0))))
+ (let ((?x95 (* sqrt9_0 sqrt9_0)))
+ (= ?x95 ?x93)))))
 (assert
  (> (+ v_ego_mps (ite (> v_toward_mps 0.0) v_toward_mps 0.0)) sqrt9_0))
 (assert
@@ -107,37 +107,37 @@
 (assert
  (>= 1.0 s0))
 (assert
- (let (($x422 (or (= lambda_7 0.0) (= x_s 1.0))))
- (let (($x664 (or (= lambda_6 0.0) (= x_u 1.0))))
- (let (($x104 (= lambda_5 0.0)))
- (let (($x766 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 r4_g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x104 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x664 $x422 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
- (let ((?x130 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
- (let ((?x812 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
- (let (($x43 (>= lambda_9 0.0)))
- (let (($x669 (>= lambda_8 0.0)))
- (let (($x824 (>= lambda_7 0.0)))
- (let (($x795 (>= lambda_6 0.0)))
- (let (($x697 (>= lambda_5 0.0)))
- (let (($x653 (>= lambda_4 0.0)))
- (let (($x233 (>= lambda_3 0.0)))
- (let (($x663 (>= lambda_2 0.0)))
- (let (($x129 (>= lambda_1 0.0)))
- (let (($x216 (>= lambda_0 0.0)))
- (let (($x191 (<= x_s 1.0)))
- (let (($x55 (<= x_u 1.0)))
- (let (($x431 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 g_red))) (<= x_u (+ 0.0 (* 1.0 r4_g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x55 $x191 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
- (and $x431 (and $x216 $x129 $x663 $x233 $x653 $x697 $x795 $x824 $x669 $x43) (and (= x_u (- ?x812 (- lambda_8))) (= x_s ?x130)) $x766)))))))))))))))))))))
+ (let (($x208 (or (= lambda_7 0.0) (= x_s 1.0))))
+ (let (($x205 (or (= lambda_6 0.0) (= x_u 1.0))))
+ (let (($x200 (= lambda_5 0.0)))
+ (let (($x215 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 r4_g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x200 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x205 $x208 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
+ (let ((?x159 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
+ (let ((?x154 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
+ (let (($x182 (>= lambda_9 0.0)))
+ (let (($x181 (>= lambda_8 0.0)))
+ (let (($x180 (>= lambda_7 0.0)))
+ (let (($x179 (>= lambda_6 0.0)))
+ (let (($x178 (>= lambda_5 0.0)))
+ (let (($x177 (>= lambda_4 0.0)))
+ (let (($x176 (>= lambda_3 0.0)))
+ (let (($x175 (>= lambda_2 0.0)))
+ (let (($x174 (>= lambda_1 0.0)))
+ (let (($x173 (>= lambda_0 0.0)))
+ (let (($x169 (<= x_s 1.0)))
+ (let (($x168 (<= x_u 1.0)))
+ (let (($x172 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 g_red))) (<= x_u (+ 0.0 (* 1.0 r4_g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x168 $x169 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
+ (and $x172 (and $x173 $x174 $x175 $x176 $x177 $x178 $x179 $x180 $x181 $x182) (and (= x_u (- ?x154 (- lambda_8))) (= x_s ?x159)) $x215)))))))))))))))))))))
 (assert
- (let ((?x1050 (+ (+ d_m ped_buffer_m) front_overhang_m)))
- (let ((?x385 (/ 1.0 v_ego_mps)))
- (let ((?x72 (* ?x385 ?x1050)))
- (let ((?x974 (ite (< 0.0 v_ego_mps) (ite (< ?x72 ped_t_reach_max_s) ?x72 ped_t_reach_max_s) ped_t_reach_max_s)))
- (= r4_t_reach ?x974))))))
+ (let ((?x20 (+ (+ d_m ped_buffer_m) front_overhang_m)))
+ (let ((?x28 (/ 1.0 v_ego_mps)))
+ (let ((?x29 (* ?x28 ?x20)))
+ (let ((?x32 (ite (< 0.0 v_ego_mps) (ite (< ?x29 ped_t_reach_max_s) ?x29 ped_t_reach_max_s) ped_t_reach_max_s)))
+ (= r4_t_reach ?x32))))))
 (assert
  (= r4_corridor (+ omega_ped_m (* r4_t_reach v_ped_max_mps))))
 (assert
- (let (($x70 (<= 0.0 r4_corridor)))
- (= r4_inside $x70)))
+ (let (($x46 (<= 0.0 r4_corridor)))
+ (= r4_inside $x46)))
 (assert
  (= r4_v_ref (+ v_ego_mps (ite (< 0.0 v_toward_mps) v_toward_mps 0.0))))
 (assert
@@ -145,20 +145,20 @@
 (assert
  (>= sqrt7_0 0.0))
 (assert
- (let ((?x1051 (* 2.0 a_ped_mps2)))
- (let ((?x154 (* ?x1051 (ite (< 0.0 r4_d) r4_d 0.0))))
- (let ((?x111 (* sqrt7_0 sqrt7_0)))
- (= ?x111 ?x154)))))
+ (let ((?x72 (* 2.0 a_ped_mps2)))
+ (let ((?x73 (* ?x72 (ite (< 0.0 r4_d) r4_d 0.0))))
+ (let ((?x75 (* sqrt7_0 sqrt7_0)))
+ (= ?x75 ?x73)))))
 (assert
- (let ((?x852 (* (- 1.0) r4_v_ref)))
- (let ((?x582 (+ ?x852 sqrt7_0)))
- (let ((?x82 (/ 1.0 v_comfort_mps)))
- (let ((?x593 (* ?x82 ?x582)))
- (let ((?x410 (ite (< (- 1.0) ?x593) ?x593 (- 1.0))))
- (= r4_g_template (ite (> 1.0 ?x410) ?x410 1.0))))))))
+ (let ((?x68 (* (- 1.0) r4_v_ref)))
+ (let ((?x77 (+ ?x68 sqrt7_0)))
+ (let ((?x67 (/ 1.0 v_comfort_mps)))
+ (let ((?x78 (* ?x67 ?x77)))
+ (let ((?x80 (ite (< (- 1.0) ?x78) ?x78 (- 1.0))))
+ (= r4_g_template (ite (> 1.0 ?x80) ?x80 1.0))))))))
 (assert
  (= r4_g_ped (ite r4_inside r4_g_template 1.0)))
 (assert
- (let (($x976 (< x_u 0.0)))
-(not $x976)))
+ (let (($x217 (< x_u 0.0)))
+(not $x217)))
 (check-sat)

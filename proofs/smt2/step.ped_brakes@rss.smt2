@@ -51,8 +51,8 @@
 (assert
  (>= 5.0 front_overhang_m))
 (assert
- (let ((?x1711 (+ (+ d_m ped_buffer_m) front_overhang_m)))
- (> ?x1711 0.0)))
+ (let ((?x20 (+ (+ d_m ped_buffer_m) front_overhang_m)))
+ (> ?x20 0.0)))
 (assert
  (<= 0.0 ped_t_reach_max_s))
 (assert
@@ -76,10 +76,10 @@
 (assert
  (>= sqrt9_0 0.0))
 (assert
- (let ((?x330 (* 2.0 a_ped_mps2)))
- (let ((?x171 (* ?x330 (ite (< 0.0 d_m) d_m 0.0))))
- (let ((?x72 (* sqrt9_0 sqrt9_0)))
- (= ?x72 ?x171)))))
+ (let ((?x72 (* 2.0 a_ped_mps2)))
+ (let ((?x93 (* ?x72 (ite (< 0.0 d_m) d_m 0.0))))
+ (let ((?x95 (* sqrt9_0 sqrt9_0)))
+ (= ?x95 ?x93)))))
 (assert
  (> (+ v_ego_mps (ite (> v_toward_mps 0.0) v_toward_mps 0.0)) sqrt9_0))
 (assert
@@ -107,37 +107,37 @@
 (assert
  (>= 1.0 s0))
 (assert
- (let (($x51 (or (= lambda_7 0.0) (= x_s 1.0))))
- (let (($x1048 (or (= lambda_6 0.0) (= x_u 1.0))))
- (let (($x1793 (= lambda_5 0.0)))
- (let (($x1815 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 r4_g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x1793 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x1048 $x51 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
- (let ((?x651 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
- (let ((?x1964 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
- (let (($x1421 (>= lambda_9 0.0)))
- (let (($x1147 (>= lambda_8 0.0)))
- (let (($x657 (>= lambda_7 0.0)))
- (let (($x1673 (>= lambda_6 0.0)))
- (let (($x1494 (>= lambda_5 0.0)))
- (let (($x1937 (>= lambda_4 0.0)))
- (let (($x1006 (>= lambda_3 0.0)))
- (let (($x1974 (>= lambda_2 0.0)))
- (let (($x909 (>= lambda_1 0.0)))
- (let (($x1545 (>= lambda_0 0.0)))
- (let (($x1359 (<= x_s 1.0)))
- (let (($x1086 (<= x_u 1.0)))
- (let (($x1288 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 g_red))) (<= x_u (+ 0.0 (* 1.0 r4_g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x1086 $x1359 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
- (and $x1288 (and $x1545 $x909 $x1974 $x1006 $x1937 $x1494 $x1673 $x657 $x1147 $x1421) (and (= x_u (- ?x1964 (- lambda_8))) (= x_s ?x651)) $x1815)))))))))))))))))))))
+ (let (($x208 (or (= lambda_7 0.0) (= x_s 1.0))))
+ (let (($x205 (or (= lambda_6 0.0) (= x_u 1.0))))
+ (let (($x200 (= lambda_5 0.0)))
+ (let (($x215 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 r4_g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x200 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x205 $x208 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
+ (let ((?x159 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
+ (let ((?x154 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
+ (let (($x182 (>= lambda_9 0.0)))
+ (let (($x181 (>= lambda_8 0.0)))
+ (let (($x180 (>= lambda_7 0.0)))
+ (let (($x179 (>= lambda_6 0.0)))
+ (let (($x178 (>= lambda_5 0.0)))
+ (let (($x177 (>= lambda_4 0.0)))
+ (let (($x176 (>= lambda_3 0.0)))
+ (let (($x175 (>= lambda_2 0.0)))
+ (let (($x174 (>= lambda_1 0.0)))
+ (let (($x173 (>= lambda_0 0.0)))
+ (let (($x169 (<= x_s 1.0)))
+ (let (($x168 (<= x_u 1.0)))
+ (let (($x172 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 g_red))) (<= x_u (+ 0.0 (* 1.0 r4_g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x168 $x169 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
+ (and $x172 (and $x173 $x174 $x175 $x176 $x177 $x178 $x179 $x180 $x181 $x182) (and (= x_u (- ?x154 (- lambda_8))) (= x_s ?x159)) $x215)))))))))))))))))))))
 (assert
- (let ((?x1711 (+ (+ d_m ped_buffer_m) front_overhang_m)))
- (let ((?x781 (/ 1.0 v_ego_mps)))
- (let ((?x1925 (* ?x781 ?x1711)))
- (let ((?x293 (ite (< 0.0 v_ego_mps) (ite (< ?x1925 ped_t_reach_max_s) ?x1925 ped_t_reach_max_s) ped_t_reach_max_s)))
- (= r4_t_reach ?x293))))))
+ (let ((?x20 (+ (+ d_m ped_buffer_m) front_overhang_m)))
+ (let ((?x28 (/ 1.0 v_ego_mps)))
+ (let ((?x29 (* ?x28 ?x20)))
+ (let ((?x32 (ite (< 0.0 v_ego_mps) (ite (< ?x29 ped_t_reach_max_s) ?x29 ped_t_reach_max_s) ped_t_reach_max_s)))
+ (= r4_t_reach ?x32))))))
 (assert
  (= r4_corridor (+ omega_ped_m (* r4_t_reach v_ped_max_mps))))
 (assert
- (let (($x968 (<= 0.0 r4_corridor)))
- (= r4_inside $x968)))
+ (let (($x46 (<= 0.0 r4_corridor)))
+ (= r4_inside $x46)))
 (assert
  (= r4_v_ref (+ v_ego_mps (ite (< 0.0 v_toward_mps) v_toward_mps 0.0))))
 (assert
@@ -145,20 +145,20 @@
 (assert
  (>= sqrt7_0 0.0))
 (assert
- (let ((?x330 (* 2.0 a_ped_mps2)))
- (let ((?x1863 (* ?x330 (ite (< 0.0 r4_d) r4_d 0.0))))
- (let ((?x844 (* sqrt7_0 sqrt7_0)))
- (= ?x844 ?x1863)))))
+ (let ((?x72 (* 2.0 a_ped_mps2)))
+ (let ((?x73 (* ?x72 (ite (< 0.0 r4_d) r4_d 0.0))))
+ (let ((?x75 (* sqrt7_0 sqrt7_0)))
+ (= ?x75 ?x73)))))
 (assert
- (let ((?x261 (* (- 1.0) r4_v_ref)))
- (let ((?x2039 (+ ?x261 sqrt7_0)))
- (let ((?x1859 (/ 1.0 v_comfort_mps)))
- (let ((?x644 (* ?x1859 ?x2039)))
- (let ((?x622 (ite (< (- 1.0) ?x644) ?x644 (- 1.0))))
- (= r4_g_template (ite (> 1.0 ?x622) ?x622 1.0))))))))
+ (let ((?x68 (* (- 1.0) r4_v_ref)))
+ (let ((?x77 (+ ?x68 sqrt7_0)))
+ (let ((?x67 (/ 1.0 v_comfort_mps)))
+ (let ((?x78 (* ?x67 ?x77)))
+ (let ((?x80 (ite (< (- 1.0) ?x78) ?x78 (- 1.0))))
+ (= r4_g_template (ite (> 1.0 ?x80) ?x80 1.0))))))))
 (assert
  (= r4_g_ped (ite r4_inside r4_g_template 1.0)))
 (assert
- (let (($x1344 (< x_u 0.0)))
-(not $x1344)))
+ (let (($x217 (< x_u 0.0)))
+(not $x217)))
 (check-sat)

@@ -57,8 +57,8 @@
 (assert
  (>= 5.0 front_overhang_m))
 (assert
- (let ((?x283 (+ (+ d_m ped_buffer_m) front_overhang_m)))
- (> ?x283 0.0)))
+ (let ((?x20 (+ (+ d_m ped_buffer_m) front_overhang_m)))
+ (> ?x20 0.0)))
 (assert
  (<= 0.0 ped_t_reach_max_s))
 (assert
@@ -98,10 +98,10 @@
 (assert
  (>= sqrt11_0 0.0))
 (assert
- (let ((?x1672 (* 2.0 a_ped_mps2)))
- (let ((?x45 (* ?x1672 (ite (< 0.0 d_m) d_m 0.0))))
- (let ((?x147 (* sqrt11_0 sqrt11_0)))
- (= ?x147 ?x45)))))
+ (let ((?x72 (* 2.0 a_ped_mps2)))
+ (let ((?x217 (* ?x72 (ite (< 0.0 d_m) d_m 0.0))))
+ (let ((?x219 (* sqrt11_0 sqrt11_0)))
+ (= ?x219 ?x217)))))
 (assert
  (> (+ v_ego_mps (ite (> v_toward_mps 0.0) v_toward_mps 0.0)) sqrt11_0))
 (assert
@@ -129,37 +129,37 @@
 (assert
  (>= 1.0 s0))
 (assert
- (let (($x464 (or (= lambda_7 0.0) (= x_s 1.0))))
- (let (($x1711 (or (= lambda_6 0.0) (= x_u 1.0))))
- (let (($x76 (= lambda_5 0.0)))
- (let (($x1816 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 r4_g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x76 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x1711 $x464 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
- (let ((?x347 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
- (let ((?x26 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
- (let (($x578 (>= lambda_9 0.0)))
- (let (($x1376 (>= lambda_8 0.0)))
- (let (($x660 (>= lambda_7 0.0)))
- (let (($x1310 (>= lambda_6 0.0)))
- (let (($x941 (>= lambda_5 0.0)))
- (let (($x1718 (>= lambda_4 0.0)))
- (let (($x267 (>= lambda_3 0.0)))
- (let (($x58 (>= lambda_2 0.0)))
- (let (($x1273 (>= lambda_1 0.0)))
- (let (($x1782 (>= lambda_0 0.0)))
- (let (($x451 (<= x_s 1.0)))
- (let (($x1364 (<= x_u 1.0)))
- (let (($x1261 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 g_red))) (<= x_u (+ 0.0 (* 1.0 r4_g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x1364 $x451 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
- (and $x1261 (and $x1782 $x1273 $x58 $x267 $x1718 $x941 $x1310 $x660 $x1376 $x578) (and (= x_u (- ?x26 (- lambda_8))) (= x_s ?x347)) $x1816)))))))))))))))))))))
+ (let (($x332 (or (= lambda_7 0.0) (= x_s 1.0))))
+ (let (($x329 (or (= lambda_6 0.0) (= x_u 1.0))))
+ (let (($x324 (= lambda_5 0.0)))
+ (let (($x339 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 r4_g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x324 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x329 $x332 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
+ (let ((?x283 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
+ (let ((?x278 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
+ (let (($x306 (>= lambda_9 0.0)))
+ (let (($x305 (>= lambda_8 0.0)))
+ (let (($x304 (>= lambda_7 0.0)))
+ (let (($x303 (>= lambda_6 0.0)))
+ (let (($x302 (>= lambda_5 0.0)))
+ (let (($x301 (>= lambda_4 0.0)))
+ (let (($x300 (>= lambda_3 0.0)))
+ (let (($x299 (>= lambda_2 0.0)))
+ (let (($x298 (>= lambda_1 0.0)))
+ (let (($x297 (>= lambda_0 0.0)))
+ (let (($x293 (<= x_s 1.0)))
+ (let (($x292 (<= x_u 1.0)))
+ (let (($x296 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 g_red))) (<= x_u (+ 0.0 (* 1.0 r4_g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x292 $x293 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
+ (and $x296 (and $x297 $x298 $x299 $x300 $x301 $x302 $x303 $x304 $x305 $x306) (and (= x_u (- ?x278 (- lambda_8))) (= x_s ?x283)) $x339)))))))))))))))))))))
 (assert
- (let ((?x283 (+ (+ d_m ped_buffer_m) front_overhang_m)))
- (let ((?x752 (/ 1.0 v_ego_mps)))
- (let ((?x1237 (* ?x752 ?x283)))
- (let ((?x1425 (ite (< 0.0 v_ego_mps) (ite (< ?x1237 ped_t_reach_max_s) ?x1237 ped_t_reach_max_s) ped_t_reach_max_s)))
- (= r4_t_reach ?x1425))))))
+ (let ((?x20 (+ (+ d_m ped_buffer_m) front_overhang_m)))
+ (let ((?x28 (/ 1.0 v_ego_mps)))
+ (let ((?x29 (* ?x28 ?x20)))
+ (let ((?x32 (ite (< 0.0 v_ego_mps) (ite (< ?x29 ped_t_reach_max_s) ?x29 ped_t_reach_max_s) ped_t_reach_max_s)))
+ (= r4_t_reach ?x32))))))
 (assert
  (= r4_corridor (+ omega_ped_m (* r4_t_reach v_ped_max_mps))))
 (assert
- (let (($x1166 (<= 0.0 r4_corridor)))
- (= r4_inside $x1166)))
+ (let (($x46 (<= 0.0 r4_corridor)))
+ (= r4_inside $x46)))
 (assert
  (= r4_v_ref (+ v_ego_mps (ite (< 0.0 v_toward_mps) v_toward_mps 0.0))))
 (assert
@@ -167,22 +167,22 @@
 (assert
  (>= sqrt7_0 0.0))
 (assert
- (let ((?x1672 (* 2.0 a_ped_mps2)))
- (let ((?x343 (* ?x1672 (ite (< 0.0 r4_d) r4_d 0.0))))
- (let ((?x915 (* sqrt7_0 sqrt7_0)))
- (= ?x915 ?x343)))))
+ (let ((?x72 (* 2.0 a_ped_mps2)))
+ (let ((?x73 (* ?x72 (ite (< 0.0 r4_d) r4_d 0.0))))
+ (let ((?x75 (* sqrt7_0 sqrt7_0)))
+ (= ?x75 ?x73)))))
 (assert
- (let ((?x1180 (* (- 1.0) r4_v_ref)))
- (let ((?x1395 (+ ?x1180 sqrt7_0)))
- (let ((?x1328 (/ 1.0 v_comfort_mps)))
- (let ((?x258 (* ?x1328 ?x1395)))
- (let ((?x1668 (ite (< (- 1.0) ?x258) ?x258 (- 1.0))))
- (= r4_g_template (ite (> 1.0 ?x1668) ?x1668 1.0))))))))
+ (let ((?x68 (* (- 1.0) r4_v_ref)))
+ (let ((?x77 (+ ?x68 sqrt7_0)))
+ (let ((?x67 (/ 1.0 v_comfort_mps)))
+ (let ((?x78 (* ?x67 ?x77)))
+ (let ((?x80 (ite (< (- 1.0) ?x78) ?x78 (- 1.0))))
+ (= r4_g_template (ite (> 1.0 ?x80) ?x80 1.0))))))))
 (assert
  (= r4_g_capped (ite (< r4_u_cap r4_g_template) r4_u_cap r4_g_template)))
 (assert
  (= r4_g_ped (ite r4_inside r4_g_capped 1.0)))
 (assert
- (let (($x193 (< x_u 0.0)))
-(not $x193)))
+ (let (($x341 (< x_u 0.0)))
+(not $x341)))
 (check-sat)

@@ -53,8 +53,8 @@
 (assert
  (>= 5.0 front_overhang_m))
 (assert
- (let ((?x1093 (+ (+ d_m tl_buffer_m) front_overhang_m)))
- (>= ?x1093 (- tl_buffer_m))))
+ (let ((?x19 (+ (+ d_m tl_buffer_m) front_overhang_m)))
+ (>= ?x19 (- tl_buffer_m))))
 (assert
  (<= (/ 1.0 2.0) a_red_mps2))
 (assert
@@ -84,16 +84,16 @@
 (assert
  (>= 1.0 p_cap_min))
 (assert
- (let (($x482 (<= r3_u_cap 1.0)))
- (let (($x737 (>= r3_u_cap (- 1.0))))
- (and $x737 $x482))))
+ (let (($x193 (<= r3_u_cap 1.0)))
+ (let (($x192 (>= r3_u_cap (- 1.0))))
+ (and $x192 $x193))))
 (assert
  (>= sqrt10_0 0.0))
 (assert
- (let ((?x1433 (* 2.0 a_red_mps2)))
- (let ((?x203 (* ?x1433 (ite (< 0.0 d_m) d_m 0.0))))
- (let ((?x727 (* sqrt10_0 sqrt10_0)))
- (= ?x727 ?x203)))))
+ (let ((?x41 (* 2.0 a_red_mps2)))
+ (let ((?x198 (* ?x41 (ite (< 0.0 d_m) d_m 0.0))))
+ (let ((?x200 (* sqrt10_0 sqrt10_0)))
+ (= ?x200 ?x198)))))
 (assert
  (>= (- v_ego_mps sqrt10_0) v_comfort_mps))
 (assert
@@ -121,56 +121,56 @@
 (assert
  (>= 1.0 s0))
 (assert
- (let (($x464 (or (= lambda_7 0.0) (= x_s 1.0))))
- (let (($x1711 (or (= lambda_6 0.0) (= x_u 1.0))))
- (let (($x76 (= lambda_5 0.0)))
- (let (($x512 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 r3_g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x76 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x1711 $x464 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
- (let ((?x347 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
- (let ((?x26 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
- (let (($x578 (>= lambda_9 0.0)))
- (let (($x1376 (>= lambda_8 0.0)))
- (let (($x660 (>= lambda_7 0.0)))
- (let (($x1310 (>= lambda_6 0.0)))
- (let (($x941 (>= lambda_5 0.0)))
- (let (($x1718 (>= lambda_4 0.0)))
- (let (($x267 (>= lambda_3 0.0)))
- (let (($x58 (>= lambda_2 0.0)))
- (let (($x1273 (>= lambda_1 0.0)))
- (let (($x1782 (>= lambda_0 0.0)))
- (let (($x451 (<= x_s 1.0)))
- (let (($x1364 (<= x_u 1.0)))
- (let (($x1445 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 r3_g_red))) (<= x_u (+ 0.0 (* 1.0 g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x1364 $x451 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
- (and $x1445 (and $x1782 $x1273 $x58 $x267 $x1718 $x941 $x1310 $x660 $x1376 $x578) (and (= x_u (- ?x26 (- lambda_8))) (= x_s ?x347)) $x512)))))))))))))))))))))
+ (let (($x314 (or (= lambda_7 0.0) (= x_s 1.0))))
+ (let (($x311 (or (= lambda_6 0.0) (= x_u 1.0))))
+ (let (($x306 (= lambda_5 0.0)))
+ (let (($x321 (and (or (= lambda_0 0.0) (= x_u (+ 0.0 (* 1.0 g_coll)))) (or (= lambda_1 0.0) (= x_u (+ 0.0 (* 1.0 g_speed)))) (or (= lambda_2 0.0) (= x_u (+ 0.0 (* 1.0 r3_g_red)))) (or (= lambda_3 0.0) (= x_u (+ 0.0 (* 1.0 g_ped)))) (or (= lambda_4 0.0) (= x_s (+ 0.0 (* 1.0 g_lat)))) (or $x306 (= (- x_s) (+ 0.0 (* 1.0 g_lat)))) $x311 $x314 (or (= lambda_8 0.0) (= (- x_u) 1.0)) (or (= lambda_9 0.0) (= (- x_s) 1.0)))))
+ (let ((?x265 (- (- (- (- s0 lambda_4) (- lambda_5)) lambda_7) (- lambda_9))))
+ (let ((?x260 (- (- (- (- (- u0 lambda_0) lambda_1) lambda_2) lambda_3) lambda_6)))
+ (let (($x288 (>= lambda_9 0.0)))
+ (let (($x287 (>= lambda_8 0.0)))
+ (let (($x286 (>= lambda_7 0.0)))
+ (let (($x285 (>= lambda_6 0.0)))
+ (let (($x284 (>= lambda_5 0.0)))
+ (let (($x283 (>= lambda_4 0.0)))
+ (let (($x282 (>= lambda_3 0.0)))
+ (let (($x281 (>= lambda_2 0.0)))
+ (let (($x280 (>= lambda_1 0.0)))
+ (let (($x279 (>= lambda_0 0.0)))
+ (let (($x275 (<= x_s 1.0)))
+ (let (($x274 (<= x_u 1.0)))
+ (let (($x278 (and (<= x_u (+ 0.0 (* 1.0 g_coll))) (<= x_u (+ 0.0 (* 1.0 g_speed))) (<= x_u (+ 0.0 (* 1.0 r3_g_red))) (<= x_u (+ 0.0 (* 1.0 g_ped))) (<= x_s (+ 0.0 (* 1.0 g_lat))) (<= (- x_s) (+ 0.0 (* 1.0 g_lat))) $x274 $x275 (<= (- x_u) 1.0) (<= (- x_s) 1.0))))
+ (and $x278 (and $x279 $x280 $x281 $x282 $x283 $x284 $x285 $x286 $x287 $x288) (and (= x_u (- ?x260 (- lambda_8))) (= x_s ?x265)) $x321)))))))))))))))))))))
 (assert
  (= r3_d d_m))
 (assert
  (>= sqrt3_0 0.0))
 (assert
- (let ((?x1433 (* 2.0 a_red_mps2)))
- (let ((?x668 (* ?x1433 (ite (< 0.0 r3_d) r3_d 0.0))))
- (let ((?x462 (* sqrt3_0 sqrt3_0)))
- (= ?x462 ?x668)))))
+ (let ((?x41 (* 2.0 a_red_mps2)))
+ (let ((?x42 (* ?x41 (ite (< 0.0 r3_d) r3_d 0.0))))
+ (let ((?x44 (* sqrt3_0 sqrt3_0)))
+ (= ?x44 ?x42)))))
 (assert
- (let ((?x475 (* (- 1.0) v_ego_mps)))
- (let ((?x64 (+ ?x475 sqrt3_0)))
- (let ((?x1328 (/ 1.0 v_comfort_mps)))
- (let ((?x392 (* ?x1328 ?x64)))
- (let ((?x1444 (ite (< (- 1.0) ?x392) ?x392 (- 1.0))))
- (= r3_g_template (ite (> 1.0 ?x1444) ?x1444 1.0))))))))
+ (let ((?x37 (* (- 1.0) v_ego_mps)))
+ (let ((?x46 (+ ?x37 sqrt3_0)))
+ (let ((?x36 (/ 1.0 v_comfort_mps)))
+ (let ((?x47 (* ?x36 ?x46)))
+ (let ((?x49 (ite (< (- 1.0) ?x47) ?x47 (- 1.0))))
+ (= r3_g_template (ite (> 1.0 ?x49) ?x49 1.0))))))))
 (assert
  (= r3_g_graded r3_g_template))
 (assert
  (= r3_g_capped (ite (< r3_u_cap r3_g_graded) r3_u_cap r3_g_graded)))
 (assert
- (let (($x705 (>= 1.0 p_cap_min)))
- (= r3_sure $x705)))
+ (let (($x182 (>= 1.0 p_cap_min)))
+ (= r3_sure $x182)))
 (assert
- (let ((?x184 (* (- 1.0) tl_buffer_m)))
- (let ((?x1093 (+ (+ d_m tl_buffer_m) front_overhang_m)))
- (= r3_passed (< ?x1093 ?x184)))))
+ (let ((?x185 (* (- 1.0) tl_buffer_m)))
+ (let ((?x19 (+ (+ d_m tl_buffer_m) front_overhang_m)))
+ (= r3_passed (< ?x19 ?x185)))))
 (assert
  (= r3_g_red (ite r3_passed 1.0 (ite r3_sure r3_g_capped r3_g_graded))))
 (assert
- (let (($x94 (= x_u (- 1.0))))
-(not $x94)))
+ (let (($x323 (= x_u (- 1.0))))
+(not $x323)))
 (check-sat)

@@ -17,11 +17,11 @@
 (assert
  (> v_ref_mps v_stop_mps))
 (assert
- (let ((?x29 (* (- 1.0) v_ref_mps)))
-(let ((?x366 (+ v_stop_mps ?x29)))
-(let ((?x811 (/ 1.0 v_comfort_mps)))
-(let ((?x395 (* ?x811 ?x366)))
-(let ((?x850 (ite (< (- 1.0) ?x395) ?x395 (- 1.0))))
-(let (($x68 (< (ite (> 1.0 ?x850) ?x850 1.0) 0.0)))
-(not $x68))))))))
+ (let ((?x18 (* (- 1.0) v_ref_mps)))
+(let ((?x19 (+ v_stop_mps ?x18)))
+(let ((?x17 (/ 1.0 v_comfort_mps)))
+(let ((?x20 (* ?x17 ?x19)))
+(let ((?x22 (ite (< (- 1.0) ?x20) ?x20 (- 1.0))))
+(let (($x26 (< (ite (> 1.0 ?x22) ?x22 1.0) 0.0)))
+(not $x26))))))))
 (check-sat)

@@ -17,11 +17,11 @@
 (assert
  (>= (- v_ref_mps v_stop_mps) v_comfort_mps))
 (assert
- (let ((?x34 (* (- 1.0) v_ref_mps)))
-(let ((?x1006 (+ v_stop_mps ?x34)))
-(let ((?x1764 (/ 1.0 v_comfort_mps)))
-(let ((?x1506 (* ?x1764 ?x1006)))
-(let ((?x191 (ite (< (- 1.0) ?x1506) ?x1506 (- 1.0))))
-(let (($x362 (= (ite (> 1.0 ?x191) ?x191 1.0) (- 1.0))))
-(not $x362))))))))
+ (let ((?x18 (* (- 1.0) v_ref_mps)))
+(let ((?x19 (+ v_stop_mps ?x18)))
+(let ((?x17 (/ 1.0 v_comfort_mps)))
+(let ((?x20 (* ?x17 ?x19)))
+(let ((?x22 (ite (< (- 1.0) ?x20) ?x20 (- 1.0))))
+(let (($x27 (= (ite (> 1.0 ?x22) ?x22 1.0) (- 1.0))))
+(not $x27))))))))
 (check-sat)

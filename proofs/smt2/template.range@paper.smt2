@@ -14,13 +14,13 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x234 (* (- 1.0) v_ref_mps)))
- (let ((?x166 (+ v_stop_mps ?x234)))
- (let ((?x5 (/ 1.0 v_comfort_mps)))
- (let ((?x108 (* ?x5 ?x166)))
- (let ((?x329 (ite (< (- 1.0) ?x108) ?x108 (- 1.0))))
- (= g_template (ite (> 1.0 ?x329) ?x329 1.0))))))))
+ (let ((?x18 (* (- 1.0) v_ref_mps)))
+ (let ((?x19 (+ v_stop_mps ?x18)))
+ (let ((?x17 (/ 1.0 v_comfort_mps)))
+ (let ((?x20 (* ?x17 ?x19)))
+ (let ((?x22 (ite (< (- 1.0) ?x20) ?x20 (- 1.0))))
+ (= g_template (ite (> 1.0 ?x22) ?x22 1.0))))))))
 (assert
- (let (($x159 (and (>= g_template (- 1.0)) (<= g_template 1.0))))
-(not $x159)))
+ (let (($x28 (and (>= g_template (- 1.0)) (<= g_template 1.0))))
+(not $x28)))
 (check-sat)

@@ -14,13 +14,13 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x34 (* (- 1.0) v_ref_mps)))
- (let ((?x871 (+ v_stop_mps ?x34)))
- (let ((?x1764 (/ 1.0 v_comfort_mps)))
- (let ((?x422 (* ?x1764 ?x871)))
- (let ((?x303 (ite (< (- 1.0) ?x422) ?x422 (- 1.0))))
- (= g_template (ite (> 1.0 ?x303) ?x303 1.0))))))))
+ (let ((?x18 (* (- 1.0) v_ref_mps)))
+ (let ((?x19 (+ v_stop_mps ?x18)))
+ (let ((?x17 (/ 1.0 v_comfort_mps)))
+ (let ((?x20 (* ?x17 ?x19)))
+ (let ((?x22 (ite (< (- 1.0) ?x20) ?x20 (- 1.0))))
+ (= g_template (ite (> 1.0 ?x22) ?x22 1.0))))))))
 (assert
- (let (($x1861 (and (>= g_template (- 1.0)) (<= g_template 1.0))))
-(not $x1861)))
+ (let (($x28 (and (>= g_template (- 1.0)) (<= g_template 1.0))))
+(not $x28)))
 (check-sat)

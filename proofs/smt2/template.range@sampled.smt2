@@ -14,13 +14,13 @@
 (assert
  (>= 20.0 v_comfort_mps))
 (assert
- (let ((?x29 (* (- 1.0) v_ref_mps)))
- (let ((?x68 (+ v_stop_mps ?x29)))
- (let ((?x811 (/ 1.0 v_comfort_mps)))
- (let ((?x700 (* ?x811 ?x68)))
- (let ((?x49 (ite (< (- 1.0) ?x700) ?x700 (- 1.0))))
- (= g_template (ite (> 1.0 ?x49) ?x49 1.0))))))))
+ (let ((?x18 (* (- 1.0) v_ref_mps)))
+ (let ((?x19 (+ v_stop_mps ?x18)))
+ (let ((?x17 (/ 1.0 v_comfort_mps)))
+ (let ((?x20 (* ?x17 ?x19)))
+ (let ((?x22 (ite (< (- 1.0) ?x20) ?x20 (- 1.0))))
+ (= g_template (ite (> 1.0 ?x22) ?x22 1.0))))))))
 (assert
- (let (($x906 (and (>= g_template (- 1.0)) (<= g_template 1.0))))
-(not $x906)))
+ (let (($x28 (and (>= g_template (- 1.0)) (<= g_template 1.0))))
+(not $x28)))
 (check-sat)

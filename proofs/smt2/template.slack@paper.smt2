@@ -17,11 +17,11 @@
 (assert
  (<= v_ref_mps v_stop_mps))
 (assert
- (let ((?x234 (* (- 1.0) v_ref_mps)))
-(let ((?x321 (+ v_stop_mps ?x234)))
-(let ((?x5 (/ 1.0 v_comfort_mps)))
-(let ((?x111 (* ?x5 ?x321)))
-(let ((?x204 (ite (< (- 1.0) ?x111) ?x111 (- 1.0))))
-(let (($x137 (>= (ite (> 1.0 ?x204) ?x204 1.0) 0.0)))
-(not $x137))))))))
+ (let ((?x18 (* (- 1.0) v_ref_mps)))
+(let ((?x19 (+ v_stop_mps ?x18)))
+(let ((?x17 (/ 1.0 v_comfort_mps)))
+(let ((?x20 (* ?x17 ?x19)))
+(let ((?x22 (ite (< (- 1.0) ?x20) ?x20 (- 1.0))))
+(let (($x26 (>= (ite (> 1.0 ?x22) ?x22 1.0) 0.0)))
+(not $x26))))))))
 (check-sat)

@@ -19,9 +19,9 @@
 (assert
  (>= sqrt1_0 0.0))
 (assert
- (let ((?x385 (* 2.0 4.0)))
- (let ((?x1101 (* ?x385 (ite (< 0.0 d_m) d_m 0.0))))
- (= (* sqrt1_0 sqrt1_0) ?x1101))))
+ (let ((?x17 (* 2.0 4.0)))
+ (let ((?x18 (* ?x17 (ite (< 0.0 d_m) d_m 0.0))))
+ (= (* sqrt1_0 sqrt1_0) ?x18))))
 (assert
  (<= (+ v_ego_mps 2.0) sqrt1_0))
 (assert
@@ -29,13 +29,13 @@
 (assert
  (>= sqrt3_0 0.0))
 (assert
- (let ((?x385 (* 2.0 4.0)))
- (let ((?x191 (* ?x385 (ite (< 0.0 r3_d) r3_d 0.0))))
- (= (* sqrt3_0 sqrt3_0) ?x191))))
+ (let ((?x17 (* 2.0 4.0)))
+ (let ((?x32 (* ?x17 (ite (< 0.0 r3_d) r3_d 0.0))))
+ (= (* sqrt3_0 sqrt3_0) ?x32))))
 (assert
- (let ((?x443 (* (/ 1.0 2.0) (+ (* (- 1.0) v_ego_mps) sqrt3_0))))
- (let ((?x744 (ite (< (- 1.0) ?x443) ?x443 (- 1.0))))
- (= r3_g_template (ite (> 1.0 ?x744) ?x744 1.0)))))
+ (let ((?x37 (* (/ 1.0 2.0) (+ (* (- 1.0) v_ego_mps) sqrt3_0))))
+ (let ((?x39 (ite (< (- 1.0) ?x37) ?x37 (- 1.0))))
+ (= r3_g_template (ite (> 1.0 ?x39) ?x39 1.0)))))
 (assert
  (= r3_g_graded r3_g_template))
 (assert
@@ -43,6 +43,6 @@
 (assert
  (= r3_g_red (ite r3_passed 1.0 r3_g_graded)))
 (assert
- (let (($x355 (= r3_g_red 1.0)))
-(not $x355)))
+ (let (($x56 (= r3_g_red 1.0)))
+(not $x56)))
 (check-sat)

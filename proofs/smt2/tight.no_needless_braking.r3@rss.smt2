@@ -19,9 +19,9 @@
 (assert
  (>= sqrt1_0 0.0))
 (assert
- (let ((?x174 (* 2.0 4.0)))
- (let ((?x524 (* ?x174 (ite (< 0.0 d_m) d_m 0.0))))
- (= (* sqrt1_0 sqrt1_0) ?x524))))
+ (let ((?x17 (* 2.0 4.0)))
+ (let ((?x18 (* ?x17 (ite (< 0.0 d_m) d_m 0.0))))
+ (= (* sqrt1_0 sqrt1_0) ?x18))))
 (assert
  (<= (+ v_ego_mps 2.0) sqrt1_0))
 (assert
@@ -29,13 +29,13 @@
 (assert
  (>= sqrt3_0 0.0))
 (assert
- (let ((?x174 (* 2.0 4.0)))
- (let ((?x1733 (* ?x174 (ite (< 0.0 r3_d) r3_d 0.0))))
- (= (* sqrt3_0 sqrt3_0) ?x1733))))
+ (let ((?x17 (* 2.0 4.0)))
+ (let ((?x32 (* ?x17 (ite (< 0.0 r3_d) r3_d 0.0))))
+ (= (* sqrt3_0 sqrt3_0) ?x32))))
 (assert
- (let ((?x1432 (* (/ 1.0 2.0) (+ (* (- 1.0) v_ego_mps) sqrt3_0))))
- (let ((?x166 (ite (< (- 1.0) ?x1432) ?x1432 (- 1.0))))
- (= r3_g_template (ite (> 1.0 ?x166) ?x166 1.0)))))
+ (let ((?x37 (* (/ 1.0 2.0) (+ (* (- 1.0) v_ego_mps) sqrt3_0))))
+ (let ((?x39 (ite (< (- 1.0) ?x37) ?x37 (- 1.0))))
+ (= r3_g_template (ite (> 1.0 ?x39) ?x39 1.0)))))
 (assert
  (= r3_g_graded r3_g_template))
 (assert
@@ -43,6 +43,6 @@
 (assert
  (= r3_g_red (ite r3_passed 1.0 r3_g_graded)))
 (assert
- (let (($x750 (= r3_g_red 1.0)))
-(not $x750)))
+ (let (($x56 (= r3_g_red 1.0)))
+(not $x56)))
 (check-sat)

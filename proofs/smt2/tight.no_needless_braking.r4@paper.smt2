@@ -21,20 +21,20 @@
 (assert
  (>= sqrt1_0 0.0))
 (assert
- (let ((?x385 (* 2.0 4.0)))
- (let ((?x1101 (* ?x385 (ite (< 0.0 d_m) d_m 0.0))))
- (= (* sqrt1_0 sqrt1_0) ?x1101))))
+ (let ((?x17 (* 2.0 4.0)))
+ (let ((?x18 (* ?x17 (ite (< 0.0 d_m) d_m 0.0))))
+ (= (* sqrt1_0 sqrt1_0) ?x18))))
 (assert
  (<= (+ v_ego_mps 2.0) sqrt1_0))
 (assert
- (let ((?x433 (/ 1.0 v_ego_mps)))
- (let ((?x139 (* ?x433 (+ (+ d_m 3.0) (/ 5.0 2.0)))))
- (= r4_t_reach (ite (< 0.0 v_ego_mps) (ite (> 4.0 ?x139) ?x139 4.0) 4.0)))))
+ (let ((?x28 (/ 1.0 v_ego_mps)))
+ (let ((?x31 (* ?x28 (+ (+ d_m 3.0) (/ 5.0 2.0)))))
+ (= r4_t_reach (ite (< 0.0 v_ego_mps) (ite (> 4.0 ?x31) ?x31 4.0) 4.0)))))
 (assert
  (= r4_corridor (+ (/ 7.0 4.0) (* r4_t_reach (/ 3.0 2.0)))))
 (assert
- (let (($x76 (<= 0.0 r4_corridor)))
- (= r4_inside $x76)))
+ (let (($x44 (<= 0.0 r4_corridor)))
+ (= r4_inside $x44)))
 (assert
  (= r4_v_ref v_ego_mps))
 (assert
@@ -42,16 +42,16 @@
 (assert
  (>= sqrt7_0 0.0))
 (assert
- (let ((?x385 (* 2.0 4.0)))
- (let ((?x441 (* ?x385 (ite (< 0.0 r4_d) r4_d 0.0))))
- (= (* sqrt7_0 sqrt7_0) ?x441))))
+ (let ((?x17 (* 2.0 4.0)))
+ (let ((?x57 (* ?x17 (ite (< 0.0 r4_d) r4_d 0.0))))
+ (= (* sqrt7_0 sqrt7_0) ?x57))))
 (assert
- (let ((?x450 (* (/ 1.0 2.0) (+ (* (- 1.0) r4_v_ref) sqrt7_0))))
- (let ((?x455 (ite (< (- 1.0) ?x450) ?x450 (- 1.0))))
- (= r4_g_template (ite (> 1.0 ?x455) ?x455 1.0)))))
+ (let ((?x62 (* (/ 1.0 2.0) (+ (* (- 1.0) r4_v_ref) sqrt7_0))))
+ (let ((?x64 (ite (< (- 1.0) ?x62) ?x62 (- 1.0))))
+ (= r4_g_template (ite (> 1.0 ?x64) ?x64 1.0)))))
 (assert
  (= r4_g_ped (ite r4_inside r4_g_template 1.0)))
 (assert
- (let (($x1083 (= r4_g_ped 1.0)))
-(not $x1083)))
+ (let (($x71 (= r4_g_ped 1.0)))
+(not $x71)))
 (check-sat)

@@ -21,20 +21,20 @@
 (assert
  (>= sqrt1_0 0.0))
 (assert
- (let ((?x174 (* 2.0 4.0)))
- (let ((?x524 (* ?x174 (ite (< 0.0 d_m) d_m 0.0))))
- (= (* sqrt1_0 sqrt1_0) ?x524))))
+ (let ((?x17 (* 2.0 4.0)))
+ (let ((?x18 (* ?x17 (ite (< 0.0 d_m) d_m 0.0))))
+ (= (* sqrt1_0 sqrt1_0) ?x18))))
 (assert
  (<= (+ v_ego_mps 2.0) sqrt1_0))
 (assert
- (let ((?x445 (/ 1.0 v_ego_mps)))
- (let ((?x1312 (* ?x445 (+ (+ d_m 3.0) (/ 5.0 2.0)))))
- (= r4_t_reach (ite (< 0.0 v_ego_mps) (ite (> 4.0 ?x1312) ?x1312 4.0) 4.0)))))
+ (let ((?x28 (/ 1.0 v_ego_mps)))
+ (let ((?x31 (* ?x28 (+ (+ d_m 3.0) (/ 5.0 2.0)))))
+ (= r4_t_reach (ite (< 0.0 v_ego_mps) (ite (> 4.0 ?x31) ?x31 4.0) 4.0)))))
 (assert
  (= r4_corridor (+ (/ 7.0 4.0) (* r4_t_reach (/ 3.0 2.0)))))
 (assert
- (let (($x1598 (<= 0.0 r4_corridor)))
- (= r4_inside $x1598)))
+ (let (($x44 (<= 0.0 r4_corridor)))
+ (= r4_inside $x44)))
 (assert
  (= r4_v_ref v_ego_mps))
 (assert
@@ -42,16 +42,16 @@
 (assert
  (>= sqrt7_0 0.0))
 (assert
- (let ((?x174 (* 2.0 4.0)))
- (let ((?x495 (* ?x174 (ite (< 0.0 r4_d) r4_d 0.0))))
- (= (* sqrt7_0 sqrt7_0) ?x495))))
+ (let ((?x17 (* 2.0 4.0)))
+ (let ((?x57 (* ?x17 (ite (< 0.0 r4_d) r4_d 0.0))))
+ (= (* sqrt7_0 sqrt7_0) ?x57))))
 (assert
- (let ((?x1581 (* (/ 1.0 2.0) (+ (* (- 1.0) r4_v_ref) sqrt7_0))))
- (let ((?x1570 (ite (< (- 1.0) ?x1581) ?x1581 (- 1.0))))
- (= r4_g_template (ite (> 1.0 ?x1570) ?x1570 1.0)))))
+ (let ((?x62 (* (/ 1.0 2.0) (+ (* (- 1.0) r4_v_ref) sqrt7_0))))
+ (let ((?x64 (ite (< (- 1.0) ?x62) ?x62 (- 1.0))))
+ (= r4_g_template (ite (> 1.0 ?x64) ?x64 1.0)))))
 (assert
  (= r4_g_ped (ite r4_inside r4_g_template 1.0)))
 (assert
- (let (($x391 (= r4_g_ped 1.0)))
-(not $x391)))
+ (let (($x71 (= r4_g_ped 1.0)))
+(not $x71)))
 (check-sat)
