@@ -19,7 +19,7 @@ import sympy as sp
 from nsguard_ref.cli import main
 from nsguard_ref.derivations import symbols as S
 from nsguard_ref.obligations import obligation, plant
-from nsguard_ref.obligations.replay import load, replay, replay_counterexample
+from nsguard_ref.obligations.replay import load, replay, replay_counterexample, scene_for
 from nsguard_ref.obligations.sources import Sources
 from nsguard_ref.params import load_params
 
@@ -62,13 +62,14 @@ def test_the_r1_paper_counterexample_by_hand() -> None:
     full throttle for δ: v_δ = 2.81 + 1.05 = 3.86, d_δ = 2 − 0.843 − 0.1575 = 0.9995, so
     h = 0.9995 − 3.86²/16 = 0.068275 >= 0. Coasting (u = 0) for a period from there: d' = 0.9995 −
     0.193 = 0.8065 and h' = 0.8065 − 0.931225 = −0.124725: paper's R1 lets the car leave."""
-    ce = load(FOLDER / "step.invariant.r1@paper.json")
-    assert ce.scene["ego"]["speed_mps"] == 2.81
-    rep = replay_counterexample(ce)
+    params = load_params("paper")
+    rep = replay("r1", scene_for("r1", 2.81, 2.0, params), params)
     assert math.isclose(float(rep.d_m), 2.0, abs_tol=1e-12)
     assert rep.u == 0
     assert math.isclose(float(rep.h_m), 0.068275, abs_tol=1e-12)
     assert math.isclose(float(rep.h_next_m), -0.124725, abs_tol=1e-12)
+    # the counterexample z3 found (another point of the same region) replays a violation too
+    assert replay_counterexample(load(FOLDER / "step.invariant.r1@paper.json")).violated
 
 
 @pytest.mark.parametrize("rule", ["r1", "r3", "r4"])
