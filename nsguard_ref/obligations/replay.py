@@ -307,7 +307,9 @@ def replay(
     base = _values(params, {S.v_ref.symbol: v, S.d.symbol: d, plant.U_CMD: u})
     a = _exact(plant.acceleration(plant.U_CMD), base)
     # The command acts after the delay, from the worst case of the commands in flight.
-    vp, dp = _exact(src["sampled.v_delay"], base), _exact(src["sampled.d_delay"], base)
+    # (the plant's own worst case, as the obligations state it: full throttle held for delta)
+    vw_expr, dw_expr = plant.worst_in_flight(src["sampled.v_next"], src["sampled.d_next"])
+    vp, dp = _exact(vw_expr, base), _exact(dw_expr, base)
     vn_expr, dn_expr = plant.one_period(src["sampled.v_next"], src["sampled.d_next"], S.a_cmd.symbol)
     at_act = _values(params, {S.v_ref.symbol: vp, S.d.symbol: dp, S.a_cmd.symbol: a})
     v1, d1 = _exact(vn_expr, at_act), _exact(dn_expr, at_act)

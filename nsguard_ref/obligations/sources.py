@@ -25,8 +25,6 @@ USED: tuple[str, ...] = (
     "bicycle.a_lat",
     "sampled.h",
     "sampled.h_act",
-    "sampled.v_delay",
-    "sampled.d_delay",
     "sampled.v_next",
     "sampled.d_next",
     "sampled.u_cap",
