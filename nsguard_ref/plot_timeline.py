@@ -7,10 +7,15 @@ rules, the ego speed against R1's v_allow and R2's limit, and R1's track state (
 before confirmation, ``confirmed``, ``coasting``). Everything is read from the decisions and the
 rules' outputs; :func:`nsguard_ref.plot_draw.draw_timeline` draws it. A trace's invalid
 records (which ``check`` reports by line) have no scene to run and are not drawn.
+
+A closed-loop run (``nsguard-ref sim … --plot-episode N``) keeps the steps of the one episode asked
+for in an :class:`EpisodeRecorder`, in the form a trace's records take (:class:`EpisodeStep`:
+the scene the guard read, its executed command and its bounds); its timeline is drawn from them.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -25,7 +30,7 @@ from nsguard_ref.rules.r1_collision import Track
 from nsguard_ref.scene import Command, Scene
 from nsguard_ref.trace import TraceError, read_trace
 
-__all__ = ["EpisodeStep", "Timeline", "episode_steps", "timeline"]
+__all__ = ["EpisodeRecorder", "EpisodeStep", "Timeline", "episode_steps", "figure_data", "timeline"]
 
 TRACE_SUFFIXES = (".jsonl", ".gz", ".parquet")
 """A file with one of these suffixes is read as a trace (else as a JSON list of scenes)."""
@@ -104,6 +109,12 @@ class Timeline:
         }
 
 
+def figure_data(tl: Timeline, **extra: Any) -> str:
+    """The data a timeline figure embeds (its description, SVG or PNG): ``{"kind": "timeline",
+    "picture": tl.to_dict(), **extra}`` as JSON, what a reader compares with the steps it drew."""
+    return json.dumps({"kind": "timeline", "picture": tl.to_dict(), **extra}, sort_keys=True)
+
+
 def _track_state(decision: Decision, state: GuardState, n_confirm: int) -> str:
     r1 = decision.outputs.get("R1")
     if r1 is not None and r1.details.get("coasting"):
@@ -112,6 +123,46 @@ def _track_state(decision: Decision, state: GuardState, n_confirm: int) -> str:
     if isinstance(track, Track) and track.missing_steps == 0:
         return "confirmed" if track.seen_steps >= n_confirm else "seen"
     return "none"
+
+
+def _binding(decision: Decision) -> tuple[str, ...]:
+    return decision.binding if decision.status == "ok" else ("fail-safe",)
+
+
+class EpisodeRecorder:
+    """The steps of one guarded episode of a closed-loop run, kept for its timeline.
+
+    A simulator hands :meth:`add` every guarded step of the episode it was asked for, and no other
+    (memory stays flat over a long run). Each step is kept as a trace record would hold it
+    (:class:`EpisodeStep`: the scene the guard read, its executed command x* as ``output``, its
+    bounds g), together with what the run's guard reported for it: the binding rules and R1's
+    track state. :func:`timeline` of :attr:`steps` runs the reference guard over the same scenes;
+    with the run's parameters its x*, g, binding rules and track states are the run's.
+
+    Attributes
+    ----------
+    episode
+        The episode number asked for (the simulator's ``episode``).
+    steps
+        The recorded steps, in order.
+    binding, track
+        The run's binding rules and R1's track state per step.
+    """
+
+    def __init__(self, episode: int, n_confirm: int) -> None:
+        if episode < 0:
+            raise SceneError("--plot-episode", episode, "must be >= 0")
+        self.episode = episode
+        self.n_confirm = n_confirm
+        self.steps: list[EpisodeStep] = []
+        self.binding: list[tuple[str, ...]] = []
+        self.track: list[str] = []
+
+    def add(self, scene: Scene, decision: Decision, state: GuardState) -> None:
+        """Keep one step: ``decision`` is the guard's on ``scene``, ``state`` the state it returned."""
+        self.steps.append(EpisodeStep(scene, decision.command, dict(decision.bounds)))
+        self.binding.append(_binding(decision))
+        self.track.append(_track_state(decision, state, self.n_confirm))
 
 
 def timeline(guard: Guard, steps: Sequence[EpisodeStep], title: str = "") -> Timeline:
@@ -146,7 +197,7 @@ def timeline(guard: Guard, steps: Sequence[EpisodeStep], title: str = "") -> Tim
         candidate.append(None if st.output is None else (st.output.u, st.output.s))
         for b in BOUND_NAMES:
             bounds[b].append(float(decision.bounds.get(b, math.nan)))
-        binding.append(decision.binding if decision.status == "ok" else ("fail-safe",))
+        binding.append(_binding(decision))
         r1, r2 = decision.outputs.get("R1"), decision.outputs.get("R2")
         speed = sc.ego.speed_mps if isinstance(sc, Scene) else math.nan
         if not isinstance(sc, Scene) and isinstance(sc, Mapping):

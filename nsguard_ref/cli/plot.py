@@ -2,7 +2,8 @@
 
 ``--plane-only`` draws the (u, s) plane alone (the earlier figure). ``--episode E`` draws the
 timeline of episode E instead, from a trace (``.jsonl``, ``.jsonl.gz``, ``.parquet``) or a JSON list
-of scenes.
+of scenes; the figure embeds the timeline's numbers as its description
+(:func:`~nsguard_ref.plot_timeline.figure_data`).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from nsguard_ref.cli.common import add_profile_arguments
 from nsguard_ref.guard import Guard
 from nsguard_ref.plot import plot_file
 from nsguard_ref.plot_draw import draw_timeline, plot_step_file
-from nsguard_ref.plot_timeline import episode_steps, timeline
+from nsguard_ref.plot_timeline import episode_steps, figure_data, timeline
 
 NAME = "plot"
 HELP = (
@@ -55,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         guard = Guard(args.profile, override=args.params)
         steps = episode_steps(args.scene, args.episode)
         tl = timeline(guard, steps, f"{args.scene.name}: episode {args.episode} ({len(steps)} steps)")
-        draw_timeline(tl, args.output)
+        draw_timeline(tl, args.output, metadata=figure_data(tl))
         bound = sum(1 for b in tl.binding if b)
         print(f"{args.output}: episode {args.episode}, {len(steps)} steps, {bound} with a binding rule")
         return 0

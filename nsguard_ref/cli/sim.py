@@ -9,6 +9,9 @@ benchmark table (or, with ``--json``, the full record: ``driving_score``, ``succ
 ``harmonic_mean``, ``infractions_per_km`` with 95% intervals per arm, the paired differences and a
 per-episode ``success``) to stdout; ``--record F`` writes the JSON record to F as well (what
 ``nsguard-ref docs`` renders docs/evaluation.md from); ``--plot FILE.png`` draws the comparison.
+``--plot-episode N`` keeps the guarded steps of episode N of the first seed and draws their timeline
+(the figure of ``nsguard-ref plot TRACE --episode E``) to ``--plot-out`` (PNG or SVG by suffix;
+default ``sim-<simulator>-episode<N>.png``).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from nsguard_ref.cli.common import add_profile_arguments, print_json
@@ -23,7 +27,8 @@ from nsguard_ref.external import drivers, perception
 from nsguard_ref.external.evaluation import benchmark_summary, benchmark_table
 from nsguard_ref.external.report import EpisodeResult, plot
 from nsguard_ref.guard import Guard
-from nsguard_ref.params import load_params
+from nsguard_ref.params import Params, load_params
+from nsguard_ref.plot_timeline import EpisodeRecorder
 
 NAME = "sim"
 HELP = "closed-loop runs in SUMO or highway-env, guarded vs unguarded"
@@ -53,6 +58,21 @@ def _common(p: argparse.ArgumentParser, default_episodes: int) -> None:
     p.add_argument(
         "--plot", metavar="FILE.png", default=None, help="draw the guarded-vs-unguarded comparison"
     )
+    p.add_argument(
+        "--plot-episode",
+        type=int,
+        default=None,
+        metavar="N",
+        help="draw the timeline of guarded episode N (0-based) of the first seed: commands, bounds, "
+        "binding rule, speeds and R1's track state over its steps",
+    )
+    p.add_argument(
+        "--plot-out",
+        type=Path,
+        default=None,
+        metavar="FIG",
+        help="where --plot-episode draws (.png or .svg; default sim-SIMULATOR-episodeN.png)",
+    )
     add_profile_arguments(p)
 
 
@@ -76,6 +96,13 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
     if args.seeds < 1:
         raise ValueError(f"--seeds: must be >= 1, got {args.seeds}")
+    if args.plot_episode is not None:
+        if not 0 <= args.plot_episode < args.episodes:
+            raise ValueError(f"--plot-episode: must be in 0..{args.episodes - 1}, got {args.plot_episode}")
+        if args.no_guard:
+            raise ValueError("--plot-episode: draws a guarded episode; drop --no-guard")
+    elif args.plot_out is not None:
+        raise ValueError("--plot-out: needs --plot-episode N")
     base = load_params(args.profile, args.params)
     seeds = list(range(args.seed, args.seed + args.seeds))
     dp, pp = drivers.preset(args.driver), perception.preset(args.preset)
@@ -88,6 +115,15 @@ def run(args: argparse.Namespace) -> int:
         "perception": pp.to_dict(),
     }
     results: list[EpisodeResult] = []
+    recorder: EpisodeRecorder | None = None
+
+    def recorder_for(seed: int, params: Params) -> EpisodeRecorder | None:
+        nonlocal recorder
+        if args.plot_episode is None or seed != seeds[0]:
+            return None
+        recorder = EpisodeRecorder(args.plot_episode, params.n_confirm)
+        return recorder
+
     if args.simulator == "sumo":
         from nsguard_ref.external import sumo
 
@@ -102,6 +138,7 @@ def run(args: argparse.Namespace) -> int:
                 guard_factory=None if args.no_guard else (lambda: Guard(params=params)),
                 driver=dp,
                 perception=pp,
+                recorder=recorder_for(seed, params),
             )
         name = "SUMO corridor"
     else:
@@ -120,6 +157,7 @@ def run(args: argparse.Namespace) -> int:
                 guard_factory=None if args.no_guard else (lambda: Guard(params=params)),
                 driver=dp,
                 perception=pp,
+                recorder=recorder_for(seed, params),
             )
         name = "highway-env"
     title = (
@@ -136,6 +174,9 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         plot(results, args.plot, title)
         print(f"wrote {args.plot}", file=sys.stderr)
+    if recorder is not None:
+        out = args.plot_out or Path(f"sim-{args.simulator}-episode{recorder.episode}.png")
+        _plot_episode(recorder, params, out, name, seeds[0], results)
     if args.record:
         with open(args.record, "w", encoding="utf-8") as fh:
             json.dump(record, fh, indent=1, sort_keys=True)
@@ -146,3 +187,25 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"{title}\n\n{benchmark_table(summary)}")
     return 0
+
+
+def _plot_episode(
+    recorder: EpisodeRecorder, params: Params, out: Path, name: str, seed: int, results: list[EpisodeResult]
+) -> None:
+    """Draw the recorded episode's timeline (the reference guard, with the run's parameters, over
+    the scenes the run's guard read) to ``out``."""
+    from nsguard_ref.plot_draw import draw_timeline
+    from nsguard_ref.plot_timeline import figure_data, timeline
+
+    res = next(r for r in results if r.guarded and r.seed == seed and r.episode == recorder.episode)
+    title = (
+        f"{name}: {res.scenario}, seed {seed}, guarded episode {recorder.episode} "
+        f"({len(recorder.steps)} steps)"
+    )
+    tl = timeline(Guard(params=params), recorder.steps, title)
+    draw_timeline(tl, out, metadata=figure_data(tl))
+    bound = sum(1 for b in tl.binding if b)
+    print(
+        f"wrote {out}: episode {recorder.episode}, {len(tl.steps)} steps, {bound} with a binding rule",
+        file=sys.stderr,
+    )

@@ -32,7 +32,7 @@ import math
 import sys
 import warnings
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -47,6 +47,9 @@ from nsguard_ref.external.report import RULE_NAMES, EpisodeResult
 from nsguard_ref.guard import Guard, GuardState
 from nsguard_ref.params import Params
 from nsguard_ref.scene import Command, DetectionClass, Ego, Scene
+
+if TYPE_CHECKING:
+    from nsguard_ref.plot_timeline import EpisodeRecorder
 
 ENVS: tuple[str, ...] = ("highway-fast", "merge", "intersection")
 """Environments; episode ``i`` runs ``ENVS[i % 3]`` unless one is chosen."""
@@ -312,8 +315,10 @@ def run_episode(
     params: Params,
     driver: DriverPreset | None = None,
     perception: PerceptionPreset | None = None,
+    recorder: EpisodeRecorder | None = None,
 ) -> EpisodeResult:
-    """One episode of ``name`` (``reset(seed=seed * 1000 + episode)``), guarded if ``guard``.
+    """One episode of ``name`` (``reset(seed=seed * 1000 + episode)``), guarded if ``guard``
+    (``recorder`` keeps its guarded steps, for the timeline).
 
     The driver (default ``reckless``, the old strawman) reads truth; the guard reads
     ``perception`` (default ``clean``). Route completion is progress along the route on the road
@@ -383,6 +388,8 @@ def run_episode(
                 scene.step,
             )
             decision, state = guard.step(scene, state)
+            if recorder is not None:
+                recorder.add(scene, decision, state)
             command = decision.command
             res.fail_safe_steps += int(decision.status != "ok")
             res.intervention_steps += int(decision.intervened)
@@ -447,8 +454,10 @@ def run(
     progress: Callable[[EpisodeResult], None] | None = None,
     driver: DriverPreset | None = None,
     perception: PerceptionPreset | None = None,
+    recorder: EpisodeRecorder | None = None,
 ) -> list[EpisodeResult]:
-    """Run ``episodes`` episodes (episode ``i`` in ``envs[i % len(envs)]``) unguarded and/or guarded."""
+    """Run ``episodes`` episodes (episode ``i`` in ``envs[i % len(envs)]``) unguarded and/or guarded;
+    ``recorder`` keeps the guarded steps of its episode (for the timeline)."""
     out: list[EpisodeResult] = []
     for ep in range(episodes):
         name = envs[ep % len(envs)]
@@ -456,7 +465,8 @@ def run(
             [guard_factory()] if guard_factory is not None else []
         )
         for g in variants:
-            res = run_episode(name, ep, seed, g, params, driver, perception)
+            rec = recorder if g is not None and recorder is not None and recorder.episode == ep else None
+            res = run_episode(name, ep, seed, g, params, driver, perception, rec)
             out.append(res)
             if progress is not None:
                 progress(res)

@@ -43,7 +43,7 @@ from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -58,6 +58,9 @@ from nsguard_ref.external.report import RULE_NAMES, EpisodeResult
 from nsguard_ref.guard import Guard, GuardState
 from nsguard_ref.params import Params
 from nsguard_ref.scene import Command, DetectionClass, Ego, Scene, TrafficLightState
+
+if TYPE_CHECKING:
+    from nsguard_ref.plot_timeline import EpisodeRecorder
 
 SCENARIOS: tuple[str, ...] = ("leader", "red_light", "pedestrian", "cut_in", "obstacle")
 """Scenario kinds; episode ``i`` stages ``SCENARIOS[i % 5]``."""
@@ -355,7 +358,9 @@ class SumoEpisode:
         label: str,
         driver: DriverPreset | None = None,
         perception: PerceptionPreset | None = None,
+        recorder: EpisodeRecorder | None = None,
     ) -> None:
+        self.recorder = recorder
         self.driver_preset = driver if driver is not None else DRIVERS["reckless"]
         self.perception_preset = perception if perception is not None else PERCEPTIONS["clean"]
         self.scn = scenario
@@ -535,6 +540,8 @@ class SumoEpisode:
                     res.steps,
                 )
                 decision, state = self.guard.step(scene, state)
+                if self.recorder is not None:
+                    self.recorder.add(scene, decision, state)
                 if decision.status != "ok":
                     res.fail_safe_steps += 1
                 if decision.intervened:
@@ -815,11 +822,13 @@ def run(
     workdir: Path | None = None,
     driver: DriverPreset | None = None,
     perception: PerceptionPreset | None = None,
+    recorder: EpisodeRecorder | None = None,
 ) -> list[EpisodeResult]:
     """Run ``episodes`` scenarios unguarded (if ``unguarded``) and guarded (if ``guard_factory``).
 
     Each episode runs its own SUMO process; the network is generated once into ``workdir`` (a fresh
-    temporary directory, removed afterwards, when ``None``).
+    temporary directory, removed afterwards, when ``None``). ``recorder`` keeps the guarded steps
+    of its episode (for the timeline).
     """
     own = workdir is None
     wd = Path(tempfile.mkdtemp(prefix="nsguard-sumo-")) if own else Path(workdir)  # type: ignore[arg-type]
@@ -835,8 +844,17 @@ def run(
                 variants.append(guard_factory())
             for g in variants:
                 label = f"nsguard-{os.getpid()}-{ep}-{'g' if g else 'u'}"
+                rec = recorder if g is not None and recorder is not None and recorder.episode == ep else None
                 res = SumoEpisode(
-                    scn, g, params, net, routes, label=label, driver=driver, perception=perception
+                    scn,
+                    g,
+                    params,
+                    net,
+                    routes,
+                    label=label,
+                    driver=driver,
+                    perception=perception,
+                    recorder=rec,
                 ).run()
                 out.append(res)
                 if progress is not None:
