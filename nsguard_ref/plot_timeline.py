@@ -6,7 +6,9 @@ order through the reference guard, threading its state: the proposal and the exe
 rules, the ego speed against R1's v_allow and R2's limit, and R1's track state (``none``, ``seen``
 before confirmation, ``confirmed``, ``coasting``). Everything is read from the decisions and the
 rules' outputs; :func:`nsguard_ref.plot_draw.draw_timeline` draws it. A trace's invalid
-records (which ``check`` reports by line) have no scene to run and are not drawn.
+records (which ``check`` reports by line) have no scene to run and are not drawn; nor is a record
+whose step does not follow its episode's previous one in the file (``check`` calls it invalid,
+out of order, and does not run it).
 
 A closed-loop run (``nsguard-ref sim … --plot-episode N``) keeps the steps of the one episode asked
 for in an :class:`EpisodeRecorder`, in the form a trace's records take (:class:`EpisodeStep`:
@@ -227,13 +229,16 @@ def timeline(guard: Guard, steps: Sequence[EpisodeStep], title: str = "") -> Tim
 def _trace_steps(path: Path, episode: str) -> tuple[list[EpisodeStep], list[str]]:
     out: list[EpisodeStep] = []
     seen: dict[str, None] = {}
+    last: int | None = None
     for line, rec in read_trace(path):
         if isinstance(rec, TraceError):
             continue  # `check` reports bad records; the timeline draws the readable ones
         seen.setdefault(rec.episode, None)
         if rec.episode == episode:
+            if last is not None and rec.step <= last:
+                continue  # out of order: invalid for `check`, and it does not advance the state
+            last = rec.step
             out.append(EpisodeStep(rec.scene, rec.output, rec.bounds, line))
-    out.sort(key=lambda s: s.scene.step if isinstance(s.scene, Scene) and s.scene.step is not None else 0)
     return out, list(seen)
 
 

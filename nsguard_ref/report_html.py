@@ -87,9 +87,13 @@ def _episode_windows(report: Report, cases: list[RecordResult]) -> dict[int, lis
     if not windows or report.files or not Path(report.source).is_file():
         return out
     episodes = {ep for ep, _, _ in windows.values()}
+    last: dict[str, int] = {}
     for line, rec in read_trace(report.source):
         if isinstance(rec, TraceError) or rec.episode not in episodes:
             continue
+        if rec.episode in last and rec.step <= last[rec.episode]:
+            continue  # out of order: invalid for `check`, and it did not advance the state
+        last[rec.episode] = rec.step
         for case, (ep, lo, hi) in windows.items():
             if rec.episode == ep and lo <= rec.step <= hi:
                 out[case].append(EpisodeStep(rec.scene, rec.output, rec.bounds, line))

@@ -55,13 +55,29 @@ def test_trace_episode_keeps_the_candidate_and_its_lines(guard: Guard) -> None:
     assert tl.track == ("none",) * 10
 
 
+def test_out_of_order_record_is_not_drawn(guard: Guard) -> None:
+    """departures.jsonl line 23 repeats dep-leader's step 1 after step 9: `check` calls it invalid
+    (out of order) and does not run it, so the timeline leaves it out too (steps 0..9 once each)."""
+    steps = episode_steps(DEPARTURES, "dep-leader")
+    assert [s.line for s in steps][-1] != 23 and len(steps) == 10
+    tl = timeline(guard, steps, "dep-leader")
+    assert tl.steps == tuple(range(10))
+
+
 def test_plot_cli_episode_writes_the_timeline_and_names_a_missing_episode(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], guard: Guard
 ) -> None:
+    """The PNG embeds the timeline's numbers (its description): those of the episode's steps."""
     out = tmp_path / "tl.png"
     assert main(["plot", str(DEPARTURES), "--episode", "dep-leader", "-o", str(out)]) == 0
-    assert "episode dep-leader, 11 steps" in capsys.readouterr().out
+    assert "episode dep-leader, 10 steps" in capsys.readouterr().out
     with Image.open(out) as img:
         assert img.size == (round(TIMELINE_FIGSIZE_IN[0] * DPI), round(TIMELINE_FIGSIZE_IN[1] * DPI))
+        data = json.loads(img.text["Description"])  # type: ignore[attr-defined]
+    assert data["kind"] == "timeline"
+    want = timeline(guard, episode_steps(DEPARTURES, "dep-leader"), "").to_dict()
+    assert {k: v for k, v in data["picture"].items() if k != "title"} == {
+        k: v for k, v in want.items() if k != "title"
+    }
     assert main(["plot", str(DEPARTURES), "--episode", "nope", "-o", str(out)]) == 2
     assert "no such episode in departures.jsonl (episodes: dep-leader, dep-light)" in capsys.readouterr().err
