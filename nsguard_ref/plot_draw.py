@@ -434,28 +434,50 @@ _BOUND_RULE = {"coll": "R1", "speed": "R2", "red": "R3", "ped": "R4", "lat": "R5
 _TRACK_COLOURS = {"none": "#ffffff", "seen": "#d9c6e6", "confirmed": "#7b3294", "coasting": "#e0a3f0"}
 
 
+def _spans(xs: Sequence[int]) -> list[tuple[float, float]]:
+    """The stretch of the step axis each step holds: halfway to its neighbours (±0.5 at the ends)."""
+    out = []
+    for k, x in enumerate(xs):
+        lo = x - 0.5 if k == 0 else (xs[k - 1] + x) / 2
+        hi = x + 0.5 if k == len(xs) - 1 else (x + xs[k + 1]) / 2
+        out.append((lo, hi))
+    return out
+
+
+def _held(spans: Sequence[tuple[float, float]], ys: Sequence[float]) -> tuple[list[float], list[float]]:
+    """A per-step value as a staircase over each step's whole span (a one-step episode included)."""
+    px: list[float] = []
+    py: list[float] = []
+    for (lo, hi), y in zip(spans, ys, strict=True):
+        px += [lo, hi]
+        py += [y, y]
+    return px, py
+
+
 def render_timeline(axes: Sequence[Any], tl: Timeline, mark: int | None = None) -> None:
     """Draw ``tl`` on four axes sharing the step axis: u, s, speeds, R1's track state.
 
     ``mark`` is a step number to mark with a vertical line (e.g. a worst case of ``check``).
+    Bounds and limits are held over each step's span; the step axis has integer ticks.
     """
+    from matplotlib.ticker import MaxNLocator
+
     ax_u, ax_s, ax_v, ax_t = axes
     xs = list(tl.steps)
+    spans = _spans(xs)
     # the binding rule as coloured bands behind the command panels
-    for k, (x, rules) in enumerate(zip(xs, tl.binding, strict=True)):
-        lo = x - 0.5 if k == 0 else (xs[k - 1] + x) / 2
-        hi = x + 0.5 if k == len(xs) - 1 else (x + xs[k + 1]) / 2
+    for (lo, hi), rules in zip(spans, tl.binding, strict=True):
         u_rules = [r for r in rules if r != "R5"]
         for ax, these in ((ax_u, u_rules), (ax_s, [r for r in rules if r in ("R5", "fail-safe")])):
             if these:
                 colour = "#000000" if these[0] == "fail-safe" else _RULE_COLOURS.get(these[0], "#999999")
                 ax.axvspan(lo, hi, color=colour, alpha=0.13, lw=0, zorder=0)
     for b in ("coll", "speed", "red", "ped"):
-        ax_u.step(xs, tl.bounds[b], where="mid", color=_RULE_COLOURS[_BOUND_RULE[b]], lw=1.0, alpha=0.9,
+        ax_u.plot(*_held(spans, tl.bounds[b]), color=_RULE_COLOURS[_BOUND_RULE[b]], lw=1.0, alpha=0.9,
                   label=f"g_{b} ({_BOUND_RULE[b]})")  # fmt: skip
     lat = tl.bounds["lat"]
-    ax_s.step(xs, lat, where="mid", color=_RULE_COLOURS["R5"], lw=1.0, label="±g_lat (R5)")
-    ax_s.step(xs, [-v for v in lat], where="mid", color=_RULE_COLOURS["R5"], lw=1.0)
+    ax_s.plot(*_held(spans, lat), color=_RULE_COLOURS["R5"], lw=1.0, label="±g_lat (R5)")
+    ax_s.plot(*_held(spans, [-v for v in lat]), color=_RULE_COLOURS["R5"], lw=1.0)
     for ax, i, name in ((ax_u, 0, "u"), (ax_s, 1, "s")):
         x0 = [math.nan if p is None else p[i] for p in tl.proposal]
         xstar = [p[i] for p in tl.command]
@@ -469,14 +491,14 @@ def render_timeline(axes: Sequence[Any], tl: Timeline, mark: int | None = None) 
         ax.axhline(0.0, color="#bbbbbb", lw=0.6, zorder=0)
         ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=7.5, frameon=False)
     ax_v.plot(xs, tl.v_ego_mps, color="#1f5fbf", lw=1.6, marker=".", label="v_ego")
-    ax_v.step(xs, tl.v_allow_mps, where="mid", color=_RULE_COLOURS["R1"], lw=1.2, label="v_allow (R1)")
-    ax_v.step(xs, tl.v_limit_mps, where="mid", color=_RULE_COLOURS["R2"], lw=1.0, ls="--", label="limit (R2)")
+    ax_v.plot(*_held(spans, tl.v_allow_mps), color=_RULE_COLOURS["R1"], lw=1.2, label="v_allow (R1)")
+    ax_v.plot(*_held(spans, tl.v_limit_mps), color=_RULE_COLOURS["R2"], lw=1.0, ls="--", label="limit (R2)")
     ax_v.set_ylabel("m/s")
     ax_v.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=7.5, frameon=False)
-    for k, (x, state) in enumerate(zip(xs, tl.track, strict=True)):
-        lo = x - 0.5 if k == 0 else (xs[k - 1] + x) / 2
-        hi = x + 0.5 if k == len(xs) - 1 else (x + xs[k + 1]) / 2
+    for (lo, hi), state in zip(spans, tl.track, strict=True):
         ax_t.axvspan(lo, hi, color=_TRACK_COLOURS[state], lw=0)
+    for ax in axes:
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
     from matplotlib.patches import Patch
 
     ax_t.legend(

@@ -55,10 +55,11 @@ def run(args: argparse.Namespace) -> int:
     if args.episode is not None:
         guard = Guard(args.profile, override=args.params)
         steps = episode_steps(args.scene, args.episode)
-        tl = timeline(guard, steps, f"{args.scene.name}: episode {args.episode} ({len(steps)} steps)")
+        n = f"{len(steps)} step" + ("" if len(steps) == 1 else "s")
+        tl = timeline(guard, steps, f"{args.scene.name}: episode {args.episode} ({n})")
         draw_timeline(tl, args.output, metadata=figure_data(tl))
         bound = sum(1 for b in tl.binding if b)
-        print(f"{args.output}: episode {args.episode}, {len(steps)} steps, {bound} with a binding rule")
+        print(f"{args.output}: episode {args.episode}, {n}, {bound} with a binding rule")
         return 0
     if args.plane_only:
         pic = plot_file(args.scene, args.output, profile=args.profile, override=args.params, step=args.step)
