@@ -13,7 +13,9 @@ page cannot drift from it:
 - ``fidelity.md`` — the paper-fidelity table :data:`FIDELITY`: each equation of §3, each line of
   Algorithm 1, each rule of Table 1 and each sub-step of R1, with its code and its tests;
 - ``examples.md`` and ``figures/<scene>.svg`` — the (u, s) picture (:mod:`nsguard_ref.plot`) of
-  every scene in ``examples/scenes/``, with the documented outcome;
+  every scene in ``examples/scenes/``, with the documented outcome; then the timeline
+  (:mod:`nsguard_ref.plot_timeline`) of each episode of :data:`TIMELINES` from the bundled traces
+  in ``examples/traces/``, ``figures/timeline-<trace>-<episode>.svg``;
 - ``figures/architecture.svg`` — the data-flow diagram of :data:`ARCHITECTURE`.
 
 Every generated Markdown file starts with :data:`HEADER`. When :mod:`nsguard_ref.obligations`
@@ -61,6 +63,7 @@ __all__ = [
     "PAPER_EQUATIONS",
     "PARTS",
     "REGENERATE",
+    "TIMELINES",
     "ArchNode",
     "DocSources",
     "DocsCheck",
@@ -1452,7 +1455,94 @@ def _render_examples(src: DocSources, out: Path) -> str:
                 "",
             ]
         lines += [f"![bird's-eye view and (u, s) picture of {e.file}](figures/{stem}.svg)", ""]
+    lines += _render_timelines(src, out)
     return "\n".join(lines).rstrip() + "\n"
+
+
+TIMELINES: tuple[tuple[str, str, str], ...] = (
+    (
+        "departures.jsonl",
+        "dep-leader",
+        "10 m/s toward a stopped car, the agent asking for throttle; the candidate departs from the "
+        "reference at the records `examples/traces/README.md` lists (its out-of-order copy of "
+        "step 1, an invalid record, is not drawn).",
+    ),
+    (
+        "reference.jsonl",
+        "ep4",
+        "A leader that the detector loses for some steps: R1 coasts the track on its last "
+        "estimate, then confirms it again (the bottom strip).",
+    ),
+)
+"""The episodes of the bundled traces (``examples/traces/``) whose timeline ``examples.md``
+draws: (trace file, episode, what it shows)."""
+
+
+def _timeline_figure(trace: str, episode: str) -> str:
+    return f"{_FIGURES}/timeline-{Path(trace).name.split('.')[0]}-{episode}.svg"
+
+
+def _runs(values: Sequence[Any], steps: Sequence[int]) -> str:
+    """``a at steps 0–1, b 2–12, …``: the runs of equal values over the steps."""
+    out: list[str] = []
+    k = 0
+    while k < len(values):
+        j = k
+        while j + 1 < len(values) and values[j + 1] == values[k]:
+            j += 1
+        span = f"{steps[k]}" if j == k else f"{steps[k]}–{steps[j]}"
+        out.append(f"{values[k]} {span}")
+        k = j + 1
+    return ", ".join(out)
+
+
+def _render_timelines(src: DocSources, out: Path) -> list[str]:
+    """The section of ``examples.md`` with the timelines of :data:`TIMELINES` (figures into ``out``)."""
+    import matplotlib
+
+    from nsguard_ref.guard import Guard
+    from nsguard_ref.plot_draw import draw_timeline
+    from nsguard_ref.plot_timeline import episode_steps, figure_data, timeline
+
+    traces = src.scenes_dir.parent / "traces"
+    lines = [
+        "## Episode timelines",
+        "",
+        "One episode of a bundled trace (`examples/traces/`) over its steps, run through the "
+        "reference guard (`paper` profile). Top, u: the proposal u0 (blue crosses), the reference's "
+        "u* (red stars), the candidate's executed u (black dots) and each rule's bound of g, with "
+        "the binding rule as a band in its colour; then the same for s with ±g_lat; then the ego "
+        "speed against R1's v_allow and R2's limit; at the bottom R1's track state (seen before "
+        "confirmation, confirmed, coasting). Reproduce one with "
+        "`nsguard-ref plot examples/traces/TRACE --episode E -o FIG.svg`; "
+        "`nsguard-ref sim … --plot-episode N` draws the same figure for a simulated episode.",
+        "",
+    ]
+    for trace, episode, shows in TIMELINES:
+        guard = Guard("paper", override=src.params_override, table=src.table)
+        steps = episode_steps(traces / trace, episode)
+        tl = timeline(guard, steps, f"{trace}: episode {episode} ({len(steps)} steps)")
+        rel = _timeline_figure(trace, episode)
+        meta = figure_data(tl, generator=REGENERATE, matplotlib=matplotlib.__version__)
+        draw_timeline(tl, out / rel, metadata=meta)
+        binding = ["+".join(b) or "none" for b in tl.binding]
+        off = [
+            n for n, c, x in zip(tl.steps, tl.candidate, tl.command, strict=True) if c is not None and c != x
+        ]
+        departs = f"at steps {', '.join(map(str, off))}" if off else "nowhere"
+        lines += [
+            f"### `{trace}`, episode `{episode}`",
+            "",
+            shows,
+            "",
+            f"{len(tl.steps)} steps (trace lines {tl.lines[0]}–{tl.lines[-1]}); binding: "
+            f"{_runs(binding, tl.steps)}; R1's track: {_runs(tl.track, tl.steps)}; the candidate's "
+            f"command differs from x* {departs}.",
+            "",
+            f"![timeline of {trace}, episode {episode}]({rel})",
+            "",
+        ]
+    return lines
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1676,6 +1766,7 @@ def generate(out: str | Path, sources: DocSources | None = None, parts: Sequence
         written += sorted(
             (folder / _FIGURES) / f"{Path(e.file).stem}.svg" for e in read_examples_index(src.scenes_dir)
         )
+        written += [folder / _timeline_figure(trace, ep) for trace, ep, _ in TIMELINES]
     if "architecture" in parts:
         (folder / _FIGURES).mkdir(exist_ok=True)
         path = folder / _FIGURES / "architecture.svg"

@@ -26,6 +26,7 @@ from nsguard_ref.docs_gen import (
     FIDELITY,
     HEADER,
     PAPER_EQUATIONS,
+    TIMELINES,
     DocsError,
     DocSources,
     FidelityRow,
@@ -146,6 +147,36 @@ def test_check_compares_figures_by_data_under_another_matplotlib(docs_copy: Path
         "figures/r5_sharp_steer.svg: drawn with matplotlib 0.0.1, this is "
         f"{__import__('matplotlib').__version__}; compared by plotted data only",
     )
+
+
+def test_examples_page_draws_the_timelines_of_bundled_traces_and_the_check_covers_them(
+    docs_copy: Path,
+) -> None:
+    """Each TIMELINES episode has its figure on examples.md, carrying the timeline's data (that of
+    `nsguard-ref plot TRACE --episode E`); an edited step or a missing figure fails the check."""
+    from nsguard_ref.plot_timeline import episode_steps, timeline
+
+    page = (ROOT / "docs" / "examples.md").read_text()
+    for trace, episode, _ in TIMELINES:
+        rel = f"figures/timeline-{trace.split('.')[0]}-{episode}.svg"
+        assert f"]({rel})" in page
+        meta = _read_figure_meta(ROOT / "docs" / rel)
+        assert meta is not None and meta["kind"] == "timeline"
+        steps = episode_steps(ROOT / "examples" / "traces" / trace, episode)
+        want = timeline(Guard("paper"), steps, f"{trace}: episode {episode} ({len(steps)} steps)")
+        assert meta["picture"] == json.loads(json.dumps(want.to_dict()))
+    dep = docs_copy / "figures" / "timeline-departures-dep-leader.svg"
+    meta = _read_figure_meta(dep)
+    assert meta is not None
+    command = meta["picture"]["command"]
+    command[2] = [0.5, command[2][1]]  # the reference's u* at step 2 drawn at the candidate's 0.5
+    _tamper_description(dep, {"command": command})
+    (docs_copy / "figures" / "timeline-reference-ep4.svg").unlink()
+    result = check(docs_copy, parts=("examples",))
+    assert set(result.problems) == {
+        "figures/timeline-departures-dep-leader.svg: plots different data",
+        "figures/timeline-reference-ep4.svg: missing",
+    }
 
 
 def test_check_reports_missing_and_stale_figures(docs_copy: Path) -> None:
@@ -428,4 +459,4 @@ def test_readme_picture_is_a_generated_two_panel_figure(readme: str) -> None:
     assert meta is not None and {"picture", "scene"} <= set(meta), figure
     shown = re.findall(r"\]\(figures/([^)]+)\.svg\)", (ROOT / "docs" / "examples.md").read_text())
     scenes = sorted(p.stem for p in (ROOT / "examples" / "scenes").glob("*.json"))
-    assert sorted(shown) == scenes and figure.stem in shown
+    assert sorted(s for s in shown if not s.startswith("timeline-")) == scenes and figure.stem in shown
