@@ -454,6 +454,18 @@ def _held(spans: Sequence[tuple[float, float]], ys: Sequence[float]) -> tuple[li
     return px, py
 
 
+def _bands(ax: Any, spans: Sequence[tuple[float, float]], colours: Sequence[str | None], **kw: Any) -> None:
+    """One band per run of steps of the same colour (``None``: no band) — no seams between steps."""
+    k = 0
+    while k < len(colours):
+        j = k
+        while j + 1 < len(colours) and colours[j + 1] == colours[k]:
+            j += 1
+        if colours[k] is not None:
+            ax.axvspan(spans[k][0], spans[j][1], color=colours[k], lw=0, **kw)
+        k = j + 1
+
+
 def render_timeline(axes: Sequence[Any], tl: Timeline, mark: int | None = None) -> None:
     """Draw ``tl`` on four axes sharing the step axis: u, s, speeds, R1's track state.
 
@@ -465,13 +477,17 @@ def render_timeline(axes: Sequence[Any], tl: Timeline, mark: int | None = None) 
     ax_u, ax_s, ax_v, ax_t = axes
     xs = list(tl.steps)
     spans = _spans(xs)
+
     # the binding rule as coloured bands behind the command panels
-    for (lo, hi), rules in zip(spans, tl.binding, strict=True):
-        u_rules = [r for r in rules if r != "R5"]
-        for ax, these in ((ax_u, u_rules), (ax_s, [r for r in rules if r in ("R5", "fail-safe")])):
-            if these:
-                colour = "#000000" if these[0] == "fail-safe" else _RULE_COLOURS.get(these[0], "#999999")
-                ax.axvspan(lo, hi, color=colour, alpha=0.13, lw=0, zorder=0)
+    def band(these: Sequence[str]) -> str | None:
+        if not these:
+            return None
+        return "#000000" if these[0] == "fail-safe" else _RULE_COLOURS.get(these[0], "#999999")
+
+    u_bands = [band([r for r in rules if r != "R5"]) for rules in tl.binding]
+    s_bands = [band([r for r in rules if r in ("R5", "fail-safe")]) for rules in tl.binding]
+    _bands(ax_u, spans, u_bands, alpha=0.13, zorder=0)
+    _bands(ax_s, spans, s_bands, alpha=0.13, zorder=0)
     for b in ("coll", "speed", "red", "ped"):
         ax_u.plot(*_held(spans, tl.bounds[b]), color=_RULE_COLOURS[_BOUND_RULE[b]], lw=1.0, alpha=0.9,
                   label=f"g_{b} ({_BOUND_RULE[b]})")  # fmt: skip
@@ -495,8 +511,7 @@ def render_timeline(axes: Sequence[Any], tl: Timeline, mark: int | None = None) 
     ax_v.plot(*_held(spans, tl.v_limit_mps), color=_RULE_COLOURS["R2"], lw=1.0, ls="--", label="limit (R2)")
     ax_v.set_ylabel("m/s")
     ax_v.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=7.5, frameon=False)
-    for (lo, hi), state in zip(spans, tl.track, strict=True):
-        ax_t.axvspan(lo, hi, color=_TRACK_COLOURS[state], lw=0)
+    _bands(ax_t, spans, [_TRACK_COLOURS[state] for state in tl.track])
     for ax in axes:
         ax.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
     from matplotlib.patches import Patch
