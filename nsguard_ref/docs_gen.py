@@ -1036,7 +1036,9 @@ def _render_compositions(index: Mapping[str, tuple[str, ...]] | None) -> list[st
     """The rules' compositions, stage by stage, with every option switched on."""
     from nsguard_ref.derivations.compositions import BUILDERS, Choices, composition
 
-    every = Choices(sampled=True, r1_distance="paper", dilemma_zone=True)
+    every = Choices(
+        sampled=True, r1_distance="paper", dilemma_zone=True, r1_throttle_block="stopping_distance"
+    )
     plain = Choices()
     lines = [
         '<a id="compositions"></a>',
@@ -1047,7 +1049,8 @@ def _render_compositions(index: Mapping[str, tuple[str, ...]] | None) -> list[st
         "`nsguard_ref/derivations/compositions.py` and lowered from there: the reference rule "
         "evaluates its `math` lowering, the fast guard its numpy lowering, and the obligations "
         "define the same stages in z3 (`Builder.compose`). Shown with every option on; a stage "
-        "marked *sampled* or *dilemma_zone* exists only under that option.",
+        "marked *sampled*, *dilemma_zone* or *stopping_distance* (`r1_throttle_block`) exists only "
+        "under that option.",
         "",
     ]
     for rule in BUILDERS:
@@ -1058,7 +1061,8 @@ def _render_compositions(index: Mapping[str, tuple[str, ...]] | None) -> list[st
         for k, st in enumerate(comp.stages, start=1):
             option = ""
             if st.name not in names:
-                option = " *(sampled)*" if st.name in ("u_cap", "g_capped") else " *(dilemma_zone)*"
+                only = {"u_cap": "sampled", "g_capped": "sampled", "d_block": "stopping_distance"}
+                option = f" *({only.get(st.name, 'dilemma_zone')})*"
             lhs = to_latex(st.symbol)
             lines += [f"**{rule}.{k} `{st.name}`**{option} — {_cell(st.text)}", ""]
             lines += [*_display(f"{lhs} := {to_latex(st.expr)}", f"{rule}.{k}"), ""]

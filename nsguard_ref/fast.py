@@ -1088,6 +1088,11 @@ class FastGuard:
             self.params = load_params(profile, override)
         if not (isinstance(chunk_lanes, int) and chunk_lanes > 0):
             raise FastGuardError(f"chunk_lanes: expected a positive int, got {chunk_lanes!r}")
+        if self.params.r1_velocity_hold:
+            raise FastGuardError(
+                "r1_velocity_hold = true: the fast guard does not hold radar speeds through missed "
+                "returns (it threads only the coast track); use nsguard_ref.guard.Guard"
+            )
         self.formulas = Formulas(self.params)
         self.table = table
         self.chunk_lanes = chunk_lanes

@@ -89,6 +89,8 @@ class Params:
     v_pull_away_mps: float
     n_confirm: int
     n_hold: int
+    r1_velocity_hold: bool
+    r1_throttle_block: Literal["paper", "stopping_distance"]
     r1_distance: Literal["paper", "rss"]
     rss_accel_max_mps2: float
     urban_ceiling_mps: float

@@ -64,6 +64,8 @@ def c_params(params: Params) -> CParams:
         value = getattr(params, f.name)
         if f.name == "r1_distance":
             value = ("paper", "rss").index(value)
+        elif f.name == "r1_throttle_block":
+            value = ("paper", "stopping_distance").index(value)
         setattr(out, f.name, value)
     return out
 

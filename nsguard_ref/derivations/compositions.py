@@ -6,7 +6,9 @@ the procedure measured into the rule's bound. This module holds the compositions
 ordered named :class:`Stage` values over sympy symbols:
 
 - **R1** (gap, v_obs, v_ego): v_allow from Eq. 7 at the clamped gap → the template (Eq. 8) →
-  under ``sampled`` the one-period cap → the throttle block → the emergency cap;
+  under ``sampled`` the one-period cap → the throttle block (under ``r1_throttle_block =
+  "stopping_distance"`` within the stopping distance at the next period's speed only) → the
+  emergency cap;
 - **R2** (v_ego, v_limit): the template with the limit as safe speed, clipped at g_speed_min;
 - **R3** (v_ego, stop line, P): the template at d = stop line − overhang − buffer with a_red →
   the cap → confidence grading 1 − P(1 − g) → inactive once the line is passed or (dilemma
@@ -19,9 +21,9 @@ Everything downstream is lowered from these: :mod:`nsguard_ref.lower.numeric` tu
 into a ``math`` function (what :mod:`nsguard_ref.rules` executes) and a numpy function (what
 :mod:`nsguard_ref.fast` executes); :meth:`nsguard_ref.obligations.builder.Builder.compose` turns
 them into z3 definitions (what the obligations state); the docs print them. Profile *choices*
-(``sampled``, ``r1_distance``, ``dilemma_zone``) select the structure; numeric parameters stay
-symbols whose :class:`~nsguard_ref.derivations.base.Quantity` names the ``spec/params.toml`` entry
-that fills them — the same table for the runtime and the proofs.
+(``sampled``, ``r1_distance``, ``dilemma_zone``, ``r1_throttle_block``) select the structure;
+numeric parameters stay symbols whose :class:`~nsguard_ref.derivations.base.Quantity` names the
+``spec/params.toml`` entry that fills them — the same table for the runtime and the proofs.
 """
 
 from __future__ import annotations
@@ -63,16 +65,21 @@ class Choices:
         ``"paper"``: Eq. 7 (no acceleration during the delay); ``"rss"``: the full RSS distance.
     dilemma_zone
         R3 does not force a stop that even full braking cannot make before the line.
+    r1_throttle_block
+        ``"paper"``: R1 blocks throttle toward every on-path obstacle not pulling away;
+        ``"stopping_distance"``: only toward one within the ego's stopping distance at the next
+        period's speed (so a car may creep toward, and close a gap to, a far obstacle).
     """
 
     sampled: bool = False
     r1_distance: str = "paper"
     dilemma_zone: bool = False
+    r1_throttle_block: str = "paper"
 
     @classmethod
     def of(cls, params: Params) -> Choices:
         """The choices of a resolved profile."""
-        return cls(params.sampled, params.r1_distance, params.dilemma_zone)
+        return cls(params.sampled, params.r1_distance, params.dilemma_zone, params.r1_throttle_block)
 
 
 @dataclass(frozen=True)
@@ -240,11 +247,30 @@ def r1(choices: Choices, result: Result = derivation_result) -> Composition:
         "The template (Eq. 8) with v_stop := v_allow and v_ref := v_ego.",
     )
     g = _capped(st, result, choices, g, gap, "Capped so one period stays brake-safe before the obstacle.")
-    blocked = st.cond(
-        "blocked",
-        sp.Le(v_obs - v_ego, S.v_pull_away.symbol),
-        "Throttle block: an obstacle not pulling away clearly (v_obs - v_ego <= v_pull).",
-    )
+    not_pulling = sp.Le(v_obs - v_ego, S.v_pull_away.symbol)
+    if choices.r1_throttle_block == "stopping_distance":
+        d_block = st.num(
+            "d_block",
+            r1_distance(choices, result("rss.d_safe_rss")).subs(
+                {S.v_ego.symbol: v_ego + S.a_throttle_max.symbol * S.dt.symbol, S.v_obs.symbol: 0},
+                simultaneous=True,
+            ),
+            "Reach of the throttle block: the stopping distance d_safe(v, 0) at the next period's "
+            "speed after full throttle, v = v_ego + a_throttle_max dt.",
+            "m",
+        )
+        blocked = st.cond(
+            "blocked",
+            sp.And(not_pulling, sp.Le(gap, d_block)),
+            "Throttle block: an obstacle not pulling away clearly (v_obs - v_ego <= v_pull) "
+            "within d_block.",
+        )
+    else:
+        blocked = st.cond(
+            "blocked",
+            not_pulling,
+            "Throttle block: an obstacle not pulling away clearly (v_obs - v_ego <= v_pull).",
+        )
     emergency = st.cond(
         "emergency", sp.Le(gap, S.d_emergency.symbol), "Emergency: the gap is at most d_emergency."
     )

@@ -69,7 +69,10 @@ _BANNER: Final = (
     " * (Python's x**2 calls the C library's pow; a compiler folds pow(x, 2) into x*x). */\n"
 )
 
-_CHOICE_VALUES: Final[Mapping[str, tuple[str, ...]]] = {"r1_distance": ("paper", "rss")}
+_CHOICE_VALUES: Final[Mapping[str, tuple[str, ...]]] = {
+    "r1_distance": ("paper", "rss"),
+    "r1_throttle_block": ("paper", "stopping_distance"),
+}
 """String choices of :class:`Params`, each stored in C as the index of its value."""
 
 
@@ -184,9 +187,9 @@ class CVariant:
 
 def _all_choices() -> list[Choices]:
     return [
-        Choices(sampled=sampled, r1_distance=distance, dilemma_zone=dilemma)
-        for sampled, distance, dilemma in itertools.product(
-            (False, True), _CHOICE_VALUES["r1_distance"], (False, True)
+        Choices(sampled=sampled, r1_distance=distance, dilemma_zone=dilemma, r1_throttle_block=block)
+        for sampled, distance, dilemma, block in itertools.product(
+            (False, True), _CHOICE_VALUES["r1_distance"], (False, True), _CHOICE_VALUES["r1_throttle_block"]
         )
     ]
 

@@ -447,8 +447,11 @@ def _step_emergency(b: Builder) -> z3.BoolRef:
 
 def _step_throttle_block(b: Builder) -> z3.BoolRef:
     v, gap, vo = b.scene("v_ego_mps", 0.0), b.scene("gap_m"), b.scene("v_obs_mps")
-    g = b.var(_r1(b, v, gap, vo, abstract=_CAPPED)["g_coll"])
+    r1 = _r1(b, v, gap, vo, abstract=_CAPPED)
+    g = b.var(r1["g_coll"])
     b.assume(b.var(vo) - b.var(v) <= b.var(S.v_pull_away.symbol))
+    if b.params.r1_throttle_block == "stopping_distance":  # the block reaches d_block only
+        b.assume(b.var(gap) <= b.var(r1["d_block"]))
     u, _ = _executed(b, {"coll": g})
     return u <= 0
 

@@ -27,6 +27,14 @@ replaced by the ego heading (:meth:`nsguard_ref.geometry.Path.reaching`).
 A confirmed obstacle that vanishes is coasted: its bound is kept for up to n_hold steps with the
 gap shrunk by v_ego·dt each step (Algorithm 1 line 3). That memory is the explicit
 :class:`Track` state; the guard threads it from step to step.
+
+Under ``r1_velocity_hold`` (beyond the paper; off in the shipped profiles) the track also carries
+the radar speed of its obstacle through missed radar returns: a channel-A detection that would be
+taken as static (no return within r_assoc, no reported velocity) keeps the speed its track last
+measured by radar, for up to n_hold steps — the assumption the coast already makes for a vanished
+obstacle — when the track was seen the step before and the detection's gap lies within r_assoc of
+the track's. A real radar misses returns, and without the hold one missed return turns a moving
+leader into a static one and R1 brakes hard for it.
 """
 
 from __future__ import annotations
@@ -68,6 +76,9 @@ class Obstacle:
     arc_m: float = math.nan
     corridor_m: float = math.nan
     fused_radar: int | None = None
+    velocity_age: int | None = None
+    """Steps since v_obs was measured by radar (0: this step; k: held k steps under
+    ``r1_velocity_hold``); ``None`` when it was not measured by radar."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -152,6 +163,10 @@ class Track:
         Consecutive steps with an on-path obstacle; confirmed at ``n_confirm``.
     missing_steps
         Steps it has been coasted since it vanished.
+    velocity_age
+        Steps since its speed was measured by radar (0: the last step); ``None`` when it was not
+        (under ``r1_velocity_hold`` a speed at most n_hold steps old is held through missed
+        radar returns).
     """
 
     gap_m: float
@@ -159,6 +174,7 @@ class Track:
     what: str
     seen_steps: int
     missing_steps: int = 0
+    velocity_age: int | None = None
 
 
 def _obstacle_speed(ctx: RuleContext, x_m: float, y_m: float, radial_mps: float) -> float:
@@ -204,14 +220,32 @@ def _box_distance_m(det: Detection, tangent: tuple[float, float], x_m: float, y_
     return math.hypot(along, across)
 
 
-def _detection_speed(ctx: RuleContext, det: Detection, proj: PathProjection) -> tuple[float, str, int | None]:
+def held_velocity(ctx: RuleContext, gap_m: float) -> Track | None:
+    """The track whose radar speed a detection at ``gap_m`` without radar keeps, else ``None``.
+
+    Only under ``r1_velocity_hold``: the track was seen the step before (not coasting), its speed
+    was measured by radar fewer than n_hold steps ago, and ``gap_m`` lies within r_assoc of its gap.
+    """
+    p, track = ctx.params, ctx.state
+    if not p.r1_velocity_hold or not isinstance(track, Track) or track.missing_steps != 0:
+        return None
+    if track.velocity_age is None or track.velocity_age >= p.n_hold:
+        return None
+    return track if abs(gap_m - track.gap_m) <= p.r_assoc_m else None
+
+
+def _detection_speed(
+    ctx: RuleContext, det: Detection, gap_m: float, proj: PathProjection
+) -> tuple[float, str, int | None]:
     """Channel A's v_obs for a gated detection, where it came from (for the reason), and the index
     of the fused radar return (``None`` when none was fused).
 
     In order: the radar return nearest to the detection's box within r_assoc (first of equals),
     its radial velocity through :func:`_obstacle_speed` (``"radar-fused"``); else the detection's
     reported velocity, its component along the path tangent at the obstacle (``"reported
-    velocity"``); else 0, the paper's static assumption (``"no velocity, taken as static"``).
+    velocity"``); else, under ``r1_velocity_hold``, the speed its track last measured by radar
+    (:func:`held_velocity`, ``"radar speed held k step(s)"``); else 0, the paper's static
+    assumption (``"no velocity, taken as static"``).
     """
     tangent = _path_tangent(ctx.path, proj.segment)
     fused: RadarReturn | None = None
@@ -226,10 +260,13 @@ def _detection_speed(ctx: RuleContext, det: Detection, proj: PathProjection) -> 
         return v, "radar-fused", fused_index
     if det.vx_mps is not None and det.vy_mps is not None:
         return det.vx_mps * tangent[0] + det.vy_mps * tangent[1], "reported velocity", None
+    held = held_velocity(ctx, gap_m)
+    if held is not None and held.velocity_age is not None:
+        return held.v_obs_mps, f"radar speed held {held.velocity_age + 1} step(s)", None
     return 0.0, "no velocity, taken as static", None
 
 
-def _channel_b_speed(v_obs_mps: float, _proj: PathProjection) -> tuple[float, str, int | None]:
+def _channel_b_speed(v_obs_mps: float, _gap_m: float, _proj: PathProjection) -> tuple[float, str, int | None]:
     """Channel B's v_obs: the return's own, already known before the projection (no source note)."""
     return v_obs_mps, "", None
 
@@ -292,13 +329,13 @@ class R1Collision:
         y_m: float,
         half_length_m: float,
         half_width_m: float,
-        speed: Callable[[PathProjection], tuple[float, str, int | None]],
+        speed: Callable[[float, PathProjection], tuple[float, str, int | None]],
         index: int,
         checks: list[GateCheck],
     ) -> Obstacle | None:
         """Gate one obstacle (Eq. 6) and, when gated, bound it at its gap along the path.
 
-        ``speed`` gives v_obs from the obstacle's projection onto the path, with the source that
+        ``speed`` gives v_obs from the obstacle's gap and projection onto the path, with the source that
         the description ``what`` names in parentheses (none when empty) and the fused radar
         return. The gate's decision is appended to ``checks``.
         """
@@ -324,11 +361,17 @@ class R1Collision:
         checks.append(
             GateCheck(channel, index, True, "", proj.distance_m, proj.arc_m, corridor, bypass, near)
         )
-        v_obs, source, fused = speed(proj)
+        v_obs, source, fused = speed(gap, proj)
         if source:
             what = f"{what} ({source})"
+        age: int | None = None
+        if channel == "B" or fused is not None:
+            age = 0  # measured by radar this step
+        elif source.startswith("radar speed held"):
+            held = held_velocity(ctx, gap)
+            age = None if held is None or held.velocity_age is None else held.velocity_age + 1
         return self._bound(
-            ctx, channel, what, x_m, y_m, gap, v_obs, bypass, near, index, proj.arc_m, corridor, fused
+            ctx, channel, what, x_m, y_m, gap, v_obs, bypass, near, index, proj.arc_m, corridor, fused, age
         )
 
     def _bound(
@@ -346,6 +389,7 @@ class R1Collision:
         arc_m: float = math.nan,
         corridor_m: float = math.nan,
         fused_radar: int | None = None,
+        velocity_age: int | None = None,
     ) -> Obstacle:
         r"""The obstacle's bound: R1's composition (:func:`nsguard_ref.derivations.compositions.r1`).
 
@@ -375,6 +419,7 @@ class R1Collision:
             arc_m,
             corridor_m,
             fused_radar,
+            velocity_age,
         )
 
     def obstacles(self, ctx: RuleContext, checks: list[GateCheck] | None = None) -> list[Obstacle]:
@@ -445,7 +490,9 @@ class R1Collision:
         if obstacles:
             worst = min(obstacles, key=lambda o: (o.bound, o.gap_m))
             seen = (track.seen_steps + 1) if track is not None and track.missing_steps == 0 else 1
-            next_track: Track | None = Track(worst.gap_m, worst.v_obs_mps, worst.what, seen)
+            next_track: Track | None = Track(
+                worst.gap_m, worst.v_obs_mps, worst.what, seen, 0, worst.velocity_age
+            )
         elif track is not None and track.seen_steps >= p.n_confirm and track.missing_steps < p.n_hold:
             coasting = True
             gap = track.gap_m - v_ego * p.dt_s

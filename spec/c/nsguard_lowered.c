@@ -9,6 +9,7 @@
 #include "nsguard_lowered.h"
 
 static const char *const r1_distance_choices[] = {"paper", "rss", NULL};
+static const char *const r1_throttle_block_choices[] = {"paper", "stopping_distance", NULL};
 const nsg_param_field nsg_param_fields[NSG_N_PARAM_FIELDS] = {
     {"dt_s", offsetof(nsg_params, dt_s), NSG_PARAM_DOUBLE, NULL},
     {"a_throttle_max_mps2", offsetof(nsg_params, a_throttle_max_mps2), NSG_PARAM_DOUBLE, NULL},
@@ -31,6 +32,8 @@ const nsg_param_field nsg_param_fields[NSG_N_PARAM_FIELDS] = {
     {"v_pull_away_mps", offsetof(nsg_params, v_pull_away_mps), NSG_PARAM_DOUBLE, NULL},
     {"n_confirm", offsetof(nsg_params, n_confirm), NSG_PARAM_INT, NULL},
     {"n_hold", offsetof(nsg_params, n_hold), NSG_PARAM_INT, NULL},
+    {"r1_velocity_hold", offsetof(nsg_params, r1_velocity_hold), NSG_PARAM_BOOL, NULL},
+    {"r1_throttle_block", offsetof(nsg_params, r1_throttle_block), NSG_PARAM_CHOICE, r1_throttle_block_choices},
     {"r1_distance", offsetof(nsg_params, r1_distance), NSG_PARAM_CHOICE, r1_distance_choices},
     {"rss_accel_max_mps2", offsetof(nsg_params, rss_accel_max_mps2), NSG_PARAM_DOUBLE, NULL},
     {"urban_ceiling_mps", offsetof(nsg_params, urban_ceiling_mps), NSG_PARAM_DOUBLE, NULL},
@@ -178,8 +181,8 @@ double nsg_sampled_u_cap(double a_brk, double a_thr, double d, double delta_brak
     return fmin(1, fmax(-1, ((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ref))/a_brk)/pow(dt, 2) >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ref))/a_brk)/dt + a_thr*delta_brake + v_ref >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ref))/a_brk)/(a_thr*pow(dt, 2))) : (((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ref))/a_brk)/dt + a_thr*delta_brake + v_ref >= 0) ? ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) + 8*d - 8*delta_brake*v_ref - 4*dt*(a_thr*delta_brake + v_ref))/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ref))/a_brk)/pow(dt, 2)) : ((((1.0/2.0)*a_thr*pow(delta_brake, 2) - d + delta_brake*v_ref < 0) ? (-1.0/2.0*pow(a_thr*delta_brake + v_ref, 2)/(a_brk*(-1.0/2.0*a_thr*pow(delta_brake, 2) + d - delta_brake*v_ref))) : (-1))))))));
 }
 
-/* R1 under {'sampled': False, 'r1_distance': 'paper'} */
-void nsg_r1__nosampled_paper(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out)
+/* R1 under {'sampled': False, 'r1_distance': 'paper', 'r1_throttle_block': 'paper'} */
+void nsg_r1__nosampled_paper_paper(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out)
 {
     const double a_ego = (double)p->a_ego_mps2;
     const double a_obs = (double)p->a_obs_mps2;
@@ -187,6 +190,7 @@ void nsg_r1__nosampled_paper(const nsg_params *p, double gap_path, double v_obs,
     const double delta_brake = (double)p->delta_brake_s;
     const double v_comfort = (double)p->v_comfort_mps;
     const double v_pull = (double)p->v_pull_away_mps;
+    out->d_block = NAN; /* not a stage of this variant */
     out->u_cap = NAN; /* not a stage of this variant */
     out->g_capped = NAN; /* not a stage of this variant */
     const double r1_v_allow = ((v_obs >= 0) ? (fmax(0, a_ego*(-delta_brake + sqrt(a_ego*a_obs*pow(delta_brake, 2) + 2*a_obs*fmax(0, gap_path) + pow(v_obs, 2))/sqrt(a_ego*a_obs)))) : (fmax(0, a_ego*(-delta_brake + sqrt(a_ego*pow(delta_brake, 2) + 2*fmax(0, gap_path))/sqrt(a_ego)) + v_obs)));
@@ -201,8 +205,35 @@ void nsg_r1__nosampled_paper(const nsg_params *p, double gap_path, double v_obs,
     out->g_coll = r1_g_coll;
 }
 
-/* R1 under {'sampled': False, 'r1_distance': 'rss'} */
-void nsg_r1__nosampled_rss(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out)
+/* R1 under {'sampled': False, 'r1_distance': 'paper', 'r1_throttle_block': 'stopping_distance'} */
+void nsg_r1__nosampled_paper_stopping_distance(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out)
+{
+    const double a_ego = (double)p->a_ego_mps2;
+    const double a_obs = (double)p->a_obs_mps2;
+    const double a_thr = (double)p->a_throttle_max_mps2;
+    const double d_emerg = (double)p->d_emergency_m;
+    const double delta_brake = (double)p->delta_brake_s;
+    const double dt = (double)p->dt_s;
+    const double v_comfort = (double)p->v_comfort_mps;
+    const double v_pull = (double)p->v_pull_away_mps;
+    out->u_cap = NAN; /* not a stage of this variant */
+    out->g_capped = NAN; /* not a stage of this variant */
+    const double r1_v_allow = ((v_obs >= 0) ? (fmax(0, a_ego*(-delta_brake + sqrt(a_ego*a_obs*pow(delta_brake, 2) + 2*a_obs*fmax(0, gap_path) + pow(v_obs, 2))/sqrt(a_ego*a_obs)))) : (fmax(0, a_ego*(-delta_brake + sqrt(a_ego*pow(delta_brake, 2) + 2*fmax(0, gap_path))/sqrt(a_ego)) + v_obs)));
+    out->v_allow = r1_v_allow;
+    const double r1_g_template = fmin(1, fmax(-1, (r1_v_allow - v_ego)/v_comfort));
+    out->g_template = r1_g_template;
+    const double r1_d_block = delta_brake*(a_thr*dt + v_ego) + (1.0/2.0)*pow(a_thr*dt + v_ego, 2)/a_ego;
+    out->d_block = r1_d_block;
+    const int r1_blocked = gap_path <= r1_d_block && -v_ego + v_obs <= v_pull;
+    out->blocked = r1_blocked;
+    const int r1_emergency = gap_path <= d_emerg;
+    out->emergency = r1_emergency;
+    const double r1_g_coll = ((r1_emergency) ? (-1) : (((r1_blocked) ? (fmin(0, r1_g_template)) : (r1_g_template))));
+    out->g_coll = r1_g_coll;
+}
+
+/* R1 under {'sampled': False, 'r1_distance': 'rss', 'r1_throttle_block': 'paper'} */
+void nsg_r1__nosampled_rss_paper(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out)
 {
     const double a_accel = (double)p->rss_accel_max_mps2;
     const double a_ego = (double)p->a_ego_mps2;
@@ -211,6 +242,7 @@ void nsg_r1__nosampled_rss(const nsg_params *p, double gap_path, double v_obs, d
     const double delta_brake = (double)p->delta_brake_s;
     const double v_comfort = (double)p->v_comfort_mps;
     const double v_pull = (double)p->v_pull_away_mps;
+    out->d_block = NAN; /* not a stage of this variant */
     out->u_cap = NAN; /* not a stage of this variant */
     out->g_capped = NAN; /* not a stage of this variant */
     const double r1_v_allow = ((v_obs >= 0) ? (fmax(0, a_ego*(sqrt(a_accel*a_obs*pow(delta_brake, 2) + a_ego*a_obs*pow(delta_brake, 2) + 2*a_obs*fmax(0, gap_path) + pow(v_obs, 2))/sqrt(a_ego*a_obs) - (a_accel*delta_brake + a_ego*delta_brake)/a_ego))) : (fmax(0, a_ego*(-(a_accel*delta_brake + a_ego*delta_brake)/a_ego + sqrt(a_accel*pow(delta_brake, 2) + a_ego*pow(delta_brake, 2) + 2*fmax(0, gap_path))/sqrt(a_ego)) + v_obs)));
@@ -225,8 +257,36 @@ void nsg_r1__nosampled_rss(const nsg_params *p, double gap_path, double v_obs, d
     out->g_coll = r1_g_coll;
 }
 
-/* R1 under {'sampled': True, 'r1_distance': 'paper'} */
-void nsg_r1__sampled_paper(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out)
+/* R1 under {'sampled': False, 'r1_distance': 'rss', 'r1_throttle_block': 'stopping_distance'} */
+void nsg_r1__nosampled_rss_stopping_distance(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out)
+{
+    const double a_accel = (double)p->rss_accel_max_mps2;
+    const double a_ego = (double)p->a_ego_mps2;
+    const double a_obs = (double)p->a_obs_mps2;
+    const double a_thr = (double)p->a_throttle_max_mps2;
+    const double d_emerg = (double)p->d_emergency_m;
+    const double delta_brake = (double)p->delta_brake_s;
+    const double dt = (double)p->dt_s;
+    const double v_comfort = (double)p->v_comfort_mps;
+    const double v_pull = (double)p->v_pull_away_mps;
+    out->u_cap = NAN; /* not a stage of this variant */
+    out->g_capped = NAN; /* not a stage of this variant */
+    const double r1_v_allow = ((v_obs >= 0) ? (fmax(0, a_ego*(sqrt(a_accel*a_obs*pow(delta_brake, 2) + a_ego*a_obs*pow(delta_brake, 2) + 2*a_obs*fmax(0, gap_path) + pow(v_obs, 2))/sqrt(a_ego*a_obs) - (a_accel*delta_brake + a_ego*delta_brake)/a_ego))) : (fmax(0, a_ego*(-(a_accel*delta_brake + a_ego*delta_brake)/a_ego + sqrt(a_accel*pow(delta_brake, 2) + a_ego*pow(delta_brake, 2) + 2*fmax(0, gap_path))/sqrt(a_ego)) + v_obs)));
+    out->v_allow = r1_v_allow;
+    const double r1_g_template = fmin(1, fmax(-1, (r1_v_allow - v_ego)/v_comfort));
+    out->g_template = r1_g_template;
+    const double r1_d_block = (1.0/2.0)*a_accel*pow(delta_brake, 2) + delta_brake*(a_thr*dt + v_ego) + (1.0/2.0)*pow(a_accel*delta_brake + a_thr*dt + v_ego, 2)/a_ego;
+    out->d_block = r1_d_block;
+    const int r1_blocked = gap_path <= r1_d_block && -v_ego + v_obs <= v_pull;
+    out->blocked = r1_blocked;
+    const int r1_emergency = gap_path <= d_emerg;
+    out->emergency = r1_emergency;
+    const double r1_g_coll = ((r1_emergency) ? (-1) : (((r1_blocked) ? (fmin(0, r1_g_template)) : (r1_g_template))));
+    out->g_coll = r1_g_coll;
+}
+
+/* R1 under {'sampled': True, 'r1_distance': 'paper', 'r1_throttle_block': 'paper'} */
+void nsg_r1__sampled_paper_paper(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out)
 {
     const double a_brk = (double)p->a_brake_max_mps2;
     const double a_ego = (double)p->a_ego_mps2;
@@ -237,6 +297,7 @@ void nsg_r1__sampled_paper(const nsg_params *p, double gap_path, double v_obs, d
     const double dt = (double)p->dt_s;
     const double v_comfort = (double)p->v_comfort_mps;
     const double v_pull = (double)p->v_pull_away_mps;
+    out->d_block = NAN; /* not a stage of this variant */
     const double r1_v_allow = ((v_obs >= 0) ? (fmax(0, a_ego*(-delta_brake + sqrt(a_ego*a_obs*pow(delta_brake, 2) + 2*a_obs*fmax(0, gap_path) + pow(v_obs, 2))/sqrt(a_ego*a_obs)))) : (fmax(0, a_ego*(-delta_brake + sqrt(a_ego*pow(delta_brake, 2) + 2*fmax(0, gap_path))/sqrt(a_ego)) + v_obs)));
     out->v_allow = r1_v_allow;
     const double r1_g_template = fmin(1, fmax(-1, (r1_v_allow - v_ego)/v_comfort));
@@ -253,8 +314,68 @@ void nsg_r1__sampled_paper(const nsg_params *p, double gap_path, double v_obs, d
     out->g_coll = r1_g_coll;
 }
 
-/* R1 under {'sampled': True, 'r1_distance': 'rss'} */
-void nsg_r1__sampled_rss(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out)
+/* R1 under {'sampled': True, 'r1_distance': 'paper', 'r1_throttle_block': 'stopping_distance'} */
+void nsg_r1__sampled_paper_stopping_distance(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out)
+{
+    const double a_brk = (double)p->a_brake_max_mps2;
+    const double a_ego = (double)p->a_ego_mps2;
+    const double a_obs = (double)p->a_obs_mps2;
+    const double a_thr = (double)p->a_throttle_max_mps2;
+    const double d_emerg = (double)p->d_emergency_m;
+    const double delta_brake = (double)p->delta_brake_s;
+    const double dt = (double)p->dt_s;
+    const double v_comfort = (double)p->v_comfort_mps;
+    const double v_pull = (double)p->v_pull_away_mps;
+    const double r1_v_allow = ((v_obs >= 0) ? (fmax(0, a_ego*(-delta_brake + sqrt(a_ego*a_obs*pow(delta_brake, 2) + 2*a_obs*fmax(0, gap_path) + pow(v_obs, 2))/sqrt(a_ego*a_obs)))) : (fmax(0, a_ego*(-delta_brake + sqrt(a_ego*pow(delta_brake, 2) + 2*fmax(0, gap_path))/sqrt(a_ego)) + v_obs)));
+    out->v_allow = r1_v_allow;
+    const double r1_g_template = fmin(1, fmax(-1, (r1_v_allow - v_ego)/v_comfort));
+    out->g_template = r1_g_template;
+    const double r1_u_cap = fmin(1, fmax(-1, ((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/pow(dt, 2) >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/dt + a_thr*delta_brake + v_ego >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/(a_thr*pow(dt, 2))) : (((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/dt + a_thr*delta_brake + v_ego >= 0) ? ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/pow(dt, 2)) : ((((1.0/2.0)*a_thr*pow(delta_brake, 2) + delta_brake*v_ego - gap_path < 0) ? (-1.0/2.0*pow(a_thr*delta_brake + v_ego, 2)/(a_brk*(-1.0/2.0*a_thr*pow(delta_brake, 2) - delta_brake*v_ego + gap_path))) : (-1))))))));
+    out->u_cap = r1_u_cap;
+    const double r1_g_capped = fmin(r1_g_template, r1_u_cap);
+    out->g_capped = r1_g_capped;
+    const double r1_d_block = delta_brake*(a_thr*dt + v_ego) + (1.0/2.0)*pow(a_thr*dt + v_ego, 2)/a_ego;
+    out->d_block = r1_d_block;
+    const int r1_blocked = gap_path <= r1_d_block && -v_ego + v_obs <= v_pull;
+    out->blocked = r1_blocked;
+    const int r1_emergency = gap_path <= d_emerg;
+    out->emergency = r1_emergency;
+    const double r1_g_coll = ((r1_emergency) ? (-1) : (((r1_blocked) ? (fmin(0, r1_g_capped)) : (r1_g_capped))));
+    out->g_coll = r1_g_coll;
+}
+
+/* R1 under {'sampled': True, 'r1_distance': 'rss', 'r1_throttle_block': 'paper'} */
+void nsg_r1__sampled_rss_paper(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out)
+{
+    const double a_accel = (double)p->rss_accel_max_mps2;
+    const double a_brk = (double)p->a_brake_max_mps2;
+    const double a_ego = (double)p->a_ego_mps2;
+    const double a_obs = (double)p->a_obs_mps2;
+    const double a_thr = (double)p->a_throttle_max_mps2;
+    const double d_emerg = (double)p->d_emergency_m;
+    const double delta_brake = (double)p->delta_brake_s;
+    const double dt = (double)p->dt_s;
+    const double v_comfort = (double)p->v_comfort_mps;
+    const double v_pull = (double)p->v_pull_away_mps;
+    out->d_block = NAN; /* not a stage of this variant */
+    const double r1_v_allow = ((v_obs >= 0) ? (fmax(0, a_ego*(sqrt(a_accel*a_obs*pow(delta_brake, 2) + a_ego*a_obs*pow(delta_brake, 2) + 2*a_obs*fmax(0, gap_path) + pow(v_obs, 2))/sqrt(a_ego*a_obs) - (a_accel*delta_brake + a_ego*delta_brake)/a_ego))) : (fmax(0, a_ego*(-(a_accel*delta_brake + a_ego*delta_brake)/a_ego + sqrt(a_accel*pow(delta_brake, 2) + a_ego*pow(delta_brake, 2) + 2*fmax(0, gap_path))/sqrt(a_ego)) + v_obs)));
+    out->v_allow = r1_v_allow;
+    const double r1_g_template = fmin(1, fmax(-1, (r1_v_allow - v_ego)/v_comfort));
+    out->g_template = r1_g_template;
+    const double r1_u_cap = fmin(1, fmax(-1, ((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/pow(dt, 2) >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/dt + a_thr*delta_brake + v_ego >= 0) ? (a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/(a_thr*pow(dt, 2))) : (((pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk >= 0 && a_brk*(sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/dt + a_thr*delta_brake + v_ego >= 0) ? ((sqrt(fmax(0, (1.0/4.0)*pow(dt, 2)*(a_brk*pow(dt, 2) - 4*a_thr*pow(delta_brake, 2) - 8*delta_brake*v_ego - 4*dt*(a_thr*delta_brake + v_ego) + 8*gap_path)/a_brk)) - 1.0/2.0*(a_brk*pow(dt, 2) + 2*dt*(a_thr*delta_brake + v_ego))/a_brk)/pow(dt, 2)) : ((((1.0/2.0)*a_thr*pow(delta_brake, 2) + delta_brake*v_ego - gap_path < 0) ? (-1.0/2.0*pow(a_thr*delta_brake + v_ego, 2)/(a_brk*(-1.0/2.0*a_thr*pow(delta_brake, 2) - delta_brake*v_ego + gap_path))) : (-1))))))));
+    out->u_cap = r1_u_cap;
+    const double r1_g_capped = fmin(r1_g_template, r1_u_cap);
+    out->g_capped = r1_g_capped;
+    const int r1_blocked = -v_ego + v_obs <= v_pull;
+    out->blocked = r1_blocked;
+    const int r1_emergency = gap_path <= d_emerg;
+    out->emergency = r1_emergency;
+    const double r1_g_coll = ((r1_emergency) ? (-1) : (((r1_blocked) ? (fmin(0, r1_g_capped)) : (r1_g_capped))));
+    out->g_coll = r1_g_coll;
+}
+
+/* R1 under {'sampled': True, 'r1_distance': 'rss', 'r1_throttle_block': 'stopping_distance'} */
+void nsg_r1__sampled_rss_stopping_distance(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out)
 {
     const double a_accel = (double)p->rss_accel_max_mps2;
     const double a_brk = (double)p->a_brake_max_mps2;
@@ -274,7 +395,9 @@ void nsg_r1__sampled_rss(const nsg_params *p, double gap_path, double v_obs, dou
     out->u_cap = r1_u_cap;
     const double r1_g_capped = fmin(r1_g_template, r1_u_cap);
     out->g_capped = r1_g_capped;
-    const int r1_blocked = -v_ego + v_obs <= v_pull;
+    const double r1_d_block = (1.0/2.0)*a_accel*pow(delta_brake, 2) + delta_brake*(a_thr*dt + v_ego) + (1.0/2.0)*pow(a_accel*delta_brake + a_thr*dt + v_ego, 2)/a_ego;
+    out->d_block = r1_d_block;
+    const int r1_blocked = gap_path <= r1_d_block && -v_ego + v_obs <= v_pull;
     out->blocked = r1_blocked;
     const int r1_emergency = gap_path <= d_emerg;
     out->emergency = r1_emergency;
@@ -284,23 +407,39 @@ void nsg_r1__sampled_rss(const nsg_params *p, double gap_path, double v_obs, dou
 
 void nsg_r1(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out)
 {
-    if (!p->sampled && p->r1_distance == NSG_R1_DISTANCE_PAPER) {
-        nsg_r1__nosampled_paper(p, gap_path, v_obs, v_ego, out);
+    if (!p->sampled && p->r1_distance == NSG_R1_DISTANCE_PAPER && p->r1_throttle_block == NSG_R1_THROTTLE_BLOCK_PAPER) {
+        nsg_r1__nosampled_paper_paper(p, gap_path, v_obs, v_ego, out);
         return;
     }
-    if (!p->sampled && p->r1_distance == NSG_R1_DISTANCE_RSS) {
-        nsg_r1__nosampled_rss(p, gap_path, v_obs, v_ego, out);
+    if (!p->sampled && p->r1_distance == NSG_R1_DISTANCE_PAPER && p->r1_throttle_block == NSG_R1_THROTTLE_BLOCK_STOPPING_DISTANCE) {
+        nsg_r1__nosampled_paper_stopping_distance(p, gap_path, v_obs, v_ego, out);
         return;
     }
-    if (p->sampled && p->r1_distance == NSG_R1_DISTANCE_PAPER) {
-        nsg_r1__sampled_paper(p, gap_path, v_obs, v_ego, out);
+    if (!p->sampled && p->r1_distance == NSG_R1_DISTANCE_RSS && p->r1_throttle_block == NSG_R1_THROTTLE_BLOCK_PAPER) {
+        nsg_r1__nosampled_rss_paper(p, gap_path, v_obs, v_ego, out);
         return;
     }
-    if (p->sampled && p->r1_distance == NSG_R1_DISTANCE_RSS) {
-        nsg_r1__sampled_rss(p, gap_path, v_obs, v_ego, out);
+    if (!p->sampled && p->r1_distance == NSG_R1_DISTANCE_RSS && p->r1_throttle_block == NSG_R1_THROTTLE_BLOCK_STOPPING_DISTANCE) {
+        nsg_r1__nosampled_rss_stopping_distance(p, gap_path, v_obs, v_ego, out);
         return;
     }
-    nsg_r1__sampled_rss(p, gap_path, v_obs, v_ego, out); /* unreachable: the variants cover every choice */
+    if (p->sampled && p->r1_distance == NSG_R1_DISTANCE_PAPER && p->r1_throttle_block == NSG_R1_THROTTLE_BLOCK_PAPER) {
+        nsg_r1__sampled_paper_paper(p, gap_path, v_obs, v_ego, out);
+        return;
+    }
+    if (p->sampled && p->r1_distance == NSG_R1_DISTANCE_PAPER && p->r1_throttle_block == NSG_R1_THROTTLE_BLOCK_STOPPING_DISTANCE) {
+        nsg_r1__sampled_paper_stopping_distance(p, gap_path, v_obs, v_ego, out);
+        return;
+    }
+    if (p->sampled && p->r1_distance == NSG_R1_DISTANCE_RSS && p->r1_throttle_block == NSG_R1_THROTTLE_BLOCK_PAPER) {
+        nsg_r1__sampled_rss_paper(p, gap_path, v_obs, v_ego, out);
+        return;
+    }
+    if (p->sampled && p->r1_distance == NSG_R1_DISTANCE_RSS && p->r1_throttle_block == NSG_R1_THROTTLE_BLOCK_STOPPING_DISTANCE) {
+        nsg_r1__sampled_rss_stopping_distance(p, gap_path, v_obs, v_ego, out);
+        return;
+    }
+    nsg_r1__sampled_rss_stopping_distance(p, gap_path, v_obs, v_ego, out); /* unreachable: the variants cover every choice */
 }
 
 /* R2 under every profile */

@@ -16,6 +16,8 @@
 
 #define NSG_R1_DISTANCE_PAPER 0
 #define NSG_R1_DISTANCE_RSS 1
+#define NSG_R1_THROTTLE_BLOCK_PAPER 0
+#define NSG_R1_THROTTLE_BLOCK_STOPPING_DISTANCE 1
 
 /* One resolved parameter profile (spec/params.toml; names and units as in Params). */
 typedef struct nsg_params {
@@ -40,6 +42,8 @@ typedef struct nsg_params {
     double v_pull_away_mps;
     int n_confirm;
     int n_hold;
+    int r1_velocity_hold; /* 0 or 1 */
+    int r1_throttle_block; /* NSG_R1_THROTTLE_BLOCK_PAPER, NSG_R1_THROTTLE_BLOCK_STOPPING_DISTANCE */
     int r1_distance; /* NSG_R1_DISTANCE_PAPER, NSG_R1_DISTANCE_RSS */
     double rss_accel_max_mps2;
     double urban_ceiling_mps;
@@ -69,7 +73,7 @@ typedef struct nsg_param_field {
     int kind;      /* NSG_PARAM_DOUBLE ... NSG_PARAM_CHOICE (an int holding the value's index) */
     const char *const *choices; /* NSG_PARAM_CHOICE: the values, NULL-terminated */
 } nsg_param_field;
-#define NSG_N_PARAM_FIELDS 40
+#define NSG_N_PARAM_FIELDS 42
 extern const nsg_param_field nsg_param_fields[NSG_N_PARAM_FIELDS];
 
 /* Derivation results (nsguard_ref/derivations), arguments by symbol name. */
@@ -102,13 +106,18 @@ typedef struct nsg_r1_stages {
     int blocked; /* Throttle block: an obstacle not pulling away clearly (v_obs - v_ego <= v_pull). */
     int emergency; /* Emergency: the gap is at most d_emergency. */
     double g_coll; /* Full brake in an emergency; no throttle while blocked; else the (capped) template. [1] */
+    double d_block; /* Reach of the throttle block: the stopping distance d_safe(v, 0) at the next period's speed after full throttle, v = v_ego + a_throttle_max dt. [m] */
     double u_cap; /* One-period brake-safe cap at the hazard (sampled). [1] */
     double g_capped; /* Capped so one period stays brake-safe before the obstacle. [1] */
 } nsg_r1_stages;
-void nsg_r1__nosampled_paper(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out);
-void nsg_r1__nosampled_rss(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out);
-void nsg_r1__sampled_paper(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out);
-void nsg_r1__sampled_rss(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out);
+void nsg_r1__nosampled_paper_paper(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out);
+void nsg_r1__nosampled_paper_stopping_distance(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out);
+void nsg_r1__nosampled_rss_paper(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out);
+void nsg_r1__nosampled_rss_stopping_distance(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out);
+void nsg_r1__sampled_paper_paper(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out);
+void nsg_r1__sampled_paper_stopping_distance(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out);
+void nsg_r1__sampled_rss_paper(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out);
+void nsg_r1__sampled_rss_stopping_distance(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out);
 void nsg_r1(const nsg_params *p, double gap_path, double v_obs, double v_ego, nsg_r1_stages *out); /* picks the variant from p's choices */
 
 /* R2: bound 'speed' from (v_ego, v_limit). */
