@@ -40,14 +40,14 @@ from nsguard_ref.errors import NsguardError
 from nsguard_ref.oracle import (
     DEFAULT_TOL,
     ENGINES,
+    CheckConfig,
     Classifier,
     Progress,
     Report,
     Summary,
-    _Config,
-    _episode_of,
-    _make_checker,
     certify_fast,
+    episode_of,
+    make_checker,
 )
 from nsguard_ref.params import Params
 from nsguard_ref.trace import TraceError, TraceStreamError, iter_raw, trace_format
@@ -110,7 +110,7 @@ def _scan(path: str) -> _Scan:
     try:
         for line, raw in iter_raw(path):
             last = line
-            ep = _episode_of(raw)
+            ep = episode_of(raw)
             if ep is not None:
                 episodes.add(ep)
     except TraceStreamError as exc:
@@ -136,14 +136,16 @@ class _Part:
         return episode in self.own and _bucket(episode, self.splits) == self.bucket
 
 
-def _check_part(config: _Config, part: _Part) -> tuple[Summary, dict[str, int], tuple[str, int, int] | None]:
-    checker = _make_checker(config)
+def _check_part(
+    config: CheckConfig, part: _Part
+) -> tuple[Summary, dict[str, int], tuple[str, int, int] | None]:
+    checker = make_checker(config)
     summary = Summary(top=config.top)
     broken = None
     for path, offset in part.files:
         try:
             for line, raw in iter_raw(path):
-                if part.takes(_episode_of(raw)):
+                if part.takes(episode_of(raw)):
                     for r in checker.feed(offset + line, raw):
                         summary.add(r)
         except TraceStreamError as exc:
@@ -219,7 +221,7 @@ def check_archive(
     Classifier(TABLE, tol)
     files = archive_files(items)
     resolved = params if params is not None else load_params(profile, override)
-    config = _Config(resolved, float(tol), top, engine, fast_batch, audit_every)
+    config = CheckConfig(resolved, float(tol), top, engine, fast_batch, audit_every)
     per_file = splits if splits is not None else workers
     t0 = time.perf_counter()
     certificate = None

@@ -106,6 +106,7 @@ __all__ = [
     "EXACT_BAND_MIN",
     "FAST_MARGIN",
     "AgreeBlock",
+    "CheckConfig",
     "Classifier",
     "Engine",
     "Expected",
@@ -122,6 +123,8 @@ __all__ = [
     "candidate_output",
     "certify_fast",
     "check_trace",
+    "episode_of",
+    "make_checker",
     "write_worst_cases",
 ]
 
@@ -1549,7 +1552,11 @@ def _advance(raw: RawRecord) -> int:
 
 
 @dataclass(frozen=True)
-class _Config:
+class CheckConfig:
+    """How to check a trace: the profile, the tolerance, how many worst cases to keep, the engine
+    (``reference`` or ``fast``) and the fast engine's batch and audit period (what each process of
+    :func:`check_trace`, and each task of :mod:`nsguard_ref.archive`, is handed)."""
+
     params: Params
     tol: float
     top: int
@@ -1561,7 +1568,7 @@ class _Config:
 class _ReferenceChecker:
     """Every record through the reference guard, one at a time."""
 
-    def __init__(self, config: _Config) -> None:
+    def __init__(self, config: CheckConfig) -> None:
         self.replayer = Replayer(ReferenceEngine(Guard(params=config.params)), Classifier(TABLE, config.tol))
         self.stats = {"reference": 0}
 
@@ -1577,7 +1584,8 @@ class _ReferenceChecker:
         return []
 
 
-def _make_checker(config: _Config) -> _ReferenceChecker | FastReplayer:
+def make_checker(config: CheckConfig) -> _ReferenceChecker | FastReplayer:
+    """A record checker for ``config``'s engine: ``feed(line, raw)`` records in order, then ``flush()``."""
     if config.engine == "reference":
         return _ReferenceChecker(config)
     if config.engine == "fast":
@@ -1591,9 +1599,9 @@ def _make_checker(config: _Config) -> _ReferenceChecker | FastReplayer:
 
 
 def _check_serial(
-    path: str | os.PathLike[str], config: _Config, progress: Progress
+    path: str | os.PathLike[str], config: CheckConfig, progress: Progress
 ) -> tuple[Summary, dict[str, int]]:
-    checker = _make_checker(config)
+    checker = make_checker(config)
     summary = Summary(top=config.top)
     done = 0
     broken: TraceStreamError | None = None
@@ -1662,10 +1670,10 @@ def _parquet_message(checker: FastReplayer, msg: tuple[Any, ...], files: dict[st
     return out
 
 
-def _worker(config: _Config, inbox: Any, outbox: Any) -> None:
+def _worker(config: CheckConfig, inbox: Any, outbox: Any) -> None:
     files: dict[str, Any] = {}
     try:
-        checker = _make_checker(config)
+        checker = make_checker(config)
         summary = Summary(top=config.top)
         while True:
             batch = inbox.get()
@@ -1690,7 +1698,8 @@ def _worker(config: _Config, inbox: Any, outbox: Any) -> None:
         outbox.put(("error", traceback.format_exc(), {}))
 
 
-def _episode_of(raw: RawRecord) -> str | None:
+def episode_of(raw: RawRecord) -> str | None:
+    """The episode id of a raw trace record (``None`` when it has none): how work is split."""
     ep = raw_episode(raw)
     if ep is None and isinstance(raw, bytes):
         item = decode_raw(0, raw)  # rare: an unusual spelling of the key; decode it properly
@@ -1700,7 +1709,7 @@ def _episode_of(raw: RawRecord) -> str | None:
 
 
 def _check_parallel(
-    path: str | os.PathLike[str], config: _Config, jobs: int, progress: Progress, batch_size: int = 256
+    path: str | os.PathLike[str], config: CheckConfig, jobs: int, progress: Progress, batch_size: int = 256
 ) -> tuple[Summary, dict[str, int]]:
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context("spawn")
     inboxes = [ctx.Queue(maxsize=8) for _ in range(jobs)]
@@ -1718,7 +1727,7 @@ def _check_parallel(
                 records = _route_parquet(path, jobs, inboxes, workers, owner, progress)
             pairs = iter_raw(path) if not records else iter(())
             for line, raw in pairs:
-                ep = _episode_of(raw)
+                ep = episode_of(raw)
                 k = owner.get(ep)
                 if k is None:
                     k = owner[ep] = len(owner) % jobs  # whole episodes, round robin on first sight
@@ -1902,7 +1911,7 @@ def check_trace(
     resolved = params if params is not None else load_params(profile, override)
     if engine not in ENGINES:
         raise NsguardError(f"engine: unknown engine {engine!r}; expected one of {', '.join(ENGINES)}")
-    config = _Config(resolved, float(tol), top, engine, fast_batch, audit_every)
+    config = CheckConfig(resolved, float(tol), top, engine, fast_batch, audit_every)
     t0 = time.perf_counter()
     certificate = None
     if engine == "fast":
