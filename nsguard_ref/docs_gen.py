@@ -1519,7 +1519,10 @@ def _render_timelines(src: DocSources, out: Path) -> list[str]:
         "speed against R1's v_allow and R2's limit; at the bottom R1's track state (seen before "
         "confirmation, confirmed, coasting). Reproduce one with "
         "`nsguard-ref plot examples/traces/TRACE --episode E -o FIG.svg`; "
-        "`nsguard-ref sim … --plot-episode N` draws the same figure for a simulated episode.",
+        "`nsguard-ref sim … --plot-episode N` draws the same figure for a simulated episode, and "
+        "`sim … --trace-out F.jsonl` writes every guarded step of a run as a trace (the run's "
+        "parameters beside it, `F.params.toml`) that `plot F.jsonl --episode E --params "
+        "F.params.toml` draws and `check F.jsonl --params F.params.toml` finds agreeing throughout.",
         "",
     ]
     for trace, episode, shows in TIMELINES:

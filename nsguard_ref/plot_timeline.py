@@ -13,6 +13,8 @@ out of order, and does not run it).
 A closed-loop run (``nsguard-ref sim … --plot-episode N``) keeps the steps of the one episode asked
 for in an :class:`EpisodeRecorder`, in the form a trace's records take (:class:`EpisodeStep`:
 the scene the guard read, its executed command and its bounds); its timeline is drawn from them.
+A simulator hands its guarded steps to any :class:`StepRecorder` (this one, the trace writer of
+``sim … --trace-out``, or several at once).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from nsguard_ref.constraints import BOUND_NAMES
 from nsguard_ref.errors import SceneError
@@ -32,7 +34,15 @@ from nsguard_ref.rules.r1_collision import Track
 from nsguard_ref.scene import Command, Scene
 from nsguard_ref.trace import TraceError, read_trace
 
-__all__ = ["EpisodeRecorder", "EpisodeStep", "Timeline", "episode_steps", "figure_data", "timeline"]
+__all__ = [
+    "EpisodeRecorder",
+    "EpisodeStep",
+    "StepRecorder",
+    "Timeline",
+    "episode_steps",
+    "figure_data",
+    "timeline",
+]
 
 TRACE_SUFFIXES = (".jsonl", ".gz", ".parquet")
 """A file with one of these suffixes is read as a trace (else as a JSON list of scenes)."""
@@ -131,6 +141,22 @@ def _binding(decision: Decision) -> tuple[str, ...]:
     return decision.binding if decision.status == "ok" else ("fail-safe",)
 
 
+class StepRecorder(Protocol):
+    """What a closed-loop run hands its guarded steps to.
+
+    The simulator asks :meth:`wants` once per guarded episode (by its episode number under the
+    run's seed) and, if so, calls :meth:`add` after every guard step of that episode, in order.
+    """
+
+    def wants(self, episode: int) -> bool:
+        """Whether to be handed the guarded steps of episode ``episode``."""
+        ...
+
+    def add(self, scene: Scene, decision: Decision, state: GuardState) -> None:
+        """One guard step: ``decision`` is the guard's on ``scene``, ``state`` the state it returned."""
+        ...
+
+
 class EpisodeRecorder:
     """The steps of one guarded episode of a closed-loop run, kept for its timeline.
 
@@ -159,6 +185,10 @@ class EpisodeRecorder:
         self.steps: list[EpisodeStep] = []
         self.binding: list[tuple[str, ...]] = []
         self.track: list[str] = []
+
+    def wants(self, episode: int) -> bool:
+        """Only the episode asked for."""
+        return episode == self.episode
 
     def add(self, scene: Scene, decision: Decision, state: GuardState) -> None:
         """Keep one step: ``decision`` is the guard's on ``scene``, ``state`` the state it returned."""

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from nsguard_ref.cli.common import add_profile_arguments, print_json
 from nsguard_ref.errors import NsguardError
+from nsguard_ref.external.sim_trace import params_hint
 from nsguard_ref.guard import Guard
 from nsguard_ref.oracle import DEFAULT_TOL, ENGINES, check_trace, write_worst_cases
 
@@ -128,6 +129,8 @@ def run(args: argparse.Namespace) -> int:
     single = len(traces) == 1 and traces[0].is_file()
     if len(traces) == 1 and not traces[0].exists() and not any(c in str(traces[0]) for c in "*?["):
         raise NsguardError(f"trace file not found: {traces[0]}")
+    if single and (hint := params_hint(traces[0], args.params)) is not None:
+        print(hint, file=sys.stderr)
     if single and args.scheduler is None:
         report = check_trace(
             traces[0],

@@ -9,9 +9,11 @@ of scenes; the figure embeds the timeline's numbers as its description
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from nsguard_ref.cli.common import add_profile_arguments
+from nsguard_ref.external.sim_trace import params_hint
 from nsguard_ref.guard import Guard
 from nsguard_ref.plot import plot_file
 from nsguard_ref.plot_draw import draw_timeline, plot_step_file
@@ -53,6 +55,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.episode is not None:
+        if (hint := params_hint(args.scene, args.params)) is not None:
+            print(hint, file=sys.stderr)
         guard = Guard(args.profile, override=args.params)
         steps = episode_steps(args.scene, args.episode)
         n = f"{len(steps)} step" + ("" if len(steps) == 1 else "s")

@@ -11,7 +11,11 @@ per-episode ``success``) to stdout; ``--record F`` writes the JSON record to F a
 ``nsguard-ref docs`` renders docs/evaluation.md from); ``--plot FILE.png`` draws the comparison.
 ``--plot-episode N`` keeps the guarded steps of episode N of the first seed and draws their timeline
 (the figure of ``nsguard-ref plot TRACE --episode E``) to ``--plot-out`` (PNG or SVG by suffix;
-default ``sim-<simulator>-episode<N>.png``).
+default ``sim-<simulator>-episode<N>.png``). ``--trace-out F`` streams every guarded step of the run
+(every episode of every seed) to the trace F (``.jsonl``, ``.jsonl.gz``, ``.parquet``), the run's
+parameters to ``F.params.toml`` beside it (:mod:`~nsguard_ref.external.sim_trace`): ``check F
+--params F.params.toml`` finds every record agreeing with the reference, ``plot F --episode E`` draws
+an episode and ``check F --report R.html`` reports on it.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,9 +31,16 @@ from nsguard_ref.cli.common import add_profile_arguments, print_json
 from nsguard_ref.external import drivers, perception
 from nsguard_ref.external.evaluation import benchmark_summary, benchmark_table
 from nsguard_ref.external.report import EpisodeResult, plot
+from nsguard_ref.external.sim_trace import (
+    Recorders,
+    TraceRecorder,
+    check_command,
+    params_path,
+    write_params,
+)
 from nsguard_ref.guard import Guard
 from nsguard_ref.params import Params, load_params
-from nsguard_ref.plot_timeline import EpisodeRecorder
+from nsguard_ref.plot_timeline import EpisodeRecorder, StepRecorder
 
 NAME = "sim"
 HELP = "closed-loop runs in SUMO or highway-env, guarded vs unguarded"
@@ -73,7 +85,40 @@ def _common(p: argparse.ArgumentParser, default_episodes: int) -> None:
         metavar="FIG",
         help="where --plot-episode draws (.png or .svg; default sim-SIMULATOR-episodeN.png)",
     )
+    p.add_argument(
+        "--trace-out",
+        type=Path,
+        default=None,
+        metavar="F",
+        help="stream every guarded step of the run to the trace F (.jsonl, .jsonl.gz or .parquet), "
+        "the run's parameters to F.params.toml beside it (check F --params F.params.toml agrees on "
+        "every record)",
+    )
     add_profile_arguments(p)
+
+
+def _check_trace_out(args: argparse.Namespace) -> None:
+    """Refuse a bad --trace-out before the run."""
+    from nsguard_ref.external.sim_trace import params_path
+    from nsguard_ref.trace import TraceError, trace_format
+
+    out: Path = args.trace_out
+    if args.no_guard:
+        raise ValueError("--trace-out: records the guarded steps; drop --no-guard")
+    try:
+        trace_format(out)
+    except TraceError:
+        raise ValueError(
+            f"--trace-out: unknown trace format {out.name!r}; use a .jsonl, .jsonl.gz or .parquet name"
+        ) from None
+    if out.suffix.lower() == ".json" or out.name.lower().endswith(".json.gz"):
+        raise ValueError(f"--trace-out: {out.name!r} would read back as a list of scenes; use .jsonl")
+    others = {"--record": args.record, "--plot": args.plot, "--plot-out": args.plot_out}
+    for option, value in others.items():
+        if value is not None and Path(value).resolve() in (out.resolve(), params_path(out).resolve()):
+            raise ValueError(f"--trace-out: {out} is also {option}'s file")
+    if not out.parent.is_dir():
+        raise ValueError(f"--trace-out: no such directory: {out.parent}")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -103,6 +148,8 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("--plot-episode: draws a guarded episode; drop --no-guard")
     elif args.plot_out is not None:
         raise ValueError("--plot-out: needs --plot-episode N")
+    if args.trace_out is not None:
+        _check_trace_out(args)
     base = load_params(args.profile, args.params)
     seeds = list(range(args.seed, args.seed + args.seeds))
     dp, pp = drivers.preset(args.driver), perception.preset(args.preset)
@@ -116,14 +163,90 @@ def run(args: argparse.Namespace) -> int:
     }
     results: list[EpisodeResult] = []
     recorder: EpisodeRecorder | None = None
+    tracer: TraceRecorder | None = None
 
-    def recorder_for(seed: int, params: Params) -> EpisodeRecorder | None:
-        nonlocal recorder
-        if args.plot_episode is None or seed != seeds[0]:
-            return None
-        recorder = EpisodeRecorder(args.plot_episode, params.n_confirm)
-        return recorder
+    def recorder_for(seed: int, params: Params) -> StepRecorder | None:
+        nonlocal recorder, tracer
+        if tracer is None and args.trace_out is not None:
+            tracer = _open_trace(args.trace_out, params, _run_note(args))
+        wanted: list[StepRecorder] = [] if tracer is None else [tracer]
+        if args.plot_episode is not None and seed == seeds[0]:
+            recorder = EpisodeRecorder(args.plot_episode, params.n_confirm)
+            wanted.append(recorder)
+        if len(wanted) > 1:
+            return Recorders(wanted)
+        return wanted[0] if wanted else None
 
+    try:
+        name, params = _run(args, base, seeds, dp, pp, settings, results, recorder_for)
+    finally:
+        if tracer is not None:
+            tracer.close()
+    if tracer is not None:
+        print(
+            f"wrote {tracer.path}: {tracer.count} records, the guarded steps of {tracer.episodes} "
+            f"episodes; check it with: {check_command(tracer.path, params)}",
+            file=sys.stderr,
+        )
+    title = (
+        f"{name}, driver {dp.name}, perception {pp.name}, seeds {seeds[0]}..{seeds[-1]} x "
+        f"{args.episodes} episodes, profile {base.profile}"
+    )
+    summary = benchmark_summary(results)
+    record = {
+        "simulator": args.simulator,
+        "settings": settings,
+        "summary": summary,
+        "episodes": [json.loads(json.dumps(r.to_dict())) for r in results],
+    }
+    if args.plot:
+        plot(results, args.plot, title)
+        print(f"wrote {args.plot}", file=sys.stderr)
+    if recorder is not None:
+        out = args.plot_out or Path(f"sim-{args.simulator}-episode{recorder.episode}.png")
+        _plot_episode(recorder, params, out, name, seeds[0], results)
+    if args.record:
+        with open(args.record, "w", encoding="utf-8") as fh:
+            json.dump(record, fh, indent=1, sort_keys=True)
+            fh.write("\n")
+        print(f"wrote {args.record}", file=sys.stderr)
+    if args.json:
+        print_json(record)
+    else:
+        print(f"{title}\n\n{benchmark_table(summary)}")
+    return 0
+
+
+def _run_note(args: argparse.Namespace) -> str:
+    """The run a trace's parameter file comes from, in words."""
+    return (
+        f"nsguard-ref sim {args.simulator}: profile {args.profile}"
+        + (f" with {args.params}" if args.params else "")
+        + f", seeds from {args.seed} x {args.seeds}, {args.episodes} episodes"
+    )
+
+
+def _open_trace(path: Path, params: Params, note: str) -> TraceRecorder:
+    """The trace writer of --trace-out, and the run's parameters beside it."""
+    try:
+        tracer = TraceRecorder(path)
+    except ImportError as exc:  # a .parquet name without pyarrow
+        raise ValueError(f"--trace-out: {exc}") from None
+    write_params(params_path(path), params, note)
+    return tracer
+
+
+def _run(
+    args: argparse.Namespace,
+    base: Params,
+    seeds: list[int],
+    dp: drivers.DriverPreset,
+    pp: perception.PerceptionPreset,
+    settings: dict[str, Any],
+    results: list[EpisodeResult],
+    recorder_for: Callable[[int, Params], StepRecorder | None],
+) -> tuple[str, Params]:
+    """Run every seed's episodes into ``results``; the simulator's name and parameters."""
     if args.simulator == "sumo":
         from nsguard_ref.external import sumo
 
@@ -160,33 +283,7 @@ def run(args: argparse.Namespace) -> int:
                 recorder=recorder_for(seed, params),
             )
         name = "highway-env"
-    title = (
-        f"{name}, driver {dp.name}, perception {pp.name}, seeds {seeds[0]}..{seeds[-1]} x "
-        f"{args.episodes} episodes, profile {base.profile}"
-    )
-    summary = benchmark_summary(results)
-    record = {
-        "simulator": args.simulator,
-        "settings": settings,
-        "summary": summary,
-        "episodes": [json.loads(json.dumps(r.to_dict())) for r in results],
-    }
-    if args.plot:
-        plot(results, args.plot, title)
-        print(f"wrote {args.plot}", file=sys.stderr)
-    if recorder is not None:
-        out = args.plot_out or Path(f"sim-{args.simulator}-episode{recorder.episode}.png")
-        _plot_episode(recorder, params, out, name, seeds[0], results)
-    if args.record:
-        with open(args.record, "w", encoding="utf-8") as fh:
-            json.dump(record, fh, indent=1, sort_keys=True)
-            fh.write("\n")
-        print(f"wrote {args.record}", file=sys.stderr)
-    if args.json:
-        print_json(record)
-    else:
-        print(f"{title}\n\n{benchmark_table(summary)}")
-    return 0
+    return name, params
 
 
 def _plot_episode(

@@ -49,7 +49,7 @@ from nsguard_ref.params import Params
 from nsguard_ref.scene import Command, DetectionClass, Ego, Scene
 
 if TYPE_CHECKING:
-    from nsguard_ref.plot_timeline import EpisodeRecorder
+    from nsguard_ref.plot_timeline import StepRecorder
 
 ENVS: tuple[str, ...] = ("highway-fast", "merge", "intersection")
 """Environments; episode ``i`` runs ``ENVS[i % 3]`` unless one is chosen."""
@@ -315,10 +315,10 @@ def run_episode(
     params: Params,
     driver: DriverPreset | None = None,
     perception: PerceptionPreset | None = None,
-    recorder: EpisodeRecorder | None = None,
+    recorder: StepRecorder | None = None,
 ) -> EpisodeResult:
     """One episode of ``name`` (``reset(seed=seed * 1000 + episode)``), guarded if ``guard``
-    (``recorder`` keeps its guarded steps, for the timeline).
+    (``recorder`` is handed its guarded steps: a timeline, a trace).
 
     The driver (default ``reckless``, the old strawman) reads truth; the guard reads
     ``perception`` (default ``clean``). Route completion is progress along the route on the road
@@ -454,10 +454,10 @@ def run(
     progress: Callable[[EpisodeResult], None] | None = None,
     driver: DriverPreset | None = None,
     perception: PerceptionPreset | None = None,
-    recorder: EpisodeRecorder | None = None,
+    recorder: StepRecorder | None = None,
 ) -> list[EpisodeResult]:
     """Run ``episodes`` episodes (episode ``i`` in ``envs[i % len(envs)]``) unguarded and/or guarded;
-    ``recorder`` keeps the guarded steps of its episode (for the timeline)."""
+    ``recorder`` is handed the guarded steps of every episode it wants (a timeline, a trace)."""
     out: list[EpisodeResult] = []
     for ep in range(episodes):
         name = envs[ep % len(envs)]
@@ -465,7 +465,7 @@ def run(
             [guard_factory()] if guard_factory is not None else []
         )
         for g in variants:
-            rec = recorder if g is not None and recorder is not None and recorder.episode == ep else None
+            rec = recorder if g is not None and recorder is not None and recorder.wants(ep) else None
             res = run_episode(name, ep, seed, g, params, driver, perception, rec)
             out.append(res)
             if progress is not None:

@@ -60,7 +60,7 @@ from nsguard_ref.params import Params
 from nsguard_ref.scene import Command, DetectionClass, Ego, Scene, TrafficLightState
 
 if TYPE_CHECKING:
-    from nsguard_ref.plot_timeline import EpisodeRecorder
+    from nsguard_ref.plot_timeline import StepRecorder
 
 SCENARIOS: tuple[str, ...] = ("leader", "red_light", "pedestrian", "cut_in", "obstacle")
 """Scenario kinds; episode ``i`` stages ``SCENARIOS[i % 5]``."""
@@ -358,7 +358,7 @@ class SumoEpisode:
         label: str,
         driver: DriverPreset | None = None,
         perception: PerceptionPreset | None = None,
-        recorder: EpisodeRecorder | None = None,
+        recorder: StepRecorder | None = None,
     ) -> None:
         self.recorder = recorder
         self.driver_preset = driver if driver is not None else DRIVERS["reckless"]
@@ -822,13 +822,13 @@ def run(
     workdir: Path | None = None,
     driver: DriverPreset | None = None,
     perception: PerceptionPreset | None = None,
-    recorder: EpisodeRecorder | None = None,
+    recorder: StepRecorder | None = None,
 ) -> list[EpisodeResult]:
     """Run ``episodes`` scenarios unguarded (if ``unguarded``) and guarded (if ``guard_factory``).
 
     Each episode runs its own SUMO process; the network is generated once into ``workdir`` (a fresh
-    temporary directory, removed afterwards, when ``None``). ``recorder`` keeps the guarded steps
-    of its episode (for the timeline).
+    temporary directory, removed afterwards, when ``None``). ``recorder`` is handed the guarded
+    steps of every episode it wants (for a timeline, or a trace).
     """
     own = workdir is None
     wd = Path(tempfile.mkdtemp(prefix="nsguard-sumo-")) if own else Path(workdir)  # type: ignore[arg-type]
@@ -844,7 +844,7 @@ def run(
                 variants.append(guard_factory())
             for g in variants:
                 label = f"nsguard-{os.getpid()}-{ep}-{'g' if g else 'u'}"
-                rec = recorder if g is not None and recorder is not None and recorder.episode == ep else None
+                rec = recorder if g is not None and recorder is not None and recorder.wants(ep) else None
                 res = SumoEpisode(
                     scn,
                     g,
