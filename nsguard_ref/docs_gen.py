@@ -924,12 +924,17 @@ def _lowered_by(derivation: str) -> list[tuple[str, str, list[str]]]:
         for name, fn in vars(formulas.Formulas).items()
         if callable(fn) or isinstance(fn, staticmethod)
     }
-    for const, low in vars(formulas).items():
+    from nsguard_ref.lower.python import RESULTS, result_function
+
+    generated = {const: result_function(d, r) for const, d, r, _ in RESULTS}
+    for const in formulas.LOWERED:
+        low = getattr(formulas, const)
         if isinstance(low, Lowered) and low.name.split(".")[0] == derivation:
+            # a method calls the generated twin of the constant (nsguard_ref.generated)
             users = sorted(
                 f"nsguard_ref.formulas:Formulas.{m}"
                 for m, src in methods.items()
-                if re.search(rf"\b{const}\b", src)
+                if re.search(rf"\b({const}|{generated[const]})\b", src)
             )
             out.append((f"nsguard_ref.formulas:{const}", low.name.split(".", 1)[1], users))
     return out

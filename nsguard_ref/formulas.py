@@ -2,36 +2,59 @@
 
 This is the only numeric face of the formulas: every rule evaluates its composition
 (:mod:`nsguard_ref.derivations.compositions`) through :meth:`Formulas.evaluate`, the fast guard
-through :meth:`Formulas.evaluate_vec`, and both are generated from the sympy source by
-:mod:`nsguard_ref.lower.numeric`. The single-formula helpers (``d_safe_m``, ``v_allow_mps``, ...)
-serve the docs, the conformance vectors and the external cross-checks.
+through :meth:`Formulas.evaluate_vec`, and both are generated from the sympy source: as
+checked-in code (:mod:`nsguard_ref.generated`, printed by :mod:`nsguard_ref.lower.python`, so the
+runtime never imports sympy), which the tests compare with the lambdified lowering
+(:mod:`nsguard_ref.lower.numeric`). The single-formula helpers (``d_safe_m``, ``v_allow_mps``,
+...) serve the docs, the conformance vectors and the external cross-checks.
 """
 
 from __future__ import annotations
 
-from typing import Any
+import warnings
+from typing import TYPE_CHECKING, Any
 
-from nsguard_ref.derivations import symbols as S
-from nsguard_ref.derivations.compositions import BUILDERS, Choices, Result, composition, derivation_result
-from nsguard_ref.lower.numeric import BoundComposition, Lowered, lower, lower_composition
+from nsguard_ref.generated import lowered_math as _M
+from nsguard_ref.generated import lowered_numpy as _V
+from nsguard_ref.lower import runtime
 from nsguard_ref.params import Params
 
-# Argument orders: scene quantities first, then parameters.
-_DSAFE_ARGS = (S.v_ego, S.v_obs, S.a_ego, S.a_obs, S.delta_brake, S.a_accel)
-_VALLOW_ARGS = (S.gap, S.v_obs, S.a_ego, S.a_obs, S.delta_brake, S.a_accel)
-_VSTOP_ARGS = (S.d, S.a_brake)
-_G_ARGS = (S.v_stop, S.v_ref, S.v_comfort, S.u_min)
-_SMAX_ARGS = (S.v_ego, S.wheelbase, S.steer_gain, S.a_lat_max, S.s_floor)
-_ALAT_ARGS = (S.v_ego, S.s, S.wheelbase, S.steer_gain)
+if TYPE_CHECKING:
+    from nsguard_ref.derivations.compositions import Result
+    from nsguard_ref.lower.numeric import Lowered
 
-D_SAFE_RSS: Lowered = lower("rss", "d_safe_rss", _DSAFE_ARGS)
-V_ALLOW_RSS: Lowered = lower("rss", "v_allow_rss", _VALLOW_ARGS)
-V_STOP: Lowered = lower("template", "v_stop", _VSTOP_ARGS)
-G_TEMPLATE: Lowered = lower("template", "g_clipped", _G_ARGS)
-S_MAX: Lowered = lower("bicycle", "s_max", _SMAX_ARGS)
-A_LAT: Lowered = lower("bicycle", "a_lat", _ALAT_ARGS)
-_CAP_ARGS = (S.v_ref, S.d, S.delta_brake, S.dt, S.a_brake_max, S.a_throttle_max)
-U_CAP: Lowered = lower("sampled", "u_cap", _CAP_ARGS)
+# The derivation results these methods call, as generated code (nsguard_ref.generated, printed by
+# nsguard_ref.lower.python from the sympy source): D_SAFE_RSS is _M.rss_d_safe_rss (the vector
+# twin _V.rss_d_safe_rss), and so on (nsguard_ref.lower.python.RESULTS lists the argument orders).
+# The module attributes D_SAFE_RSS, V_ALLOW_RSS, V_STOP, G_TEMPLATE, S_MAX, A_LAT and U_CAP are
+# their sympy lowerings (nsguard_ref.lower.numeric.Lowered), built on first access (imports sympy).
+LOWERED: tuple[str, ...] = ("D_SAFE_RSS", "V_ALLOW_RSS", "V_STOP", "G_TEMPLATE", "S_MAX", "A_LAT", "U_CAP")
+
+
+def __getattr__(name: str) -> Lowered:
+    if name not in LOWERED:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from nsguard_ref.derivations import symbols as S
+    from nsguard_ref.lower.numeric import lower
+    from nsguard_ref.lower.python import RESULTS
+
+    const, derivation, result, args = next(r for r in RESULTS if r[0] == name)
+    low = lower(derivation, result, tuple(getattr(S, a) for a in args))
+    globals()[const] = low
+    return low
+
+
+def _lambdified() -> tuple[Any, Any]:
+    """Namespaces like the generated math and numpy modules' results, lambdified (imports sympy)."""
+    from types import SimpleNamespace
+
+    from nsguard_ref.lower.python import RESULTS, result_function
+
+    lows = {result_function(d, r): __getattr__(c) for c, d, r, _ in RESULTS}
+    return (
+        SimpleNamespace(**{k: low.scalar for k, low in lows.items()}),
+        SimpleNamespace(**{k: low.vector for k, low in lows.items()}),
+    )
 
 
 class Formulas:
@@ -43,26 +66,52 @@ class Formulas:
         The resolved profile. ``params.r1_distance`` selects paper Eq. 7 (``a_accel = 0``) or
         the full RSS distance (``a_accel = rss_accel_max_mps2``); ρ is ``delta_brake_s`` in both.
     result
-        Where the compositions read the derivations' results: the shipped derivations by default;
-        a test passes a transformed source to build a deliberately wrong guard.
+        Where the compositions read the derivations' results. ``None`` (the default): the shipped
+        derivations as checked-in generated code (:mod:`nsguard_ref.generated`, no sympy);
+        otherwise the compositions are built from ``result`` and lambdified (sympy) — a test
+        passes a transformed source to build a deliberately wrong guard, or
+        :func:`~nsguard_ref.derivations.compositions.derivation_result` for the lambdified
+        lowering of the shipped ones.
     """
 
-    def __init__(self, params: Params, result: Result = derivation_result) -> None:
+    def __init__(self, params: Params, result: Result | None = None) -> None:
         self.params = params
-        self.choices = Choices.of(params)
-        self.compositions: dict[str, BoundComposition] = {
-            rule: self._bind(
-                composition(rule, self.choices)
-                if result is derivation_result
-                else BUILDERS[rule](self.choices, result)
+        self.compositions: dict[str, Any]
+        self._m: Any
+        self._v: Any
+        if result is None and runtime.stale():
+            warnings.warn(
+                "the derivations changed since nsguard_ref/generated was written: lambdifying "
+                "them (imports sympy); run `nsguard-ref codegen`",
+                stacklevel=2,
             )
-            for rule in BUILDERS
-        }
+            from nsguard_ref.derivations.compositions import derivation_result
+
+            result = derivation_result
+            self._m, self._v = _lambdified()
+        else:
+            self._m, self._v = _M, _V
+        if result is None:
+            # the checked-in generated code: no sympy
+            self.compositions = {rule: runtime.bind(rule, params) for rule in runtime.RULES}
+        else:
+            from nsguard_ref.derivations.compositions import BUILDERS, Choices, derivation_result
+
+            choices = Choices.of(params)
+            if result is derivation_result:
+                from nsguard_ref.derivations.compositions import composition
+
+                comps = {rule: composition(rule, choices) for rule in BUILDERS}
+            else:
+                comps = {rule: BUILDERS[rule](choices, result) for rule in BUILDERS}
+            self.compositions = {rule: self._bind(c) for rule, c in comps.items()}
         self.a_accel_mps2 = params.rss_accel_max_mps2 if params.r1_distance == "rss" else 0.0
         self._r1 = (params.a_ego_mps2, params.a_obs_mps2, params.delta_brake_s, self.a_accel_mps2)
         self._bike = (params.wheelbase_m, params.steer_gain_rad, params.a_lat_max_mps2, params.s_floor)
 
-    def _bind(self, comp: Any) -> BoundComposition:
+    def _bind(self, comp: Any) -> Any:
+        from nsguard_ref.lower.numeric import lower_composition
+
         return lower_composition(comp).bind(self.params)
 
     def evaluate(self, rule: str, *inputs: Any) -> dict[str, Any]:
@@ -72,15 +121,17 @@ class Formulas:
         <nsguard_ref.derivations.compositions.Composition.inputs>`, in order; the bound is the
         last entry (``g_coll``, ``g_speed``, ``g_red``, ``g_ped``, ``g_lat``).
         """
-        return self.compositions[rule].scalar(*inputs)
+        out: dict[str, Any] = self.compositions[rule].scalar(*inputs)
+        return out
 
     def evaluate_vec(self, rule: str, *inputs: Any) -> dict[str, Any]:
         """:meth:`evaluate` over numpy arrays (the fast guard)."""
-        return self.compositions[rule].vector(*inputs)
+        out: dict[str, Any] = self.compositions[rule].vector(*inputs)
+        return out
 
     def d_safe_m(self, v_ego_mps: float, v_obs_mps: float) -> float:
         r""":math:`d_\text{safe}` of paper Eq. 7 (or its RSS form), metres."""
-        return D_SAFE_RSS.scalar(v_ego_mps, v_obs_mps, *self._r1)
+        return float(self._m.rss_d_safe_rss(v_ego_mps, v_obs_mps, *self._r1))
 
     def stopping_distance_m(self, v_ego_mps: float) -> float:
         r"""R1's distance to stop before a static point: :math:`d_\text{safe}(v_\text{ego}, 0)`, m.
@@ -89,24 +140,24 @@ class Formulas:
         at :math:`a_\text{ego}`; the full RSS form under ``r1_distance = "rss"``): how far R1's
         path must reach (:meth:`nsguard_ref.geometry.Path.reaching`).
         """
-        return D_SAFE_RSS.scalar(v_ego_mps, 0.0, *self._r1)
+        return float(self._m.rss_d_safe_rss(v_ego_mps, 0.0, *self._r1))
 
     def stopping_distance_vec(self, v_ego_mps: Any) -> Any:
         """:meth:`stopping_distance_m` over a numpy array of speeds (the fast guard)."""
-        return D_SAFE_RSS.vector(v_ego_mps, 0.0, *self._r1)
+        return self._v.rss_d_safe_rss(v_ego_mps, 0.0, *self._r1)
 
     def v_allow_mps(self, gap_m: float, v_obs_mps: float) -> float:
         r"""Largest ego speed with :math:`d_\text{safe} \le \text{gap}` (gap >= 0), m/s."""
-        return V_ALLOW_RSS.scalar(gap_m, v_obs_mps, *self._r1)
+        return float(self._m.rss_v_allow_rss(gap_m, v_obs_mps, *self._r1))
 
     @staticmethod
     def v_stop_mps(d_m: float, a_brake_mps2: float) -> float:
         r""":math:`v_\text{stop} = \sqrt{2 a_\text{brake} \max(d, 0)}` (paper Eq. 8), m/s."""
-        return V_STOP.scalar(d_m, a_brake_mps2)
+        return _M.template_v_stop(d_m, a_brake_mps2)
 
     def template(self, v_stop_mps: float, v_ref_mps: float, u_min: float = -1.0) -> float:
         r"""The normalised bound :math:`g_\bullet` of paper Eq. 8, clipped to [u_min, 1]."""
-        return G_TEMPLATE.scalar(v_stop_mps, v_ref_mps, self.params.v_comfort_mps, u_min)
+        return float(self._m.template_g_clipped(v_stop_mps, v_ref_mps, self.params.v_comfort_mps, u_min))
 
     def s_max(self, v_ego_mps: float, wheelbase_m: float | None = None) -> float:
         r"""R5 steering cap :math:`s_\text{max}(v)` in (0, 1]; exactly 1 at v = 0.
@@ -114,10 +165,10 @@ class Formulas:
         ``wheelbase_m`` overrides the profile's L (a scene's own wheelbase).
         """
         if wheelbase_m is None:
-            return S_MAX.scalar(v_ego_mps, *self._bike)
-        return S_MAX.scalar(v_ego_mps, wheelbase_m, *self._bike[1:])
+            return float(self._m.bicycle_s_max(v_ego_mps, *self._bike))
+        return float(self._m.bicycle_s_max(v_ego_mps, wheelbase_m, *self._bike[1:]))
 
     def a_lat_mps2(self, v_ego_mps: float, s: float) -> float:
         """Small-angle lateral acceleration of the kinematic bicycle at command s, m/s²."""
-        return A_LAT.scalar(v_ego_mps, s, self.params.wheelbase_m, self.params.steer_gain_rad)
+        return float(self._m.bicycle_a_lat(v_ego_mps, s, self.params.wheelbase_m, self.params.steer_gain_rad))
 

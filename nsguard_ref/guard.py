@@ -29,7 +29,7 @@ from nsguard_ref.formulas import Formulas
 from nsguard_ref.geometry import Path as PlannedPath
 from nsguard_ref.jsonio import jsonable
 from nsguard_ref.params import Params, load_params
-from nsguard_ref.projection import INWARD_ULPS, Projection, Projector, is_feasible_exact
+from nsguard_ref.projection import INWARD_ULPS, Projection, Projector
 from nsguard_ref.rules import RULES, Rule, RuleContext, RuleOutput
 from nsguard_ref.scene import Command, Scene
 
@@ -304,7 +304,7 @@ class Guard:
                 f"the float solution {cert.x} is not the rounding of the certified x* "
                 f"({float(xu)!r}, {float(xs)!r}): refused"
             )
-        if not is_feasible_exact(self.table.D, self.table.g(bounds), (u, s)):
+        if not self.projector.contains(self.table.g(bounds), (u, s)):
             raise ProjectionError(f"the float solution {cert.x} is outside C in exact arithmetic: refused")
         return Command(u, s)
 

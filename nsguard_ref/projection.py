@@ -22,7 +22,8 @@ How the answer is obtained, and why it is exact
    built once per ``D`` with :class:`cvxpy.Parameter` s for :math:`x_0` and :math:`g` (DPP), or —
    the default, tens of microseconds instead of milliseconds — by calling
    :class:`clarabel.DefaultSolver` directly on the same data, updated in place each call. The
-   cvxpy problem is always built and checked to be DPP.
+   cvxpy problem (and cvxpy itself) is built, and checked to be DPP, only for the cvxpy backend
+   or when :attr:`Projector.problem` is read.
 2. *Exact certificate.* Write the constraints as one augmented system :math:`A x \le b` with
 
    .. math::
@@ -81,7 +82,6 @@ from fractions import Fraction
 from typing import Any, Literal, TypeVar
 
 import clarabel
-import cvxpy as cp
 import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
@@ -123,7 +123,7 @@ _ZERO = Fraction(0)
 _BOX_ROWS: tuple[_Pair, ...] = ((_ONE, _ZERO), (_ZERO, _ONE), (-_ONE, _ZERO), (_ZERO, -_ONE))
 
 _CLARABEL_OK = ("Solved", "AlmostSolved")
-_CVXPY_OK = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+_CVXPY_OK = ("optimal", "optimal_inaccurate")  # cvxpy.OPTIMAL, cvxpy.OPTIMAL_INACCURATE
 
 
 @dataclass(frozen=True)
@@ -596,7 +596,8 @@ class Projector:
         \\ \\text{s.t.}\\ D x \\le g,\\ x \\ge -1,\\ x \\le 1,
 
     with ``x0`` and ``g`` as :class:`cvxpy.Parameter` s; it is built and checked with
-    ``is_dcp(dpp=True)`` for either backend.
+    ``is_dcp(dpp=True)`` when the backend is ``"cvxpy"`` (on construction) or when
+    :attr:`problem` is first read; the default backend never imports cvxpy.
     """
 
     def __init__(
@@ -630,14 +631,18 @@ class Projector:
         self._rows: tuple[_Pair, ...] = _rows_exact(Darr) + _BOX_ROWS
         self._compiled: tuple[_Row, ...] = _compile_rows(self._rows)
         self._certificate_rows = tuple((_literal(a0), _literal(a1)) for a0, a1 in self._rows)
-        self._build_cvxpy()
+        self._problem: Any = None
+        if backend == "cvxpy":
+            self._build_cvxpy()
         self._cl_solver: Any = None
 
     # ------------------------------------------------------------------ construction
 
     def _build_cvxpy(self) -> None:
+        import cvxpy
+
         # cvxpy's partial annotations do not cover its operator overloads: hold its objects as Any.
-        cvx: Any = cp
+        cvx: Any = cvxpy
         self._x_var: Any = cvx.Variable(2, name="x")
         self._x0_par: Any = cvx.Parameter(2, name="x0")
         self._g_par: Any = cvx.Parameter(self._m, name="g") if self._m else None
@@ -647,7 +652,7 @@ class Projector:
         constraints += [self._x_var <= 1, self._x_var >= -1]
         self._constraints = constraints
         objective = cvx.Minimize(0.5 * cvx.sum_squares(self._x_var - self._x0_par))
-        self._problem: Any = cvx.Problem(objective, constraints)
+        self._problem = cvx.Problem(objective, constraints)
         if not self._problem.is_dcp(dpp=True):
             raise ProjectionError("projection QP is not DPP; cannot be re-solved parametrically")
 
@@ -680,7 +685,9 @@ class Projector:
 
     @property
     def problem(self) -> Any:
-        """The parametrised cvxpy problem (paper Eq. 11), DPP."""
+        """The parametrised cvxpy problem (paper Eq. 11), DPP (built on first use; imports cvxpy)."""
+        if self._problem is None:
+            self._build_cvxpy()
         return self._problem
 
     def row_label(self, index: int, g: Sequence[float] | _FloatArray | None = None) -> str:
@@ -723,7 +730,7 @@ class Projector:
         self._x0_par.value = x0
         if self._g_par is not None:
             self._g_par.value = g
-        self._problem.solve(solver=cp.CLARABEL, **self._clarabel_opts)
+        self._problem.solve(solver="CLARABEL", **self._clarabel_opts)
         status = str(self._problem.status)
         xv = self._x_var.value
         if status not in _CVXPY_OK or xv is None:
@@ -874,6 +881,20 @@ class Projector:
         for i, v in zip(active, lam, strict=True):
             out[i] = v
         return out
+
+    def contains(self, g: Sequence[float], x: Sequence[float | Fraction]) -> bool:
+        """Decide :math:`x \\in C` exactly for this ``D`` (:func:`is_feasible_exact` on the rows
+        compiled once, without re-validating ``D``).
+
+        Raises
+        ------
+        ProjectionError
+            If ``g`` or ``x`` is malformed (the message names it).
+        """
+        if len(g) != self._m:
+            raise ProjectionError(f"g: expected shape ({self._m},), got length {len(g)}")
+        gf = [_exact_number(f"g[{i}]", v) for i, v in enumerate(g)]
+        return _feasible(self._compiled[: self._m], gf, _exact_point(x))
 
     def check_certificate(
         self,

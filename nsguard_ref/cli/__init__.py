@@ -28,6 +28,7 @@ COMMANDS: tuple[str, ...] = (
     "vectors",
     "conform",
     "cgen",
+    "codegen",
     "bench",
     "docs",
     "sim",

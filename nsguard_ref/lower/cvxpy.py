@@ -9,13 +9,15 @@ row of D, so D and the constraints cannot drift apart.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import cvxpy as cp
 import numpy as np
 import sympy as sp
 
 from nsguard_ref.lower.z3 import LoweringError
+
+if TYPE_CHECKING:
+    import cvxpy as cp
 
 
 def affine_coefficients(expr: sp.Expr, variables: Sequence[sp.Symbol]) -> tuple[list[float], sp.Expr]:
@@ -51,6 +53,8 @@ def row_of(relation: sp.Rel, variables: Sequence[sp.Symbol]) -> tuple[list[float
 
 def to_cvxpy(expr: sp.Expr, env: Mapping[sp.Symbol, cp.Expression | float]) -> Any:
     """Lower an affine sympy expression to a cvxpy expression over ``env``."""
+    import cvxpy as cp  # only the cvxpy backend needs it; D and g are read without
+
     expr = sp.sympify(expr)
     if isinstance(expr, sp.Symbol):
         if expr not in env:
