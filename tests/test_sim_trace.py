@@ -42,8 +42,10 @@ def _records(path: Path) -> list[TraceRecord]:
     return out
 
 
-def _check_json(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, dict[str, Any], str]:
-    code = main(["check", *argv, "--json"])
+def _check_json(
+    argv: list[str], capsys: pytest.CaptureFixture[str], worst: Path
+) -> tuple[int, dict[str, Any], str]:
+    code = main(["check", *argv, "--json", "--worst-dir", str(worst)])
     cap = capsys.readouterr()
     return code, json.loads(cap.out), cap.err
 
@@ -89,13 +91,13 @@ def test_highway_trace_is_every_guarded_step_and_checks_as_the_reference(
     assert load_params("paper", side) == highway.highway_params(load_params("paper"))
     assert load_params("rss", side).as_dict() == highway.highway_params(load_params("paper")).as_dict()
 
-    code, rep, err = _check_json([str(trace), "--params", str(side)], capsys)
+    code, rep, err = _check_json([str(trace), "--params", str(side)], capsys, tmp_path / "worst")
     assert code == 0, err
     assert rep["records"] == len(recs)
     assert rep["classes"]["agree"] == len(recs)
     assert sum(rep["classes"].values()) == len(recs)  # zero disagreements of any class
     # Unasked, check does not read the file beside the trace: it says it is there.
-    code, rep, err = _check_json([str(trace)], capsys)
+    code, rep, err = _check_json([str(trace)], capsys, tmp_path / "worst-unasked")
     assert f"pass --params {side}" in err
     assert rep["records"] == len(recs)
 
@@ -165,6 +167,6 @@ def test_sumo_trace_checks_as_the_reference(tmp_path: Path, capsys: pytest.Captu
     assert list(dict.fromkeys(r.episode for r in recs)) == ["sumo-0-0", "sumo-0-1"]
     assert any(r.scene.traffic_light is not None for r in recs)  # the red light reached the trace
     side = params_path(trace)
-    code, rep, err = _check_json([str(trace), "--params", str(side)], capsys)
+    code, rep, err = _check_json([str(trace), "--params", str(side)], capsys, tmp_path / "worst")
     assert code == 0, err
     assert rep["classes"]["agree"] == rep["records"] == len(recs)
