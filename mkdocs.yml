@@ -24,6 +24,7 @@ nav:
   - The conformance protocol: conform-protocol.md
   - Examples: examples.md
   - Evaluation: evaluation.md
+  - R1 against ad-rss-lib: adrss.md
   - Robustness: robustness.md
   - Checking whole archives: archives.md
 

@@ -203,7 +203,7 @@ def test_opposite_direction_rss_never_exceeds_eq7_closing_case(lib: AdRss) -> No
 
     Known answer (paper, v_ego 10, v_obs −10): Eq. 7 = 20²/8 + 20·0.3 = 56 m; RSS = 2·(10·0.3 +
     10²/8) = 31 m; difference 25 m. Measured over a 0.5 m/s grid on [0, 30]² (numbers in
-    docs/evaluation.md).
+    docs/adrss.md).
     """
     p = load_params("paper")
     ours, theirs = Formulas(p), R1AdRss(p, lib)

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
+from nsguard_ref import evaluation_doc
 from nsguard_ref.docs_gen import REGENERATE, DocSources, check, default_docs_dir, write
 
 NAME = "docs"
@@ -24,6 +26,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--check",
         action="store_true",
         help="regenerate into a temporary folder and fail with a diff if DIR differs (writes nothing)",
+    )
+    parser.add_argument(
+        "--runs",
+        type=Path,
+        nargs="+",
+        default=None,
+        metavar="F",
+        help="closed-loop run records (`nsguard-ref sim ... --record F`, one per simulator, driver and "
+        "preset): store them as docs/evaluation-record.json, the source of evaluation.md, then regenerate",
     )
     parser.add_argument(
         "--scenes",
@@ -49,6 +60,19 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {problem}")
         print(f"{out}: {len(result.problems)} generated file(s) out of date; run `{REGENERATE}`")
         return 1
+    if args.runs:
+        try:
+            records = [json.loads(f.read_text(encoding="utf-8")) for f in args.runs]
+        except (OSError, json.JSONDecodeError) as exc:
+            print(f"nsguard-ref docs: --runs: {exc}", file=sys.stderr)
+            return 2
+        try:
+            text = evaluation_doc.dump(evaluation_doc.compact(records))
+        except evaluation_doc.EvaluationRecordError as exc:
+            print(f"nsguard-ref docs: --runs: {exc}", file=sys.stderr)
+            return 2
+        sources.evaluation_record.write_text(text, encoding="utf-8")
+        print(f"wrote {sources.evaluation_record} from {len(records)} run(s)")
     files = write(out, sources)
     print(f"wrote {len(files)} file(s) under {out}")
     return 0

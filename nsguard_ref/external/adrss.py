@@ -15,7 +15,7 @@ under which they must reproduce paper Eq. 7:
   obstacle outruns the ego).
 - **Opposite direction** (``calculateSafeLongitudinalDistanceOppositeDirection``): RSS lets *both*
   cars brake, each over its own response time; Eq. 7's closing-speed case credits no braking of the
-  obstacle. :meth:`R1AdRss.opposite_direction_m` measures that difference (docs/evaluation.md).
+  obstacle. :meth:`R1AdRss.opposite_direction_m` measures that difference (docs/adrss.md).
 
 Conventions handled here, once: ad-rss decelerations are **negative** (this project's are positive
 magnitudes); its physics types take **float64 only** and count subnormal values as invalid (a
