@@ -1356,7 +1356,7 @@ class FastGuard:
         if np.any(need):
             idx = np.nonzero(need)[0]
             speeds, inverse = np.unique(v_ego[idx], return_inverse=True)
-            exact = np.array([base + self.formulas.stopping_distance_m(v) for v in speeds.tolist()])
+            exact = base + np.array(self.formulas.stopping_distances_m(speeds.tolist()))
             reach[idx] = exact[inverse]
         extend = need & ~heading & (total < reach)
         out_x = np.zeros((t + 1, b))

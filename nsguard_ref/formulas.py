@@ -12,6 +12,7 @@ runtime never imports sympy), which the tests compare with the lambdified loweri
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 from nsguard_ref.generated import lowered_math as _M
@@ -141,6 +142,12 @@ class Formulas:
         path must reach (:meth:`nsguard_ref.geometry.Path.reaching`).
         """
         return float(self._m.rss_d_safe_rss(v_ego_mps, 0.0, *self._r1))
+
+    def stopping_distances_m(self, speeds_mps: Sequence[float]) -> list[float]:
+        """:meth:`stopping_distance_m` of each speed, bit for bit (the ``math`` function in a loop):
+        what the fast guard uses where a reach must equal the reference's exactly."""
+        d_safe, r1 = self._m.rss_d_safe_rss, self._r1
+        return [d_safe(v, 0.0, *r1) for v in speeds_mps]
 
     def stopping_distance_vec(self, v_ego_mps: Any) -> Any:
         """:meth:`stopping_distance_m` over a numpy array of speeds (the fast guard)."""

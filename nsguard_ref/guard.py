@@ -45,6 +45,8 @@ def _within_ulps(x: float, exact: Fraction, n: int) -> bool:
     """Whether the float ``x`` lies within ``n`` ulps (of ``x``'s magnitude) of ``exact``."""
     if not math.isfinite(x):
         return False
+    if (exact.numerator, exact.denominator) == x.as_integer_ratio():  # x is exact itself
+        return True
     ulp = Fraction(math.ulp(max(abs(x), abs(float(exact)))))
     return abs(Fraction(x) - exact) <= n * ulp
 
@@ -210,19 +212,31 @@ class Guard:
         """The exact projection of the proposal onto C (Eq. 11, Algorithm 1 line 7)."""
         return self.projector.project((proposal.u, proposal.s), self.table.g(bounds))
 
-    def _binding(self, proposal: Command, bounds: Mapping[str, float], cert: Projection) -> tuple[str, ...]:
+    def _binding(self, proposal: Command, g: list[float], cert: Projection, exact: bool) -> tuple[str, ...]:
         """Rules with a row tight at x* (exactly) that x0 violated or whose multiplier is positive.
 
-        Independent of how the solver breaks ties between rows that are tight at x*.
+        Independent of how the solver breaks ties between rows that are tight at x*. ``g`` is the
+        right-hand side vector; ``exact``: the float command is x* itself, and every row of D is
+        ±u or ±s (then the row values are floats, compared exactly).
         """
+        # rows the certificate uses with a positive multiplier (a zero one moved nothing)
+        active = {i for i, lam in zip(cert.active, cert.multipliers, strict=True) if lam > 0}
+        names: list[str] = []
+        if exact:
+            x, p = cert.x, (proposal.u, proposal.s)
+            if x == p:
+                return ()
+            for i, row in enumerate(self.table.rows):
+                if row.rule in names:
+                    continue
+                ((j, c),) = self._row_terms[i]
+                if float(c) * x[j] == g[i] and (float(c) * p[j] > g[i] or i in active):
+                    names.append(row.rule)
+            return tuple(names)
         x0 = (Fraction(proposal.u), Fraction(proposal.s))
         xs = cert.x_exact
         if xs == x0:
             return ()
-        g = self.table.g(bounds)
-        # rows the certificate uses with a positive multiplier (a zero one moved nothing)
-        active = {i for i, lam in zip(cert.active, cert.multipliers, strict=True) if lam > 0}
-        names: list[str] = []
         for i, row in enumerate(self.table.rows):
             if row.rule in names:
                 continue
@@ -262,8 +276,9 @@ class Guard:
             return self._fail_safe(scene.proposal, "invalid_input", reason, state, t0), state
         t1 = time.perf_counter()
         try:
-            cert = self.restrict(scene.proposal, g)
-            command = self._float_inside(cert, g)
+            gv = self.table.g(g)
+            cert = self.projector.project((scene.proposal.u, scene.proposal.s), gv)
+            command = self._float_inside(cert, gv)
         except NsguardError as exc:
             d = self._fail_safe(scene.proposal, "projection_failed", str(exc), state, t0, g, outputs)
             return d, next_state
@@ -272,12 +287,20 @@ class Guard:
             d = self._fail_safe(scene.proposal, "projection_failed", reason, state, t0, g, outputs)
             return d, next_state
         t2 = time.perf_counter()
-        intervened = cert.x_exact != (Fraction(scene.proposal.u), Fraction(scene.proposal.s))
+        # with unit rows the certified x* is a float pair (the command itself): compare floats
+        exact = self.projector.unit_rows and all(
+            (f.numerator, f.denominator) == x.as_integer_ratio()
+            for x, f in zip(cert.x, cert.x_exact, strict=True)
+        )
+        if exact:
+            intervened = cert.x != (scene.proposal.u, scene.proposal.s)
+        else:
+            intervened = cert.x_exact != (Fraction(scene.proposal.u), Fraction(scene.proposal.s))
         decision = Decision(
             command=command,
             proposal=scene.proposal,
             bounds=g,
-            binding=self._binding(scene.proposal, g, cert),
+            binding=self._binding(scene.proposal, gv, cert, exact),
             intervened=intervened,
             reasons={k: o.reason for k, o in outputs.items() if o.active},
             outputs=outputs,
@@ -287,7 +310,7 @@ class Guard:
         )
         return decision, next_state
 
-    def _float_inside(self, cert: Projection, bounds: Mapping[str, float]) -> Command:
+    def _float_inside(self, cert: Projection, g: list[float]) -> Command:
         """The certificate's float command, checked: in C exactly and next to the exact x*.
 
         The projection rounds x* inward (:func:`~nsguard_ref.projection.inward_float`): its float
@@ -304,7 +327,7 @@ class Guard:
                 f"the float solution {cert.x} is not the rounding of the certified x* "
                 f"({float(xu)!r}, {float(xs)!r}): refused"
             )
-        if not self.projector.contains(self.table.g(bounds), (u, s)):
+        if not self.projector.contains(g, (u, s)):
             raise ProjectionError(f"the float solution {cert.x} is outside C in exact arithmetic: refused")
         return Command(u, s)
 

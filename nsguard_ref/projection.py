@@ -630,6 +630,15 @@ class Projector:
         self._ones4: _FloatArray = np.ones(4)
         self._rows: tuple[_Pair, ...] = _rows_exact(Darr) + _BOX_ROWS
         self._compiled: tuple[_Row, ...] = _compile_rows(self._rows)
+        # every row of D is +-u or +-s (the shipped table): then every KKT solve is a difference of
+        # the inputs, and the certificate runs on integers (see _certify_dyadic)
+        self._unit_rows: bool = all(
+            (k0 == 0) != (k1 == 0) and k0 in (0, 1, -1) and k1 in (0, 1, -1)
+            for _, _, k0, k1, _ in self._compiled[: self._m]
+        )
+        self._int_rows: tuple[tuple[int, int], ...] = tuple(
+            (k0, k1) for _, _, k0, k1, _ in self._compiled
+        ) if self._unit_rows else ()
         self._certificate_rows = tuple((_literal(a0), _literal(a1)) for a0, a1 in self._rows)
         self._problem: Any = None
         if backend == "cvxpy":
@@ -835,18 +844,21 @@ class Projector:
     ) -> tuple[tuple[int, ...], list[int]]:
         """Starting active set from a numerical point, and all rows ranked by residual."""
         resid = b - self._A @ x
-        order = [int(i) for i in np.lexsort((np.arange(resid.size), resid))]
-        near = [i for i in order if resid[i] <= self._active_tol * self._row_scale[i]]
+        order = np.lexsort((np.arange(resid.size), resid)).tolist()
+        bound = (self._active_tol * self._row_scale).tolist()
+        res = resid.tolist()
+        near = [i for i in order if res[i] <= bound[i]]
         if z is not None:
-            duals = z
+            duals = z.tolist()
             near = [i for i in near if duals[i] > self._active_tol]
-            near.sort(key=lambda i: -float(duals[i]))
+            near.sort(key=lambda i: -duals[i])
+        rows: Sequence[tuple[Any, Any]] = self._int_rows or self._rows  # ints for unit rows
         chosen: list[int] = []
         for i in near:
-            r = self._rows[i]
-            if r == (_ZERO, _ZERO):
+            r = rows[i]
+            if r == (0, 0):
                 continue
-            if chosen and _det(self._rows[chosen[0]], r) == 0:
+            if chosen and rows[chosen[0]][0] * r[1] - rows[chosen[0]][1] * r[0] == 0:
                 continue
             chosen.append(i)
             if len(chosen) == 2:
@@ -875,7 +887,7 @@ class Projector:
             yield (i,)
         yield from itertools.combinations(range(n), 2)
 
-    def _multipliers(self, active: Sequence[int], lam: Sequence[Fraction]) -> list[_Exact]:
+    def _multipliers(self, active: Sequence[int], lam: Sequence[_Exact]) -> list[_Exact]:
         """One multiplier per augmented row: ``lam`` on ``active``, 0 elsewhere."""
         out: list[_Exact] = [0] * (self._m + 4)
         for i, v in zip(active, lam, strict=True):
@@ -893,8 +905,23 @@ class Projector:
         """
         if len(g) != self._m:
             raise ProjectionError(f"g: expected shape ({self._m},), got length {len(g)}")
+        if self._unit_rows and all(type(v) is float and math.isfinite(v) for v in (*g, *x)) and len(x) == 2:
+            # +-x_k <= g_i between floats is exact: no rational needed
+            u, s = x
+            if not (-1.0 <= u <= 1.0 and -1.0 <= s <= 1.0):
+                return False
+            return all(
+                (k0 * u if k1 == 0 else k1 * s) <= gi
+                for (_, _, k0, k1, _), gi in zip(self._compiled[: self._m], g, strict=True)
+            )
         gf = [_exact_number(f"g[{i}]", v) for i, v in enumerate(g)]
         return _feasible(self._compiled[: self._m], gf, _exact_point(x))
+
+    @property
+    def unit_rows(self) -> bool:
+        """Whether every row of ``D`` is :math:`\\pm u` or :math:`\\pm s` (one coefficient, of
+        magnitude 1): then :meth:`project` certifies in integer arithmetic."""
+        return self._unit_rows
 
     def check_certificate(
         self,
@@ -960,6 +987,103 @@ class Projector:
             certificate.failed(self._certificate_rows, b_exact, x0_exact, xs, self._multipliers(idx, lam))
         )
 
+    def _candidates(
+        self, num: _Numeric, b_float: _FloatArray
+    ) -> list[tuple[CertificateMethod, Iterator[tuple[int, ...]]]]:
+        stages: list[tuple[CertificateMethod, Iterator[tuple[int, ...]]]] = []
+        if num.x is not None:
+            s0, order = self._initial_active(b_float, num.x, num.z)
+            stages.append(("solver_active_set", iter((s0,))))
+            stages.append(("neighbour_search", self._neighbours(s0, order)))
+        stages.append(("enumeration", self._all_subsets()))
+        return stages
+
+    def _certify_dyadic(
+        self,
+        x0_arr: _FloatArray,
+        g_arr: _FloatArray,
+        num: _Numeric,
+        solve_time_s: float,
+        backend: str,
+        t0: float,
+    ) -> Projection | None:
+        r"""The certificate for unit rows (:attr:`unit_rows`) in integers: the same search and the
+        same predicate as the rational path, on the exact dyadic values scaled to integers.
+
+        Every float is :math:`n / 2^e`; with :math:`2^K` the largest denominator among
+        :math:`x_0`, :math:`g` and the box, each input is the integer :math:`n\,2^{K-e}` times
+        :math:`2^{-K}`. With coefficients 0 and :math:`\pm 1` the KKT solve of any active set
+        is sums and differences of these (a determinant is :math:`\pm 1`), and the certificate's
+        conditions are homogeneous linear comparisons, which scaling by :math:`2^K` preserves: the
+        predicate :func:`nsguard_ref.certificate.holds` decides exactly as over rationals. Only
+        the accepted point and multipliers become :class:`~fractions.Fraction` s. ``None`` (then
+        the rational path runs, and names an empty set) when no candidate certifies.
+        """
+        values = [float(x0_arr[0]), float(x0_arr[1]), *(float(v) for v in g_arr)]
+        ratios = [v.as_integer_ratio() for v in values]
+        k = max(d.bit_length() - 1 for _, d in ratios)
+        scaled = [n << (k - d.bit_length() + 1) for n, d in ratios]
+        one = 1 << k
+        x0 = (scaled[0], scaled[1])
+        rhs = (*scaled[2:], one, one, one, one)
+        rows = self._int_rows
+        tried: set[tuple[int, ...]] = set()
+
+        def kkt(act: tuple[int, ...]) -> tuple[tuple[int, int], tuple[int, ...]] | None:
+            if not act:
+                return x0, ()
+            if len(act) == 1:
+                a0, a1 = rows[act[0]]
+                lam = a0 * x0[0] + a1 * x0[1] - rhs[act[0]]  # ||a|| = 1
+                return (x0[0] - a0 * lam, x0[1] - a1 * lam), (lam,)
+            i, j = act
+            (a0, a1), (c0, c1) = rows[i], rows[j]
+            det = a0 * c1 - a1 * c0  # 0 or +-1, so 1/det = det
+            if det == 0:
+                return None
+            bi, bj = rhs[i], rhs[j]
+            xu, xs = (bi * c1 - a1 * bj) * det, (a0 * bj - c0 * bi) * det
+            r0, r1 = x0[0] - xu, x0[1] - xs
+            return (xu, xs), ((r0 * c1 - c0 * r1) * det, (a0 * r1 - a1 * r0) * det)
+
+        b_float = np.concatenate([g_arr, self._ones4])
+        for method, candidates in self._candidates(num, b_float):
+            for act in candidates:
+                if act in tried:
+                    continue
+                tried.add(act)
+                sol = kkt(act)
+                if sol is None:
+                    continue
+                xi, lam = sol
+                if not certificate.holds(rows, rhs, x0, xi, self._multipliers(act, lam), certificate.EXACT):
+                    continue
+                x_exact = (Fraction(xi[0], one), Fraction(xi[1], one))
+                x_float = (float(x_exact[0]), float(x_exact[1]))
+                if Fraction(x_float[0]) != x_exact[0] or Fraction(x_float[1]) != x_exact[1]:
+                    return None  # not a float pair (never with unit rows): the rational path rounds
+                x_solver: tuple[float, float] = (math.nan, math.nan)
+                resid = math.nan
+                if num.x is not None:
+                    x_solver = (float(num.x[0]), float(num.x[1]))
+                    resid = max(0.0, float(np.max(self._A @ num.x - b_float)))
+                return Projection(
+                    status="optimal",
+                    x=x_float,
+                    x_exact=x_exact,
+                    x_solver=x_solver,
+                    active=act,
+                    multipliers=tuple(Fraction(v, one) for v in lam),
+                    certificate_method=method,
+                    solve_time_s=solve_time_s,
+                    certify_time_s=time.perf_counter() - t0,
+                    solver_primal_residual=resid,
+                    solver_status=num.status,
+                    backend=backend,
+                    candidates_tried=len(tried),
+                )
+        return None
+
     def _certify(
         self,
         x0_arr: _FloatArray,
@@ -969,6 +1093,10 @@ class Projector:
         backend: str,
     ) -> Projection:
         t0 = time.perf_counter()
+        if self._unit_rows:
+            fast = self._certify_dyadic(x0_arr, g_arr, num, solve_time_s, backend, t0)
+            if fast is not None:
+                return fast
         b_float = np.concatenate([g_arr, self._ones4])
         x0 = (Fraction(float(x0_arr[0])), Fraction(float(x0_arr[1])))
         gf = [Fraction(float(v)) for v in g_arr]
