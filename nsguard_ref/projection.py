@@ -45,7 +45,10 @@ How the answer is obtained, and why it is exact
    feasibility, :math:`\lambda \ge 0` with :math:`\lambda_i = 0` off :math:`S`, stationarity,
    complementary slackness): the KKT conditions of a strictly convex QP, so :math:`x = x^\star`.
    The same predicate, lowered to z3, is what ``qp.certificate_is_projection.*`` proves to imply
-   that :math:`x` is the projection, for any ``D``.
+   that :math:`x` is the projection, for any ``D``. When every row of ``D`` is :math:`\pm u` or
+   :math:`\pm s` (the shipped table), the inputs are scaled to integers by a common power of two
+   and the KKT solves and the predicate run on those integers instead (the conditions are linear
+   and homogeneous, so the decision is the same; ``Projector._certify_dyadic``).
 3. *Search.* :math:`S` is first read off the solver's point (rows with residual within
    ``active_tol`` and a positive dual); if that fails, the neighbouring sets (drop one row, add
    one, swap one) are tried; finally every independent subset of size 0, 1 and 2 is enumerated.
