@@ -54,6 +54,8 @@ _FAILURE_KINDS = (
     "pedestrian_conflict",
     "off_road",
 )
+_STALL_KINDS = ("timeout", "min_speed")
+"""Infractions of a car that does not get on: what an over-cautious guard causes."""
 _SIM_TITLE = {"sumo": "SUMO", "highway": "highway-env"}
 
 
@@ -117,7 +119,14 @@ def compact(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
                 }
             )
         by_scenario = {
-            name: {arm: {"episodes": s[arm]["episodes"], "collisions": s[arm]["collisions"]} for arm in s}
+            name: {
+                arm: {
+                    "episodes": s[arm]["episodes"],
+                    "collisions": s[arm]["collisions"],
+                    "stalled": sum(s[arm]["infractions"].get(k, 0) for k in _STALL_KINDS),
+                }
+                for arm in s
+            }
             for name, s in _get(summary, "by_scenario", where + ".summary").items()
         }
         runs.append(
@@ -276,6 +285,23 @@ def _failures(runs: Sequence[Mapping[str, Any]]) -> list[str]:
     return lines if n else ["No guarded episode had an infraction."]
 
 
+def _stalls(runs: Sequence[Mapping[str, Any]]) -> list[str]:
+    lines = [
+        "| simulator | split | scenario | timeout + min-speed infractions, unguarded → guarded |",
+        "|---|---|---|---:|",
+    ]
+    n = 0
+    for r in runs:
+        for name, s in r["by_scenario"].items():
+            if s["guarded"]["stalled"] > s["unguarded"]["stalled"]:
+                n += 1
+                lines.append(
+                    f"| {_SIM_TITLE.get(r['simulator'], r['simulator'])} | {_split(r)} | {name} "
+                    f"| {s['unguarded']['stalled']} → {s['guarded']['stalled']} |"
+                )
+    return lines if n else ["In no scenario did the guarded car stall more often than the unguarded one."]
+
+
 def _intersection(runs: Sequence[Mapping[str, Any]]) -> str:
     parts = []
     for r in runs:
@@ -371,6 +397,14 @@ def render(record: Mapping[str, Any], header: str, figure: str) -> str:
         "or low-confidence red, or a red the guard sees too late for a_red, is not stopped for.",
         "- **Cut-ins inside the stopping distance**, caused by the cutter (RSS assigns them to it); no "
         "longitudinal bound can prevent them.",
+        "",
+        "## What the guard causes",
+        "",
+        "Scenarios where the guarded car stalled (a scenario timeout or the minimum-speed infraction) "
+        "more often than the unguarded one — the price of its caution (throttle blocked, braking for "
+        "perceived hazards), counted in the driving score and the success rate above:",
+        "",
+        *_stalls(runs_all),
         "",
     ]
     return "\n".join(lines)

@@ -53,9 +53,17 @@ def test_page_shows_every_run_and_the_cases_not_prevented(record: dict[str, Any]
         assert row in page
         assert f"{g['override_per_min']:.1f} |" in page
     failures = sum(len(r["failures"]) for r in record["runs"])
-    table = page.split("## What the guard does not prevent", 1)[1]
+    table = page.split("## What the guard does not prevent", 1)[1].split("## What the guard causes", 1)[0]
     assert len(re.findall(r"^\| (SUMO|highway-env) \| (careful|erratic) · ", table, re.M)) == failures
     assert "Crossing traffic at an intersection (out of scope)" in table
+    stalls = page.split("## What the guard causes", 1)[1]
+    more = [
+        (r["key"], n)
+        for r in record["runs"]
+        for n, s in r["by_scenario"].items()
+        if s["guarded"]["stalled"] > s["unguarded"]["stalled"]
+    ]
+    assert len(re.findall(r"^\| (SUMO|highway-env) \| ", stalls, re.M)) == len(more)
 
 
 def test_figure_plots_the_record(record: dict[str, Any], tmp_path: Path) -> None:
@@ -116,8 +124,12 @@ def _full_record() -> dict[str, Any]:
             "paired": {"pairs": 2},
             "by_scenario": {
                 "red_light": {
-                    "guarded": {"episodes": 2, "collisions": 0},
-                    "unguarded": {"episodes": 2, "collisions": 1},
+                    "guarded": {
+                        "episodes": 2,
+                        "collisions": 0,
+                        "infractions": {"timeout": 1, "min_speed": 1},
+                    },
+                    "unguarded": {"episodes": 2, "collisions": 1, "infractions": {"timeout": 0}},
                 }
             },
         },
@@ -145,6 +157,8 @@ def test_compact_keeps_each_guarded_failure_beside_its_unguarded_twin() -> None:
             "unguarded": ["collision_vehicle", "red_light"],
         }
     ]
+    assert run["by_scenario"]["red_light"]["guarded"]["stalled"] == 2  # timeout + min-speed
+    assert run["by_scenario"]["red_light"]["unguarded"]["stalled"] == 0
     assert ev.load_text(ev.dump(rec)) == json.loads(ev.dump(rec))
 
 
