@@ -29,26 +29,22 @@ from nsguard_ref.formulas import Formulas
 from nsguard_ref.geometry import Path as PlannedPath
 from nsguard_ref.jsonio import jsonable
 from nsguard_ref.params import Params, load_params
-from nsguard_ref.projection import INWARD_ULPS, Projection, Projector
+from nsguard_ref.projection import INWARD_ULPS, Projection, Projector, inward_radius
 from nsguard_ref.rules import RULES, Rule, RuleContext, RuleOutput
 from nsguard_ref.scene import Command, Scene
 
 Status = Literal["ok", "invalid_input", "projection_failed"]
 
 FLOAT_MOVE_ULPS = INWARD_ULPS
-"""How far (in floats per coordinate) the executed float command may lie from the exact x*: the
-projection rounds x* inward (:func:`nsguard_ref.projection.inward_float`) when its nearest float
-is outside C (coupled rows of D only)."""
+"""How far the executed float command may lie from the exact x*, in ulps of x*'s coarser
+coordinate, per coordinate (:func:`nsguard_ref.projection.inward_radius`): the projection rounds x*
+inward (:func:`nsguard_ref.projection.inward_float`) when its nearest float is outside C (coupled
+rows of D only)."""
 
 
-def _within_ulps(x: float, exact: Fraction, n: int) -> bool:
-    """Whether the float ``x`` lies within ``n`` ulps (of ``x``'s magnitude) of ``exact``."""
-    if not math.isfinite(x):
-        return False
-    if (exact.numerator, exact.denominator) == x.as_integer_ratio():  # x is exact itself
-        return True
-    ulp = Fraction(math.ulp(max(abs(x), abs(float(exact)))))
-    return abs(Fraction(x) - exact) <= n * ulp
+def _near(x: float, exact: Fraction, radius: Fraction) -> bool:
+    """Whether the float ``x`` is finite and within ``radius`` of ``exact``."""
+    return math.isfinite(x) and abs(Fraction(x) - exact) <= radius
 
 
 def _named(stage: str, exc: BaseException) -> str:
@@ -316,13 +312,14 @@ class Guard:
         The projection rounds x* inward (:func:`~nsguard_ref.projection.inward_float`): its float
         command is the nearest float of x* when that lies in C, else the float point of C nearest
         to x*. Before it is executed it must lie in C in exact arithmetic (every row of D with g's
-        float values, and the box) and within :data:`FLOAT_MOVE_ULPS` floats of x* in each
-        coordinate, so a corrupted float solution is never executed even when it happens to lie
-        inside C.
+        float values, and the box) and within :data:`FLOAT_MOVE_ULPS` ulps (of x*'s coarser
+        coordinate) of x* in each coordinate, so a corrupted float solution is never executed even
+        when it happens to lie inside C.
         """
         u, s = cert.x
         xu, xs = cert.x_exact
-        if not (_within_ulps(u, xu, FLOAT_MOVE_ULPS) and _within_ulps(s, xs, FLOAT_MOVE_ULPS)):
+        radius = inward_radius(cert.x_exact, FLOAT_MOVE_ULPS)
+        if not (_near(u, xu, radius) and _near(s, xs, radius)):
             raise ProjectionError(
                 f"the float solution {cert.x} is not the rounding of the certified x* "
                 f"({float(xu)!r}, {float(xs)!r}): refused"

@@ -102,6 +102,7 @@ __all__ = [
     "augmented_rhs",
     "augmented_rows",
     "inward_float",
+    "inward_radius",
     "is_feasible_exact",
 ]
 
@@ -115,7 +116,8 @@ BOX_ROW_LABELS: tuple[str, str, str, str] = ("u <= 1", "s <= 1", "-u <= 1", "-s 
 """Meaning of augmented rows ``m``, ``m+1``, ``m+2``, ``m+3`` (the box :math:`U`)."""
 
 INWARD_ULPS = 8
-"""How far, in floats per coordinate, the executed float command may lie from the exact
+"""How far, in ulps of its coarser coordinate (:func:`inward_radius`), per coordinate, the
+executed float command may lie from the exact
 :math:`x^\\star` when its nearest float is outside :math:`C` (see :func:`inward_float`)."""
 
 _FloatArray = npt.NDArray[np.float64]
@@ -144,7 +146,7 @@ class Projection:
         satisfies every row of :math:`D x \\le g` (with ``g``'s own float values) and the box
         exactly, in rational arithmetic. It is the nearest float of :attr:`x_exact` whenever that
         lies in :math:`C` (always for axis-aligned ``D``, where it equals :attr:`x_exact`);
-        otherwise a float at most :data:`INWARD_ULPS` floats away per coordinate, on the
+        otherwise a float at most :data:`INWARD_ULPS` ulps of the coarser coordinate away, on the
         feasible side of the rows the nearest float violated.
     x_exact
         :math:`x^\\star` as exact rationals.
@@ -389,31 +391,62 @@ def is_feasible_exact(
     return _feasible(_compile_rows(_rows_exact(Darr)), [Fraction(float(v)) for v in garr], _exact_point(x))
 
 
-def _floats_around(x: Fraction, n: int) -> list[float]:
-    """The ``n`` largest floats ``<= x`` and the ``n`` smallest ``>= x`` (one list if ``x`` is a float)."""
-    near = float(x)
-    down = near if Fraction(near) <= x else math.nextafter(near, -math.inf)
-    up = near if Fraction(near) >= x else math.nextafter(near, math.inf)
-    out = [down] if down == up else [down, up]
-    lo, hi = down, up
-    for _ in range(n - 1):
-        lo, hi = math.nextafter(lo, -math.inf), math.nextafter(hi, math.inf)
-        out += [lo, hi]
-    return out
+def inward_radius(x: Sequence[float | Fraction], n: int = INWARD_ULPS) -> Fraction:
+    """How far, per coordinate, the float command may lie from the exact point ``x``: ``n`` ulps
+    of its coarser coordinate (the larger ``ulp`` of the two nearest floats).
+
+    One distance for both coordinates: at a vertex of two coupled rows the feasible floats lie in
+    a cone whose width in the finer coordinate is set by a step of the coarser one (with
+    ``u ≈ −1`` and ``s ≈ −0.005`` one ulp of ``u`` is 128 ulps of ``s``)."""
+    return n * max(Fraction(math.ulp(float(c))) for c in x)
+
+
+def _float_in(lo: Fraction, hi: Fraction, target: Fraction) -> float | None:
+    """The float of ``[lo, hi]`` nearest ``target`` (``target`` in the interval); ``None`` if none."""
+    f = float(target)
+    if Fraction(f) > hi:
+        f = math.nextafter(f, -math.inf)
+    elif Fraction(f) < lo:
+        f = math.nextafter(f, math.inf)
+    return f if lo <= Fraction(f) <= hi else None
 
 
 def _inward(rows_D: Sequence[_Row], g: Sequence[Fraction], x: _Pair, n: int) -> tuple[float, float] | None:
-    xu, xs = x
-    nearest = (float(xu), float(xs))
+    nearest = (float(x[0]), float(x[1]))
     if _feasible(rows_D, g, (Fraction(nearest[0]), Fraction(nearest[1]))):
         return nearest
+    radius = inward_radius(x, n)
+    k = 0 if math.ulp(nearest[0]) >= math.ulp(nearest[1]) else 1  # the coarser coordinate
+    f_lo, f_hi = max(x[1 - k] - radius, -_ONE), min(x[1 - k] + radius, _ONE)
     best: tuple[tuple[Fraction, float, float], tuple[float, float]] | None = None
-    for u in _floats_around(xu, n):
-        du = (Fraction(u) - xu) ** 2
-        for s in _floats_around(xs, n):
-            key = (du + (Fraction(s) - xs) ** 2, u, abs(s))
-            if (best is None or key < best[0]) and _feasible(rows_D, g, (Fraction(u), Fraction(s))):
-                best = (key, (u, s))
+    coarse: list[float] = []
+    for step in (-math.inf, math.inf):  # every float of the coarse coordinate within the radius
+        c = nearest[k] if step < 0 else math.nextafter(nearest[k], step)
+        while abs(Fraction(c) - x[k]) <= radius:
+            coarse.append(c)
+            c = math.nextafter(c, step)
+    for c in coarse:
+        if abs(c) > 1:
+            continue
+        lo, hi, ok = f_lo, f_hi, True
+        for row, gi in zip(rows_D, g, strict=True):  # the fine coordinate's interval, exactly
+            a_c, a_f = row[k], row[1 - k]
+            rest = gi - a_c * Fraction(c)
+            if a_f > 0:
+                hi = min(hi, rest / a_f)
+            elif a_f < 0:
+                lo = max(lo, rest / a_f)
+            elif rest < 0:
+                ok = False
+        if not ok or lo > hi:
+            continue
+        f = _float_in(lo, hi, min(max(x[1 - k], lo), hi))
+        if f is None:
+            continue
+        pair = (c, f) if k == 0 else (f, c)
+        key = ((Fraction(pair[0]) - x[0]) ** 2 + (Fraction(pair[1]) - x[1]) ** 2, pair[0], abs(pair[1]))
+        if best is None or key < best[0]:
+            best = (key, pair)
     return None if best is None else best[1]
 
 
@@ -431,7 +464,8 @@ def inward_float(
     when the row couples both coordinates (an axis-aligned row ``u <= g_i`` or ``±s <= g_i`` has a
     float right-hand side, so the nearest float of a point on it is the point itself). The
     command is therefore *rounded inward*: it is the float point of :math:`C` nearest to ``x``
-    (exact squared distance), among the ``n`` floats on either side of each coordinate, ties
+    (exact squared distance), among the float pairs within :func:`inward_radius` (``n`` ulps of
+    the coarser coordinate) in each coordinate, ties
     broken toward the smaller ``u`` (braking) and then the smaller ``|s|``.
 
     Which way is inward. When the nearest float violates a row :math:`a^\top x \le g_i`, the
@@ -448,7 +482,8 @@ def inward_float(
     farther from ``x`` than that corner, so
     :math:`\lVert x_{float} - x \rVert_2 \le \sqrt{\mathrm{ulp}(x_u)^2 + \mathrm{ulp}(x_s)^2}`.
     Near a vertex of two coupled rows the feasible floats lie in a cone with apex ``x`` and may be
-    a few ulps away; a cone too narrow to hold a float within ``n`` floats per coordinate gives
+    a few ulps of the coarser coordinate away (many ulps of the finer one); a cone too narrow to
+    hold a float pair within that radius gives
     ``None`` (the guard then fails safe).
 
     Parameters
@@ -459,7 +494,7 @@ def inward_float(
         A point of :math:`C` (floats or :class:`~fractions.Fraction` s), normally
         :attr:`Projection.x_exact`.
     n
-        How many floats on either side of each coordinate to consider (>= 1).
+        The radius in ulps of the coarser coordinate (>= 1; :func:`inward_radius`).
 
     Returns
     -------
@@ -639,9 +674,9 @@ class Projector:
             (k0 == 0) != (k1 == 0) and k0 in (0, 1, -1) and k1 in (0, 1, -1)
             for _, _, k0, k1, _ in self._compiled[: self._m]
         )
-        self._int_rows: tuple[tuple[int, int], ...] = tuple(
-            (k0, k1) for _, _, k0, k1, _ in self._compiled
-        ) if self._unit_rows else ()
+        self._int_rows: tuple[tuple[int, int], ...] = (
+            tuple((k0, k1) for _, _, k0, k1, _ in self._compiled) if self._unit_rows else ()
+        )
         self._certificate_rows = tuple((_literal(a0), _literal(a1)) for a0, a1 in self._rows)
         self._problem: Any = None
         if backend == "cvxpy":

@@ -25,7 +25,14 @@ from nsguard_ref.lower import exact
 from nsguard_ref.lower.numeric import lower
 from nsguard_ref.obligations.replay import load, replay, scene_for
 from nsguard_ref.params import load_params
-from nsguard_ref.projection import INWARD_ULPS, Projection, Projector, inward_float, is_feasible_exact
+from nsguard_ref.projection import (
+    INWARD_ULPS,
+    Projection,
+    Projector,
+    inward_float,
+    inward_radius,
+    is_feasible_exact,
+)
 from nsguard_ref.scene import Scene
 
 FOLDER = Path(__file__).resolve().parents[1] / "proofs" / "counterexamples"
@@ -87,8 +94,8 @@ def test_random_coupled_projections_land_in_c_exactly_within_an_ulp_per_coordina
         nearest = (float(xu), float(xs))
         if p.x != nearest:
             rounded += 1
-        steps = max(_floats_between(a, b) for a, b in zip(p.x, nearest, strict=True))
-        assert steps <= INWARD_ULPS
+        radius = inward_radius(p.x_exact)
+        assert all(abs(Fraction(a) - b) <= radius for a, b in zip(p.x, p.x_exact, strict=True))
         slack = [
             Fraction(float(r[0])) * xu + Fraction(float(r[1])) * xs - Fraction(float(gi))
             for r, gi in zip(D, g, strict=True)
@@ -101,6 +108,19 @@ def test_random_coupled_projections_land_in_c_exactly_within_an_ulp_per_coordina
     print(f"inward-rounded commands: {rounded} of 600 projections")
     assert rounded >= 20  # the property is exercised, not vacuous
     assert far == 0
+
+
+def test_a_vertex_of_coupled_rows_is_rounded_along_its_cone_in_the_finer_coordinate() -> None:
+    """The vertex of -u/4 - s <= 0.25390625 and u + s <= -1 (x* ≈ (-0.9948, -0.0052)): its nearest
+    float is outside C, and the feasible cone there is a quarter-slope wedge, so one ulp less u
+    needs about 20 ulps of s (an ulp of s is 1/128 of one of u). The command is in C exactly,
+    within INWARD_ULPS ulps of u of x*, one float of u and 21 of s away from the nearest float."""
+    D, g = np.array([[-0.25, -1.0], [1.0, 1.0]]), [0.25390625, -1.0]
+    p = Projector(D).project((0.0, 0.0), g)
+    nearest = (float(p.x_exact[0]), float(p.x_exact[1]))
+    assert not is_feasible_exact(D, g, nearest) and is_feasible_exact(D, g, p.x)
+    assert inward_radius(p.x_exact) == INWARD_ULPS * Fraction(math.ulp(nearest[0]))
+    assert [_floats_between(a, b) for a, b in zip(p.x, nearest, strict=True)] == [1, 21]
 
 
 def test_the_guard_executes_the_inward_float_and_refuses_one_outside_c(
