@@ -107,8 +107,9 @@ def test_the_shipped_table_obligations_are_stated_on_the_same_predicate(
     without λ >= 0 a multiplier can push x away from the clamp (x0 = 0 inside C, x on u <= g_coll
     with λ < 0), so both fail."""
     _without("dual_feasibility", monkeypatch)
-    results = run([(obligation(n), "paper") for n in ("qp.optimal", "qp.clamp_equals_projection")])
-    assert {r.name: r.status for r in results} == {
+    names = ("qp.optimal", "qp.clamp_equals_projection")
+    results = run([(obligation(n), "paper") for n in names])  # their lemmas first, unaffected
+    assert {r.name: r.status for r in results if r.name in names} == {
         "qp.optimal": "counterexample",
         "qp.clamp_equals_projection": "counterexample",
     }

@@ -83,7 +83,11 @@ def test_cvc5_agrees_with_z3_on_every_exported_query(results: list[Result]) -> N
     """Every export cvc5 is given (full query, then the derived ones) gets z3's verdict; an
     obligation no export decides has its reason in SINGLE_SOLVER; the recorded table is current."""
     rechecks = smt2.recheck_all(CATALOGUE, results)
-    doc = {"rlimit_per": dict(smt2.RLIMIT_PER), "results": [rc.to_dict() for rc in rechecks]}
+    doc = {
+        "rlimit_per": dict(smt2.RLIMIT_PER),
+        "rlimit_derived": dict(smt2.RLIMIT_DERIVED),
+        "results": [rc.to_dict() for rc in rechecks],
+    }
     print("\n" + "\n".join(smt2.table(doc)))
     full = sum(rc.decided is not None and rc.decided.route == "full query" for rc in rechecks)
     decided = [rc for rc in rechecks if rc.decided is not None]
@@ -167,3 +171,23 @@ def test_derived_exports_keep_the_verdict() -> None:
     cases = smt2.case_split([m < x, z3.Or(y > 2, y < -2)])
     assert len(cases) == 4  # the disjunction's two disjuncts × the if-then-else's condition
     assert len(smt2.case_split([m > 0], max_cases=1)) == 0
+
+
+def test_a_pinned_finding_is_confirmed_and_a_wrong_pin_is_not() -> None:
+    """step.invariant.r1@paper is a finding (sat): with every input pinned to z3's counterexample
+    cvc5 finds it sat too; with the ego speed pinned to 0 instead (a car at rest keeps J) the pinned
+    query is unsat for both solvers, so the route confirms this counterexample, not any."""
+    pytest.importorskip("cvc5", reason="the second solver is the optional PyPI package cvc5")
+    ob = BY_NAME["step.invariant.r1"]
+    res = discharge(ob, "paper")
+    assert res.status == "finding" and res.expected == "sat" and res.model
+    level = smt2.route_level(ob, res, "pinned")
+    assert level is not None and level.route == "pinned model" and len(level.exports) == 1
+    wrong = dataclasses.replace(res, model={**res.model, "v_mps": "0", "v_act_mps": "0"})
+    with Cvc5() as cvc5:
+        assert cvc5.check(level.exports[0].text, smt2.RLIMIT_DERIVED).verdict == "sat"
+        assert smt2.z3_verdict(ob, level.exports[0].assertions) == "sat"
+        bad = smt2.route_level(ob, wrong, "pinned")
+        assert bad is not None
+        assert smt2.z3_verdict(ob, bad.exports[0].assertions) == "unsat"
+        assert cvc5.check(bad.exports[0].text, smt2.RLIMIT_DERIVED).verdict == "unsat"

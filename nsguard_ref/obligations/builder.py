@@ -38,7 +38,6 @@ from nsguard_ref.params import Params, parameter_info
 ParameterMode = Literal["free", "fixed"]
 
 
-
 class ObligationError(NsguardError):
     """An obligation cannot be built (unknown parameter, undeclared symbol, ...)."""
 

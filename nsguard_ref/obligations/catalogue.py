@@ -314,11 +314,21 @@ def _qp_feasible(b: Builder) -> z3.BoolRef:
 
 
 def _qp_optimal(b: Builder) -> z3.BoolRef:
-    g = qp.rhs(qp.bound_inputs(b))
-    x0 = _x0(b)
-    x = qp.kkt(b, x0, g, "")
-    y = (b.var(b.scene("y_u")), b.var(b.scene("y_s")))
-    return z3.Implies(qp.in_set(y, g), qp.sq_dist(x, x0) <= qp.sq_dist(y, x0))
+    """Compositional: the projection argument over the shipped rows, its identity and row signs
+    entering as instances of qp.projection_identity.m<rows> and qp.kkt_row_signs."""
+    bounds = qp.bound_symbols(b)
+    g = qp.rhs({name: b.var(sym) for name, sym in bounds.items()})
+    x0_sym = (b.scene("u0", -1.0, 1.0), b.scene("s0", -1.0, 1.0))
+    x0 = (b.var(x0_sym[0]), b.var(x0_sym[1]))
+    cert = qp.certified(b, qp.augmented(), g, x0, "")
+    y, y_sym = qp.point(b, "y")
+    arg = qp.projection_argument(
+        b, qp.rows_sym(), qp.rhs_sym(bounds), x0_sym, cert.x_sym, cert.lam_sym, y_sym
+    )
+    b.lemma(f"qp.projection_identity.m{qp.GENERAL_ROWS[0]}", arg.identity)
+    for fact in arg.rows:
+        b.lemma("qp.kkt_row_signs", fact)
+    return z3.Implies(qp.in_set(y, g), arg.dist_x <= arg.dist_y)
 
 
 def _qp_identity(b: Builder) -> z3.BoolRef:
@@ -353,14 +363,43 @@ def _qp_non_expansive(b: Builder) -> z3.BoolRef:
     return qp.sq_dist(xa, xc) <= qp.sq_dist(a, c)
 
 
-def _qp_clamp(b: Builder) -> z3.BoolRef:
+def _clamp_optimal(xc: qp.Point, x0: qp.Point, y: qp.Point, g: list[z3.ArithRef]) -> z3.BoolRef:
+    """The clamp xc of x0 lies in C and no y in C is nearer x0 (qp.clamp_optimal's statement)."""
+    return z3.And(qp.in_set(xc, g), z3.Implies(qp.in_set(y, g), qp.sq_dist(xc, x0) <= qp.sq_dist(y, x0)))
+
+
+def _qp_clamp_optimal(b: Builder) -> z3.BoolRef:
     g = qp.rhs(qp.bound_inputs(b))
     x0 = _x0(b)
-    xc = qp.clamp(x0, g)
-    x = qp.kkt(b, x0, g, "")
     y = (b.var(b.scene("y_u")), b.var(b.scene("y_s")))
+    return _clamp_optimal(qp.clamp(x0, g), x0, y, g)
+
+
+def _qp_clamp(b: Builder) -> z3.BoolRef:
+    """Compositional: the clamp is optimal (qp.clamp_optimal, against any y and against the
+    certified x), and the projection argument for x against the clamp (its identity and row signs
+    as lemmas) leaves no room for a second optimum."""
+    bounds = qp.bound_symbols(b)
+    g = qp.rhs({name: b.var(sym) for name, sym in bounds.items()})
+    x0_sym = (b.scene("u0", -1.0, 1.0), b.scene("s0", -1.0, 1.0))
+    x0 = (b.var(x0_sym[0]), b.var(x0_sym[1]))
+    xc = qp.clamp(x0, g)
+    cert = qp.certified(b, qp.augmented(), g, x0, "")
+    c, c_sym = qp.point(b, "c")  # the clamp, named
+    b.assume(z3.And(c[0] == xc[0], c[1] == xc[1]))
+    y = (b.var(b.scene("y_u")), b.var(b.scene("y_s")))
+    b.lemma("qp.clamp_optimal", _clamp_optimal(xc, x0, y, g))
+    b.lemma("qp.clamp_optimal", _clamp_optimal(xc, x0, cert.x, g))
+    arg = qp.projection_argument(
+        b, qp.rows_sym(), qp.rhs_sym(bounds), x0_sym, cert.x_sym, cert.lam_sym, c_sym
+    )
+    b.lemma(f"qp.projection_identity.m{qp.GENERAL_ROWS[0]}", arg.identity)
+    for fact in arg.rows:
+        b.lemma("qp.kkt_row_signs", fact)
+    b.assume(arg.dist_y == qp.sq_dist(xc, x0))  # dist_y is |c - x0|^2 by its definition, c = xc
+    b.assume(arg.dist_x == qp.sq_dist(cert.x, x0))
     optimal = z3.Implies(qp.in_set(y, g), qp.sq_dist(xc, x0) <= qp.sq_dist(y, x0))
-    return z3.And(qp.in_set(xc, g), optimal, x[0] == xc[0], x[1] == xc[1])
+    return z3.And(qp.in_set(xc, g), optimal, cert.x[0] == xc[0], cert.x[1] == xc[1])
 
 
 def _qp_certificate_is_projection(m: int) -> Callable[[Builder], z3.BoolRef]:
@@ -1180,8 +1219,10 @@ CATALOGUE: tuple[Obligation, ...] = (
         "Eq. 11, the shipped rules table (the certificate of nsguard_ref/projection.py)",
         "a point x the certificate accepts is optimal: |x - x0|^2 <= |y - x0|^2 for all y in C",
         "x0 in [-1, 1]^2, bounds as for qp.feasible; (x, lambda) satisfies the runtime's certificate "
-        "predicate (nsguard_ref.certificate.holds, lowered to z3) over the shipped rows",
+        "predicate (nsguard_ref.certificate.holds, lowered to z3) over the shipped rows; "
+        f"qp.projection_identity.m{qp.GENERAL_ROWS[0]} and qp.kkt_row_signs enter as lemmas",
         _qp_optimal,
+        lemmas=(f"qp.projection_identity.m{qp.GENERAL_ROWS[0]}", "qp.kkt_row_signs"),
     ),
     Obligation(
         "qp.identity",
@@ -1214,11 +1255,20 @@ CATALOGUE: tuple[Obligation, ...] = (
         _qp_non_expansive,
     ),
     Obligation(
+        "qp.clamp_optimal",
+        "Eq. 11, axis-aligned D (a lemma of qp.clamp_equals_projection)",
+        "the clamp lies in C and is optimal over C: |clamp(x0) - x0|^2 <= |y - x0|^2 for all y in C",
+        "x0 in [-1, 1]^2, bounds as for qp.feasible; no certificate",
+        _qp_clamp_optimal,
+    ),
+    Obligation(
         "qp.clamp_equals_projection",
         "Eq. 11, axis-aligned D (licenses the fast clamp)",
         "the clamp lies in C, is optimal over C, and equals every point the certificate accepts",
-        "as for qp.optimal",
+        "as for qp.optimal; qp.clamp_optimal, qp.projection_identity.m"
+        f"{qp.GENERAL_ROWS[0]} and qp.kkt_row_signs enter as lemmas",
         _qp_clamp,
+        lemmas=("qp.clamp_optimal", f"qp.projection_identity.m{qp.GENERAL_ROWS[0]}", "qp.kkt_row_signs"),
     ),
     Obligation(
         "qp.kkt_row_signs",

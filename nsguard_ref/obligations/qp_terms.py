@@ -82,6 +82,34 @@ def bound_inputs(b: Builder, suffix: str = "") -> dict[str, z3.ArithRef]:
     return out
 
 
+def rhs_sym(bounds: Mapping[str, sp.Symbol], table: RulesTable = TABLE) -> list[sp.Expr]:
+    """:func:`rhs` as sympy expressions of the bound symbols (for definitions)."""
+    out: list[sp.Expr] = []
+    for terms, const in table.rhs:
+        t: sp.Expr = sp.Rational(const)
+        for name, coeff in terms:
+            t = t + sp.Rational(coeff) * bounds[name]
+        out.append(t)
+    return [*out, *(sp.Integer(1) for _ in BOX)]
+
+
+def rows_sym(table: RulesTable = TABLE) -> list[tuple[sp.Expr, sp.Expr]]:
+    """:func:`augmented` as sympy integers (the shipped D is integral; anything else is an error)."""
+    out: list[tuple[sp.Expr, sp.Expr]] = []
+    for row in augmented(table):
+        entries = tuple(sp.Rational(c) for c in row)
+        if not all(isinstance(e, sp.Integer) for e in entries):
+            raise ObligationError(f"rules table row {row} is not integral")
+        out.append((entries[0], entries[1]))
+    return out
+
+
+def bound_symbols(b: Builder, suffix: str = "") -> dict[str, sp.Symbol]:
+    """:func:`bound_inputs`, returning the symbols."""
+    bounds = bound_inputs(b, suffix)
+    return {name: sp.Symbol(str(term), real=True) for name, term in bounds.items()}
+
+
 def rhs(bounds: Mapping[str, z3.ArithRef], table: RulesTable = TABLE) -> list[z3.ArithRef]:
     """b of the augmented system: each row's affine right-hand side, then the box's ones."""
     out: list[z3.ArithRef] = []

@@ -6,23 +6,26 @@ comment block naming the obligation, the profile and the query, and by ``(set-lo
 ``(set-option :produce-models true)`` so any SMT-LIB2 solver reads it. ``unsat`` means proved.
 
 The re-check (:func:`recheck`) runs cvc5 through its Python API (PyPI ``cvc5``, a ``dev``
-dependency) in a child process. Its budget is a deterministic *resource* limit per query
+dependency) in a child process. Its budget is a deterministic *resource* limit per query and logic
 (cvc5's ``rlimit-per``, :data:`RLIMIT_PER` units), never wall time, so a verdict does not depend on
 the machine's load; the worker's start-up is outside it. When cvc5 gives no verdict on the full
-query, the re-check goes down a ladder of derived exports, each named after the full one
-(``<name>@<profile>.<variant>.smt2``) and each decided by z3 too:
+query, the re-check tries the derived exports :data:`ROUTES` names for that obligation, each named
+after the full one (``<name>@<profile>.<variant>.smt2``), each decided by z3 too, each under
+:data:`RLIMIT_DERIVED`:
 
-1. ``inline``: the same query with every defining equation ``v = t`` substituted (``v`` no longer
-   occurs): equisatisfiable, so the verdict is the theorem's own;
-2. ``fixed``: the obligation rebuilt with its parameters fixed at the profile's values (only for a
-   proved obligation whose parameters are free): cvc5 then confirms the profile's instance only;
-3. ``fixed.caseK`` (or ``inline.caseK``): the previous query split along its case conditions (the
-   conditions of its if-then-else terms, the disjuncts of a top-level disjunction), one export per
-   case, at most :data:`MAX_CASES`: unsat when every case is unsat, sat when a case is sat.
+- ``inline``: the same query with every defining equation ``v = t`` substituted (``v`` no longer
+  occurs): equisatisfiable, so the verdict is the theorem's own;
+- ``fixed``: the obligation rebuilt with its parameters fixed at the profile's values (only for a
+  proved obligation whose parameters are free): cvc5 then confirms the profile's instance only;
+- ``fixed.split`` / ``split``: the fixed (or inlined) query split along its case conditions (the
+  conditions of its if-then-else terms, the disjuncts of a top-level disjunction), one export per
+  case, at most :data:`MAX_CASES`: unsat when every case is unsat, sat when a case is sat;
+- ``pinned``: for a finding, the query with every input pinned to z3's counterexample: cvc5
+  confirms that this counterexample is one.
 
-The first level whose every export cvc5 decides gives cvc5's verdict. The policy
-(``tests/test_obligations_solvers.py``): that verdict must equal z3's, on every export used; a
-different verdict fails; an obligation no level decides must be listed in
+:func:`ladder` walks all of them in turn (``recheck(..., derived=True)``); that is how the routes
+were chosen. The policy (``tests/test_obligations_solvers.py``): cvc5's verdict must equal z3's, on
+every export used; a different verdict fails; an obligation no route decides must be listed in
 :data:`SINGLE_SOLVER` with the reason, and is reported (``docs/proofs.md``) as single-solver.
 """
 
@@ -101,6 +104,12 @@ the same verdict however loaded the machine is."""
 
 CVC5_LOGICS = tuple(RLIMIT_PER)
 
+RLIMIT_DERIVED: Mapping[str, int] = {"QF_NRA": 400_000, "ALL": 1_000_000}
+"""The budget of a derived export (:data:`ROUTES`), coverings first: a fixed-parameter instance
+is a problem in few variables, which coverings decides (the largest measured: 277,283 units,
+the inlined ``qp.projection_identity.m8``; 167,465 for ``r1.v_allow_tight@rss`` fixed), while
+incremental linearisation mostly runs to its limit."""
+
 SAFETY_NET_S = 20.0
 """Wall-clock net for a phase in which cvc5 checks no resource limit (its coverings procedure can
 run on without spending units; seen on tight.no_needless_braking.r1): the worker is stopped and the
@@ -115,57 +124,51 @@ MAX_CASES = 8
 
 NOT_SENT: Mapping[str, str] = {
     "qp.non_expansive": "cvc5 1.4 runs on past any resource limit (its coverings phase spends none)",
-    "qp.clamp_equals_projection": "cvc5 1.4 runs on past any resource limit in its coverings phase",
-    "qp.optimal": "cvc5 1.4 spends resource units so slowly on it (about 1,500 a second) that each "
-    "budget would take minutes, without a verdict",
 }
 """Obligation → why its exports (every level) are not sent to cvc5: cvc5 ignores its resource limit
 on them, so each would only run into :data:`SAFETY_NET_S`. Listed as single-solver results."""
 
-_QP = (
-    "ten KKT multipliers with disjunctive complementarity and a quadratic goal (2^10 cases, more "
-    "than a split exports): no cvc5 verdict within the budget on the query or its derived forms"
-)
-_BUDGET_R1 = (
-    "every R1 parameter free, divisions by square-root terms of a_ego and a_obs: no cvc5 verdict on "
-    "the full query within the budget (nor, measured once, on its inlined and fixed forms in 2-3M units)"
-)
-_BUDGET_CAP = (
-    "the plant's stopping branch (a division by the acceleration) with the period, delay and rates "
-    "free: no cvc5 verdict on the full query within the budget or the hang net; the derived ladder "
-    "(recheck(derived=True)) is not part of the shipped record"
-)
-SINGLE_SOLVER: Mapping[str, str] = {
-    "qp.optimal": _QP + "; cvc5 does re-check qp.certificate_is_projection.m6, which implies it",
-    "qp.non_expansive": _QP + " (twenty multipliers, two projections)",
-    "qp.clamp_equals_projection": _QP + " (and the clamp's ten if-then-else terms)",
-    "qp.projection_identity.m6": "a polynomial identity over a free 6x2 D and g: cvc5 decides the "
-    "inlined form at 183,544 QF_NRA units, above the shipped budget",
-    "qp.projection_identity.m8": "a polynomial identity over a free 8x2 D and g: no verdict within "
-    "the budget",
+ROUTES: Mapping[str, tuple[str, ...]] = {
     **dict.fromkeys(
         (
             "r1.v_allow_sound",
             "r1.v_allow_tight",
-            "r1.v_allow_monotone_v_obs",
-        ),
-        _BUDGET_R1,
-    ),
-    **dict.fromkeys(
-        (
-            "sampled.cap_at_actuation",
-            "sampled.cap_maximal",
-            "sampled.cap_monotone_d",
-            "sampled.cap_units",
-            "sampled.cap_units_converse",
             "sampled.margin_monotone_accel",
             "sampled.margin_monotone_state",
-            "step.invariant.r1",
-            "tight.no_needless_braking.r1",
-            "tight.no_needless_braking.r3",
+            "sampled.cap_at_actuation",
+            "sampled.cap_maximal",
+            "sampled.cap_units",
         ),
-        _BUDGET_CAP,
+        ("fixed",),
     ),
+    "sampled.cap_units_converse": ("fixed.split",),
+    "step.invariant.r1": ("fixed", "pinned"),
+    **dict.fromkeys(("qp.projection_identity.m6", "qp.projection_identity.m8"), ("inline",)),
+}
+"""Obligation → the derived routes (:data:`ROUTE_NAMES`) the re-check tries, in order, when cvc5
+gives no verdict on the full query (a route that does not apply — nothing free to fix, no model to
+pin — is passed over). Chosen by measurement: ``recheck(..., derived=True)`` walks the whole ladder,
+and the obligations of :data:`SINGLE_SOLVER` are those no route decided."""
+
+_MONOTONE = (
+    "two instances of a square-root term compared across its case split: no cvc5 verdict on the "
+    "full query, and its fixed-parameter split leaves one case (obstacle speeds on either side of "
+    "0) that coverings runs past the hang net on"
+)
+SINGLE_SOLVER: Mapping[str, str] = {
+    "qp.non_expansive": "two certified points, twenty KKT multipliers with disjunctive "
+    "complementarity: cvc5 runs on past any resource limit (its coverings phase spends none); the "
+    "projection's optimality (qp.optimal, qp.certificate_is_projection.*) is re-checked",
+    "qp.clamp_optimal": "the clamp's nested if-then-else terms under squared distances: coverings "
+    "answers INCOMPLETE and linearisation runs out of budget, on the query, its inlined form and "
+    "every case of its split; qp.clamp_equals_projection, which assumes it, is re-checked",
+    "r1.v_allow_monotone_v_obs": _MONOTONE,
+    "sampled.cap_monotone_d": "the cap at two distances, each a root of the one-period margin: no "
+    "cvc5 verdict on the full query, and the first case of its fixed-parameter split runs out of "
+    "400,000 coverings units",
+    "tight.no_needless_braking.r1": "R1's whole composition (v_allow, the template, the sampled "
+    "cap) under the out-of-reach hypotheses: no cvc5 verdict on the full query or on the cases of "
+    "its split within the budget or the hang net",
 }
 """Obligation → why cvc5 gives no verdict on any of its exports (every profile it runs under).
 An obligation left undecided by cvc5 and not listed here fails the re-check test."""
@@ -298,12 +301,77 @@ def ladder(ob: Obligation, result: Result) -> Iterator[Level]:
         yield base
     cases = case_split(list(base.exports[0].assertions))
     if cases:
-        stem = base.exports[0].key
-        exports = tuple(
-            Export(f"{stem}.case{i + 1}", _text(c, name, profile, f"case {i + 1} of {len(cases)}"), tuple(c))
-            for i, c in enumerate(cases)
-        )
+        exports = _cases(base.exports[0].key, cases, name, profile)
         yield Level("fixed instance, split" if fixed is not None else "split", exports)
+
+
+ROUTE_NAMES: Mapping[str, str] = {
+    "fixed": "fixed instance",
+    "fixed.split": "fixed instance, split",
+    "pinned": "pinned model",
+    "inline": "inlined",
+    "split": "split",
+}
+"""The derived routes :data:`ROUTES` may name, and the route each is reported as."""
+
+
+def route_level(ob: Obligation, result: Result, route: str) -> Level | None:
+    """The derived exports of one route (:data:`ROUTE_NAMES`); ``None`` when it does not apply
+    (no free parameter to fix, no model to pin)."""
+    name, profile = result.name, result.profile
+    key = f"{name}@{profile}"
+    z3.z3._main_ctx = None  # a fresh context, as for every obligation
+    if route == "pinned":
+        pinned = _pinned_model(result)
+        if pinned is None:
+            return None
+        text = _text(pinned, name, profile, "pinned-model")
+        return Level(ROUTE_NAMES[route], (Export(f"{key}.pinned", text, tuple(pinned)),))
+    if route == "inline":
+        inlined = inline_definitions(assertions_of(result.smt2))
+        text = _text(inlined, name, profile, "inlined")
+        return Level(ROUTE_NAMES[route], (Export(f"{key}.inline", text, tuple(inlined)),))
+    if route == "split":
+        inlined = inline_definitions(assertions_of(result.smt2))
+        cases = case_split(inlined)
+        if not cases:
+            return None
+        return Level(ROUTE_NAMES[route], _cases(f"{key}.inline", cases, name, profile))
+    fixed = _fixed_instance(ob, result)
+    if fixed is None:
+        return None
+    if route == "fixed":
+        text = _text(fixed, name, profile, "fixed-parameter")
+        return Level(ROUTE_NAMES[route], (Export(f"{key}.fixed", text, tuple(fixed)),))
+    if route == "fixed.split":
+        cases = case_split(fixed)
+        if not cases:
+            return None
+        return Level(ROUTE_NAMES[route], _cases(f"{key}.fixed", cases, name, profile))
+    raise SecondSolverError(f"unknown derived route {route!r} (one of {', '.join(ROUTE_NAMES)})")
+
+
+def _cases(stem: str, cases: Sequence[Sequence[z3.BoolRef]], name: str, profile: str) -> tuple[Export, ...]:
+    return tuple(
+        Export(f"{stem}.case{i + 1}", _text(c, name, profile, f"case {i + 1} of {len(cases)}"), tuple(c))
+        for i, c in enumerate(cases)
+    )
+
+
+def _pinned_model(result: Result) -> list[z3.BoolRef] | None:
+    """A finding's full query with every input z3's counterexample gives pinned to its value
+    (definitions substituted): cvc5 then confirms that this counterexample is one."""
+    if result.expected != "sat" or not result.model:
+        return None
+    assertions = assertions_of(result.smt2)
+    consts: dict[str, z3.ExprRef] = {}
+    for a in assertions:
+        for v in z3.z3util.get_vars(a):
+            consts.setdefault(str(v), v)
+    pins = [consts[k] == z3.RealVal(value) for k, value in sorted(result.model.items()) if k in consts]
+    if not pins:
+        return None
+    return inline_definitions([*assertions, *pins])
 
 
 def _fixed_instance(ob: Obligation, result: Result) -> list[z3.BoolRef] | None:
@@ -386,6 +454,16 @@ def z3_verdict(ob: Obligation, assertions: Sequence[z3.BoolRef]) -> str:
     return str(verdict)
 
 
+def _routed(ob: Obligation, result: Result) -> Iterator[Level]:
+    """The full query, then the derived routes :data:`ROUTES` names, each built when reached (each
+    in a fresh z3 context)."""
+    yield next(ladder(ob, result))
+    for route in ROUTES.get(ob.name, ()):
+        level = route_level(ob, result, route)
+        if level is not None:
+            yield level
+
+
 def recheck(
     ob: Obligation,
     result: Result,
@@ -402,14 +480,15 @@ def recheck(
     if ob.name in NOT_SENT:
         return Recheck(result.name, result.profile, result.expected, (), f"not sent: {NOT_SENT[ob.name]}")
     attempts: list[Attempt] = []
-    levels = ladder(ob, result) if derived else iter([next(ladder(ob, result))])
+    levels = ladder(ob, result) if derived else _routed(ob, result)
     for level in levels:
         verdicts, z3s, details = [], [], []
         units = 0
+        budget = None if level.route == "full query" else RLIMIT_DERIVED
         for ex in level.exports:
             if written is not None and ex.assertions:
                 written(ex)
-            answer = cvc5.check(ex.text)
+            answer = cvc5.check(ex.text, budget)
             verdicts.append(answer.verdict)
             units = max(units, answer.units)
             if answer.detail and answer.verdict not in ("sat", "unsat"):
@@ -465,7 +544,11 @@ RECORD = "cvc5.json"
 
 def write_record(directory: Path, rechecks: Sequence[Recheck]) -> Path:
     path = directory / RECORD
-    doc = {"rlimit_per": dict(RLIMIT_PER), "results": [r.to_dict() for r in rechecks]}
+    doc = {
+        "rlimit_per": dict(RLIMIT_PER),
+        "rlimit_derived": dict(RLIMIT_DERIVED),
+        "results": [r.to_dict() for r in rechecks],
+    }
     path.write_text(json.dumps(doc, indent=1) + "\n")
     return path
 
@@ -512,11 +595,14 @@ def table(doc: Mapping[str, Any]) -> list[str]:
         f"cvc5 {len(decided)} of {len(rows)} obligation × profile pairs decided, the same verdict as "
         f"z3 on each ({len(full)} on the full query; the others on a derived export: `inlined` = "
         "definitions substituted, equisatisfiable; `fixed instance` = parameters at the profile's "
-        "values, so cvc5 confirms that instance only; `split` = one export per case, each decided). "
-        "Budget per query: "
+        "values, so cvc5 confirms that instance only; `split` = one export per case, each decided; "
+        "`pinned model` = a finding's inputs pinned to z3's counterexample, so cvc5 confirms that "
+        "counterexample). Budget per query: "
         + ", ".join(f"{n:,} resource units in {logic}" for logic, n in doc.get("rlimit_per", {}).items())
-        + ", tried in that order, no wall time; *units* is the most one export of the "
-        "deciding route used. Recorded by `nsguard-ref prove --smt2 proofs/smt2` "
+        + " (a derived export: "
+        + ", ".join(f"{n:,} in {logic}" for logic, n in doc.get("rlimit_derived", {}).items())
+        + "), tried in that order, no wall time; *units* is the most one export of the "
+        "deciding route used. Recorded by `nsguard-ref prove --smt2 proofs/smt2 --second-solver` "
         f"(`proofs/smt2/{RECORD}`).",
         "",
         "| obligation | z3 | cvc5 | route | units | reason if single-solver |",
@@ -571,7 +657,22 @@ def _cvc5_once(text: str, logic: str, rlimit: int) -> Answer:
     return Answer("unknown", units, f"{logic}: " + (match.group(1).strip(" ()") if match else verdict))
 
 
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child process
+    """Ask the kernel to end this worker when its parent ends (Linux ``PR_SET_PDEATHSIG``): a
+    worker busy inside cvc5 never reads its pipe, so it could not notice the parent is gone."""
+    if sys.platform != "linux":
+        return
+    import ctypes
+    import signal
+
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG = 1
+    except OSError:
+        return
+
+
 def _cvc5_worker(conn: Connection) -> None:  # pragma: no cover - runs in the child process
+    _die_with_parent()
     _import_cvc5()
     conn.send(("ready", ""))  # start-up (imports) is not part of any query's budget
     while True:
@@ -628,15 +729,27 @@ class Cvc5:
 
     def check(self, text: str, rlimit: Mapping[str, int] | None = None) -> Answer:
         """cvc5's answer on one exported query (see :class:`Answer`); ``rlimit`` overrides the
-        budgets for this query."""
+        budgets for this query.
+
+        The logics are tried in order, each under its own budget; a logic that runs past
+        :data:`SAFETY_NET_S` without a verdict is stopped (its worker replaced) and the next one is
+        tried. The answer is the first verdict, else ``unknown`` (or ``stopped`` when every logic was)."""
         budgets = self.budgets if rlimit is None else tuple(rlimit.items())
-        conn = self._conn if self._conn is not None else self._start()
-        conn.send((text, budgets))
-        if conn.poll(self.safety_net_s * len(budgets)):
-            answer: Answer = conn.recv()
-            return answer
-        self.close(force=True)
-        return Answer("stopped", 0, f"cvc5 ran past its resource limit for {self.safety_net_s:g} s (stopped)")
+        notes: list[str] = []
+        units, answered = 0, False
+        for logic, n in budgets:
+            conn = self._conn if self._conn is not None else self._start()
+            conn.send((text, ((logic, n),)))
+            if conn.poll(self.safety_net_s):
+                answer: Answer = conn.recv()
+                if answer.verdict in ("sat", "unsat", "error"):
+                    return answer
+                units, answered = answer.units, True
+                notes.append(answer.detail)
+            else:
+                self.close(force=True)
+                notes.append(f"{logic}: ran past its resource limit for {self.safety_net_s:g} s (stopped)")
+        return Answer("unknown" if answered else "stopped", units, "; ".join(notes))
 
     def close(self, force: bool = False) -> None:
         if self._proc is not None:
