@@ -938,10 +938,10 @@ def _lowered_by(derivation: str) -> list[tuple[str, str, list[str]]]:
         for name, fn in vars(formulas.Formulas).items()
         if callable(fn) or isinstance(fn, staticmethod)
     }
-    from nsguard_ref.lower.python import RESULTS, result_function
+    from nsguard_ref.lower.registry import FORMULAS
 
-    generated = {const: result_function(d, r) for const, d, r, _ in RESULTS}
-    for const in formulas.LOWERED:
+    generated = {f.constant: f.function for f in FORMULAS}
+    for const in generated:
         low = getattr(formulas, const)
         if isinstance(low, Lowered) and low.name.split(".")[0] == derivation:
             # a method calls the generated twin of the constant (nsguard_ref.generated)
@@ -1171,16 +1171,16 @@ def _proofs_root() -> Path:
 
 
 def _second_solver_section(root: Path) -> list[str]:
-    """The cvc5 table (:func:`nsguard_ref.obligations.smt2.table`) from the recorded re-check."""
+    """The cvc5 table (:func:`nsguard_ref.obligations.second_solver.table`) from the recorded re-check."""
     import json
 
-    from nsguard_ref.obligations import smt2
+    from nsguard_ref.obligations import second_solver
 
     lines = ["## Two solvers", ""]
-    record = root / "smt2" / smt2.RECORD
+    record = root / "smt2" / second_solver.RECORD
     if not record.is_file():
-        return [*lines, f"No cvc5 re-check is recorded (`proofs/smt2/{smt2.RECORD}`).", ""]
-    return [*lines, *smt2.table(json.loads(record.read_text())), ""]
+        return [*lines, f"No cvc5 re-check is recorded (`proofs/smt2/{second_solver.RECORD}`).", ""]
+    return [*lines, *second_solver.table(json.loads(record.read_text())), ""]
 
 
 def render_proofs(src: DocSources) -> str:

@@ -6,7 +6,7 @@ solver; it is an optional dependency of the package and required by this file.
 cvc5 policy (:mod:`nsguard_ref.obligations.smt2`): each exported query goes to cvc5 with a
 deterministic resource budget (no wall time), then, while undecided, its derived exports (inlined,
 fixed-parameter, split). A verdict different from z3's fails; an obligation no export decides fails
-unless :data:`~nsguard_ref.obligations.smt2.SINGLE_SOLVER` gives the reason.
+unless :data:`~nsguard_ref.obligations.second_solver.SINGLE_SOLVER` gives the reason.
 """
 
 from __future__ import annotations
@@ -18,10 +18,11 @@ from pathlib import Path
 import pytest
 import z3
 
-from nsguard_ref.obligations import CATALOGUE, Result, run, select, smt2
+from nsguard_ref.obligations import CATALOGUE, Result, run, second_solver, select, smt2
 from nsguard_ref.obligations import report as rep
 from nsguard_ref.obligations.discharge import discharge
-from nsguard_ref.obligations.smt2 import Cvc5, file_name
+from nsguard_ref.obligations.second_solver import Cvc5
+from nsguard_ref.obligations.smt2 import file_name
 
 PROOFS = Path(__file__).resolve().parents[1] / "proofs"
 BY_NAME = {ob.name: ob for ob in CATALOGUE}
@@ -82,13 +83,13 @@ def test_the_checked_in_snapshot_covers_the_catalogue(results: list[Result]) -> 
 def test_cvc5_agrees_with_z3_on_every_exported_query(results: list[Result]) -> None:
     """Every export cvc5 is given (full query, then the derived ones) gets z3's verdict; an
     obligation no export decides has its reason in SINGLE_SOLVER; the recorded table is current."""
-    rechecks = smt2.recheck_all(CATALOGUE, results)
+    rechecks = second_solver.recheck_all(CATALOGUE, results)
     doc = {
-        "rlimit_per": dict(smt2.RLIMIT_PER),
-        "rlimit_derived": dict(smt2.RLIMIT_DERIVED),
+        "rlimit_per": dict(second_solver.RLIMIT_PER),
+        "rlimit_derived": dict(second_solver.RLIMIT_DERIVED),
         "results": [rc.to_dict() for rc in rechecks],
     }
-    print("\n" + "\n".join(smt2.table(doc)))
+    print("\n" + "\n".join(second_solver.table(doc)))
     full = sum(rc.decided is not None and rc.decided.route == "full query" for rc in rechecks)
     decided = [rc for rc in rechecks if rc.decided is not None]
     print(f"cvc5 decides {full} of {len(rechecks)} on the full query, {len(decided)} with derived exports")
@@ -102,8 +103,10 @@ def test_cvc5_agrees_with_z3_on_every_exported_query(results: list[Result]) -> N
     assert all(rc.decided.z3 == rc.z3 for rc in decided if rc.decided is not None)
     undocumented = [rc.key for rc in rechecks if rc.decided is None and not rc.reason]
     assert undocumented == []
-    assert set(smt2.SINGLE_SOLVER) <= {rc.name for rc in rechecks if rc.decided is None}  # none stale
-    recorded = json.loads((PROOFS / "smt2" / smt2.RECORD).read_text())
+    assert set(second_solver.SINGLE_SOLVER) <= {
+        rc.name for rc in rechecks if rc.decided is None
+    }  # none stale
+    recorded = json.loads((PROOFS / "smt2" / second_solver.RECORD).read_text())
 
     def decided(verdict: str) -> str:  # unknown (the budget) and stopped (the hang net) alike
         return verdict if verdict in ("sat", "unsat") else "none"
@@ -135,7 +138,7 @@ def test_a_planted_wrong_query_gets_a_different_verdict() -> None:
     wrong = dataclasses.replace(res, smt2=_planted(res.smt2))
     with Cvc5() as cvc5:
         assert cvc5.check(res.smt2).verdict == "unsat"
-        rc = smt2.recheck(BY_NAME["range.coll"], wrong, cvc5)
+        rc = second_solver.recheck(BY_NAME["range.coll"], wrong, cvc5)
     assert rc.decided is not None and rc.decided.route == "full query"
     assert rc.decided.cvc5 == "sat" and rc.decided.z3 == "unsat" and not rc.agrees
 
@@ -146,13 +149,13 @@ def test_the_resource_limit_is_what_stops_cvc5() -> None:
     pytest.importorskip("cvc5", reason="the second solver is the optional PyPI package cvc5")
     res = discharge(BY_NAME["sampled.full_brake_invariant"], "paper")
     assert res.expected == "unsat"
-    tiny, enough = {"QF_NRA": 2000}, {"QF_NRA": smt2.RLIMIT_PER["QF_NRA"]}
+    tiny, enough = {"QF_NRA": 2000}, {"QF_NRA": second_solver.RLIMIT_PER["QF_NRA"]}
     with Cvc5() as cvc5:
         first, second = cvc5.check(res.smt2, tiny), cvc5.check(res.smt2, tiny)
         decided = cvc5.check(res.smt2, enough)
     assert first.verdict == second.verdict == "unknown"
     assert "RESOURCEOUT" in first.detail and first == second
-    assert decided.verdict == "unsat" and 2000 < decided.units <= smt2.RLIMIT_PER["QF_NRA"]
+    assert decided.verdict == "unsat" and 2000 < decided.units <= second_solver.RLIMIT_PER["QF_NRA"]
 
 
 def test_derived_exports_keep_the_verdict() -> None:
@@ -181,13 +184,13 @@ def test_a_pinned_finding_is_confirmed_and_a_wrong_pin_is_not() -> None:
     ob = BY_NAME["step.invariant.r1"]
     res = discharge(ob, "paper")
     assert res.status == "finding" and res.expected == "sat" and res.model
-    level = smt2.route_level(ob, res, "pinned")
+    level = second_solver.route_level(ob, res, "pinned")
     assert level is not None and level.route == "pinned model" and len(level.exports) == 1
     wrong = dataclasses.replace(res, model={**res.model, "v_mps": "0", "v_act_mps": "0"})
     with Cvc5() as cvc5:
-        assert cvc5.check(level.exports[0].text, smt2.RLIMIT_DERIVED).verdict == "sat"
-        assert smt2.z3_verdict(ob, level.exports[0].assertions) == "sat"
-        bad = smt2.route_level(ob, wrong, "pinned")
+        assert cvc5.check(level.exports[0].text, second_solver.RLIMIT_DERIVED).verdict == "sat"
+        assert second_solver.z3_verdict(ob, level.exports[0].assertions) == "sat"
+        bad = second_solver.route_level(ob, wrong, "pinned")
         assert bad is not None
-        assert smt2.z3_verdict(ob, bad.exports[0].assertions) == "unsat"
-        assert cvc5.check(bad.exports[0].text, smt2.RLIMIT_DERIVED).verdict == "unsat"
+        assert second_solver.z3_verdict(ob, bad.exports[0].assertions) == "unsat"
+        assert cvc5.check(bad.exports[0].text, second_solver.RLIMIT_DERIVED).verdict == "unsat"

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from nsguard_ref.cli.common import print_json
-from nsguard_ref.obligations import CATALOGUE, Obligation, Result, select, smt2
+from nsguard_ref.obligations import CATALOGUE, Obligation, Result, second_solver, select, smt2
 from nsguard_ref.obligations import mutations as mut
 from nsguard_ref.obligations import report as rep
 from nsguard_ref.obligations import run as run_obligations
@@ -141,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
         for r in results:
             smt2.write(r.smt2, args.smt2, r.name, r.profile)
         if args.second_solver:
-            summary = smt2.write_second_solver(CATALOGUE, results, args.smt2)
+            summary = second_solver.write_second_solver(CATALOGUE, results, args.smt2)
             print(f"nsguard-ref prove: {summary}", file=sys.stderr)
     elif args.second_solver:
         print("nsguard-ref prove: --second-solver needs --smt2 DIR", file=sys.stderr)

@@ -25,11 +25,11 @@ from typing import Any
 import sympy as sp
 import z3
 
+import nsguard_ref.obligations.plant as plant
+import nsguard_ref.obligations.qp_terms as qp
 from nsguard_ref.constraints import BOUND_NAMES
 from nsguard_ref.derivations import symbols as S
 from nsguard_ref.derivations.compositions import Choices, r1_distance
-from nsguard_ref.obligations import plant
-from nsguard_ref.obligations import qp_terms as qp
 from nsguard_ref.obligations.builder import Builder, exact
 from nsguard_ref.obligations.model import Obligation
 

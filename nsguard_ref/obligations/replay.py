@@ -28,10 +28,10 @@ from typing import Any
 import sympy as sp
 import z3
 
+import nsguard_ref.obligations.plant as plant
 from nsguard_ref.derivations import symbols as S
 from nsguard_ref.derivations.symbols import QUANTITIES
 from nsguard_ref.guard import Decision, Guard
-from nsguard_ref.obligations import plant
 from nsguard_ref.obligations.builder import ObligationError, exact
 from nsguard_ref.obligations.catalogue import obligation
 from nsguard_ref.obligations.discharge import Checker, build

@@ -1,0 +1,644 @@
+"""The re-check of the exported queries (:mod:`nsguard_ref.obligations.smt2`) by a second solver, cvc5.
+
+The re-check (:func:`recheck`) runs cvc5 through its Python API (PyPI ``cvc5``, a ``dev``
+dependency) in a child process. Its budget is a deterministic *resource* limit per query and logic
+(cvc5's ``rlimit-per``, :data:`RLIMIT_PER` units), never wall time, so a verdict does not depend on
+the machine's load; the worker's start-up is outside it. When cvc5 gives no verdict on the full
+query, the re-check tries the derived exports :data:`ROUTES` names for that obligation, each named
+after the full one (``<name>@<profile>.<variant>.smt2``), each decided by z3 too, each under
+:data:`RLIMIT_DERIVED`:
+
+- ``inline``: the same query with every defining equation ``v = t`` substituted (``v`` no longer
+  occurs): equisatisfiable, so the verdict is the theorem's own;
+- ``fixed``: the obligation rebuilt with its parameters fixed at the profile's values (only for a
+  proved obligation whose parameters are free): cvc5 then confirms the profile's instance only;
+- ``fixed.split`` / ``split``: the fixed (or inlined) query split along its case conditions (the
+  conditions of its if-then-else terms, the disjuncts of a top-level disjunction), one export per
+  case, at most :data:`~nsguard_ref.obligations.smt2.MAX_CASES`: unsat when every case is unsat,
+  sat when a case is sat;
+- ``pinned``: for a finding, the query with every input pinned to z3's counterexample: cvc5
+  confirms that this counterexample is one.
+
+:func:`ladder` walks all of them in turn (``recheck(..., derived=True)``); that is how the routes
+were chosen. The policy (``tests/test_obligations_solvers.py``): cvc5's verdict must equal z3's, on
+every export used; a different verdict fails; an obligation no route decides must be listed in
+:data:`SINGLE_SOLVER` with the reason, and is reported (``docs/proofs.md``) as single-solver.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import multiprocessing
+import re
+import sys
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+from multiprocessing.process import BaseProcess
+from pathlib import Path
+from typing import Any
+
+import z3
+
+from nsguard_ref.errors import NsguardError
+from nsguard_ref.obligations.discharge import Checker, build
+from nsguard_ref.obligations.model import Obligation, Result
+from nsguard_ref.obligations.smt2 import (
+    assertions_of,
+    case_split,
+    derived_file,
+    inline_definitions,
+    query_text,
+)
+from nsguard_ref.params import load_params
+
+
+class SecondSolverError(NsguardError):
+    """The second solver is missing or rejected an exported query."""
+
+
+def _import_cvc5() -> Any:
+    try:
+        import cvc5
+    except ImportError as exc:  # pragma: no cover - exercised only without the optional package
+        raise SecondSolverError("the second solver needs the PyPI package cvc5 (pip install cvc5)") from exc
+    return cvc5
+
+
+# ---------------------------------------------------------------------------------------------
+# the budget
+RLIMIT_PER: Mapping[str, int] = {"ALL": 1_000_000, "QF_NRA": 50_000}
+"""cvc5's logics, in order, and the resource budget of each per query (``rlimit-per``, in cvc5's
+resource units): ALL (incremental linearisation) decides most queries, QF_NRA (the complete
+coverings procedure) some of the rest.
+
+Chosen by measurement (the cvc5 table of ``docs/proofs.md`` lists the units each decided export
+used): the largest count that decides a full query is 262,911 in ALL
+(``r1.v_allow_monotone_gap@rss``) and 21,992 in QF_NRA (``sampled.full_brake_invariant``, which
+ALL does not decide): about 4x and 2x those. Coverings spends units slowly (as few as 1,500 a
+second on the projection queries), hence its smaller budget. Deterministic: the same query gets
+the same verdict however loaded the machine is."""
+
+CVC5_LOGICS = tuple(RLIMIT_PER)
+
+RLIMIT_DERIVED: Mapping[str, int] = {"QF_NRA": 400_000, "ALL": 1_000_000}
+"""The budget of a derived export (:data:`ROUTES`), coverings first: a fixed-parameter instance
+is a problem in few variables, which coverings decides (the largest measured: 277,283 units,
+the inlined ``qp.projection_identity.m8``; 167,465 for ``r1.v_allow_tight@rss`` fixed), while
+incremental linearisation mostly runs to its limit."""
+
+SAFETY_NET_S = 20.0
+"""Wall-clock net for a phase in which cvc5 checks no resource limit (its coverings procedure can
+run on without spending units; seen on tight.no_needless_braking.r1): the worker is stopped and the
+answer is ``stopped``, never a verdict and never agreement. No decided export comes near it (the
+largest takes about 4 s on a loaded machine)."""
+
+_START_S = 300.0
+"""How long a fresh cvc5 worker may take to start (importing the package), outside any budget."""
+
+
+NOT_SENT: Mapping[str, str] = {
+    "qp.non_expansive": "cvc5 1.4 runs on past any resource limit (its coverings phase spends none)",
+}
+"""Obligation → why its exports (every level) are not sent to cvc5: cvc5 ignores its resource limit
+on them, so each would only run into :data:`SAFETY_NET_S`. Listed as single-solver results."""
+
+ROUTES: Mapping[str, tuple[str, ...]] = {
+    **dict.fromkeys(
+        (
+            "r1.v_allow_sound",
+            "r1.v_allow_tight",
+            "sampled.margin_monotone_accel",
+            "sampled.margin_monotone_state",
+            "sampled.cap_at_actuation",
+            "sampled.cap_maximal",
+            "sampled.cap_units",
+        ),
+        ("fixed",),
+    ),
+    "sampled.cap_units_converse": ("fixed.split",),
+    "step.invariant.r1": ("fixed", "pinned"),
+    **dict.fromkeys(("qp.projection_identity.m6", "qp.projection_identity.m8"), ("inline",)),
+}
+"""Obligation → the derived routes (:data:`ROUTE_NAMES`) the re-check tries, in order, when cvc5
+gives no verdict on the full query (a route that does not apply — nothing free to fix, no model to
+pin — is passed over). Chosen by measurement: ``recheck(..., derived=True)`` walks the whole ladder,
+and the obligations of :data:`SINGLE_SOLVER` are those no route decided."""
+
+_MONOTONE = (
+    "two instances of a square-root term compared across its case split: no cvc5 verdict on the "
+    "full query, and its fixed-parameter split leaves one case (obstacle speeds on either side of "
+    "0) that coverings runs past the hang net on"
+)
+SINGLE_SOLVER: Mapping[str, str] = {
+    "qp.non_expansive": "two certified points, twenty KKT multipliers with disjunctive "
+    "complementarity: cvc5 runs on past any resource limit (its coverings phase spends none); the "
+    "projection's optimality (qp.optimal, qp.certificate_is_projection.*) is re-checked",
+    "qp.clamp_optimal": "the clamp's nested if-then-else terms under squared distances: coverings "
+    "answers INCOMPLETE and linearisation runs out of budget, on the query, its inlined form and "
+    "every case of its split; qp.clamp_equals_projection, which assumes it, is re-checked",
+    "r1.v_allow_monotone_v_obs": _MONOTONE,
+    "sampled.cap_monotone_d": "the cap at two distances, each a root of the one-period margin: no "
+    "cvc5 verdict on the full query, and the first case of its fixed-parameter split runs out of "
+    "400,000 coverings units",
+    "tight.no_needless_braking.r1": "R1's whole composition (v_allow, the template, the sampled "
+    "cap) under the out-of-reach hypotheses: no cvc5 verdict on the full query or on the cases of "
+    "its split within the budget or the hang net",
+}
+"""Obligation → why cvc5 gives no verdict on any of its exports (every profile it runs under).
+An obligation left undecided by cvc5 and not listed here fails the re-check test."""
+
+
+@dataclass(frozen=True)
+class Export:
+    """One query for the second solver: its file stem (``name@profile[.variant]``) and text."""
+
+    key: str
+    text: str
+    assertions: tuple[z3.BoolRef, ...] = field(default=(), repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class Level:
+    """One rung of the ladder: its route (``"full query"``, ``"inlined"``, ``"fixed instance"``,
+    ``"split"``, ``"fixed instance, split"``) and its exports."""
+
+    route: str
+    exports: tuple[Export, ...]
+
+
+def ladder(ob: Obligation, result: Result) -> Iterator[Level]:
+    """The full query, then the derived exports (module docstring), built lazily in that order."""
+    name, profile = result.name, result.profile
+    key = f"{name}@{profile}"
+    yield Level("full query", (Export(key, result.smt2),))
+    z3.z3._main_ctx = None  # a fresh context, as for every obligation
+    inlined = inline_definitions(assertions_of(result.smt2))
+    text = query_text(inlined, name, profile, "inlined")
+    base = Level("inlined", (Export(f"{key}.inline", text, tuple(inlined)),))
+    yield base
+    fixed = _fixed_instance(ob, result)
+    if fixed is not None:
+        base = Level(
+            "fixed instance",
+            (Export(f"{key}.fixed", query_text(fixed, name, profile, "fixed-parameter"), tuple(fixed)),),
+        )
+        yield base
+    cases = case_split(list(base.exports[0].assertions))
+    if cases:
+        exports = _cases(base.exports[0].key, cases, name, profile)
+        yield Level("fixed instance, split" if fixed is not None else "split", exports)
+
+
+ROUTE_NAMES: Mapping[str, str] = {
+    "fixed": "fixed instance",
+    "fixed.split": "fixed instance, split",
+    "pinned": "pinned model",
+    "inline": "inlined",
+    "split": "split",
+}
+"""The derived routes :data:`ROUTES` may name, and the route each is reported as."""
+
+
+def route_level(ob: Obligation, result: Result, route: str) -> Level | None:
+    """The derived exports of one route (:data:`ROUTE_NAMES`); ``None`` when it does not apply
+    (no free parameter to fix, no model to pin)."""
+    name, profile = result.name, result.profile
+    key = f"{name}@{profile}"
+    z3.z3._main_ctx = None  # a fresh context, as for every obligation
+    if route == "pinned":
+        pinned = _pinned_model(result)
+        if pinned is None:
+            return None
+        text = query_text(pinned, name, profile, "pinned-model")
+        return Level(ROUTE_NAMES[route], (Export(f"{key}.pinned", text, tuple(pinned)),))
+    if route == "inline":
+        inlined = inline_definitions(assertions_of(result.smt2))
+        text = query_text(inlined, name, profile, "inlined")
+        return Level(ROUTE_NAMES[route], (Export(f"{key}.inline", text, tuple(inlined)),))
+    if route == "split":
+        inlined = inline_definitions(assertions_of(result.smt2))
+        cases = case_split(inlined)
+        if not cases:
+            return None
+        return Level(ROUTE_NAMES[route], _cases(f"{key}.inline", cases, name, profile))
+    fixed = _fixed_instance(ob, result)
+    if fixed is None:
+        return None
+    if route == "fixed":
+        text = query_text(fixed, name, profile, "fixed-parameter")
+        return Level(ROUTE_NAMES[route], (Export(f"{key}.fixed", text, tuple(fixed)),))
+    if route == "fixed.split":
+        cases = case_split(fixed)
+        if not cases:
+            return None
+        return Level(ROUTE_NAMES[route], _cases(f"{key}.fixed", cases, name, profile))
+    raise SecondSolverError(f"unknown derived route {route!r} (one of {', '.join(ROUTE_NAMES)})")
+
+
+def _cases(stem: str, cases: Sequence[Sequence[z3.BoolRef]], name: str, profile: str) -> tuple[Export, ...]:
+    return tuple(
+        Export(f"{stem}.case{i + 1}", query_text(c, name, profile, f"case {i + 1} of {len(cases)}"), tuple(c))
+        for i, c in enumerate(cases)
+    )
+
+
+def _pinned_model(result: Result) -> list[z3.BoolRef] | None:
+    """A finding's full query with every input z3's counterexample gives pinned to its value
+    (definitions substituted): cvc5 then confirms that this counterexample is one."""
+    if result.expected != "sat" or not result.model:
+        return None
+    assertions = assertions_of(result.smt2)
+    consts: dict[str, z3.ExprRef] = {}
+    for a in assertions:
+        for v in z3.z3util.get_vars(a):
+            consts.setdefault(str(v), v)
+    pins = [consts[k] == z3.RealVal(value) for k, value in sorted(result.model.items()) if k in consts]
+    if not pins:
+        return None
+    return inline_definitions([*assertions, *pins])
+
+
+def _fixed_instance(ob: Obligation, result: Result) -> list[z3.BoolRef] | None:
+    """The deciding query rebuilt with every parameter at the profile's value (inlined), for a
+    proved obligation with free parameters; ``None`` otherwise."""
+    if result.fixed or result.expected != "unsat" or result.query not in ("full", "abstract"):
+        return None
+    q = build(dataclasses.replace(ob, parameters="fixed"), load_params(result.profile))
+    if not q.fixed:
+        return None
+    return inline_definitions([*q.assumptions(abstract=result.query == "abstract"), z3.Not(q.goal)])
+
+
+# ---------------------------------------------------------------------------------------------
+# the re-check
+@dataclass(frozen=True)
+class Attempt:
+    """cvc5 on one level: its verdict, the units its exports used (the largest), and z3's."""
+
+    route: str
+    cvc5: str
+    z3: str
+    units: int
+    detail: str = ""
+    exports: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Recheck:
+    """The second solver's result for one obligation under one profile."""
+
+    name: str
+    profile: str
+    z3: str
+    attempts: tuple[Attempt, ...]
+    reason: str = ""
+
+    @property
+    def key(self) -> str:
+        return f"{self.name}@{self.profile}"
+
+    @property
+    def decided(self) -> Attempt | None:
+        """The attempt that gave cvc5's verdict, if any."""
+        last = self.attempts[-1] if self.attempts else None
+        return last if last is not None and last.cvc5 in ("sat", "unsat") else None
+
+    @property
+    def agrees(self) -> bool:
+        d = self.decided
+        return d is not None and d.cvc5 == d.z3
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "profile": self.profile,
+            "z3": self.z3,
+            "attempts": [dataclasses.asdict(a) for a in self.attempts],
+            **({"reason": self.reason} if self.reason else {}),
+        }
+
+
+def _combine(verdicts: Sequence[str]) -> str:
+    """A level's verdict: unsat when every export is, sat when one is (the rest decided)."""
+    if all(v == "unsat" for v in verdicts):
+        return "unsat"
+    if "sat" in verdicts and all(v in ("sat", "unsat") for v in verdicts):
+        return "sat"
+    return next((v for v in verdicts if v not in ("sat", "unsat")), "unknown")
+
+
+def z3_verdict(ob: Obligation, assertions: Sequence[z3.BoolRef]) -> str:
+    """z3's verdict on a derived export, with the obligation's strategies and timeout."""
+    verdict, _ = Checker(ob.strategies, ob.timeout_s)(list(assertions))
+    return str(verdict)
+
+
+def _routed(ob: Obligation, result: Result) -> Iterator[Level]:
+    """The full query, then the derived routes :data:`ROUTES` names, each built when reached (each
+    in a fresh z3 context)."""
+    yield next(ladder(ob, result))
+    for route in ROUTES.get(ob.name, ()):
+        level = route_level(ob, result, route)
+        if level is not None:
+            yield level
+
+
+def recheck(
+    ob: Obligation,
+    result: Result,
+    cvc5: Cvc5,
+    written: Callable[[Export], None] | None = None,
+    *,
+    derived: bool = False,
+) -> Recheck:
+    """cvc5 on ``result``'s full query, and with ``derived`` down the ladder of its derived exports
+    until a level is decided (module docstring; the ladder can take minutes per hard query, so the
+    shipped record and the test use the full query alone).
+
+    ``written`` is called with every derived export tried (to save it next to the full one)."""
+    if ob.name in NOT_SENT:
+        return Recheck(result.name, result.profile, result.expected, (), f"not sent: {NOT_SENT[ob.name]}")
+    attempts: list[Attempt] = []
+    levels = ladder(ob, result) if derived else _routed(ob, result)
+    for level in levels:
+        verdicts, z3s, details = [], [], []
+        units = 0
+        budget = None if level.route == "full query" else RLIMIT_DERIVED
+        for ex in level.exports:
+            if written is not None and ex.assertions:
+                written(ex)
+            answer = cvc5.check(ex.text, budget)
+            verdicts.append(answer.verdict)
+            units = max(units, answer.units)
+            if answer.detail and answer.verdict not in ("sat", "unsat"):
+                details.append(f"{ex.key}: {answer.detail}")
+            z3s.append(result.expected if not ex.assertions else z3_verdict(ob, ex.assertions))
+            if answer.verdict not in ("sat", "unsat"):
+                break  # the level is not decided: no need to run its other cases
+        attempts.append(
+            Attempt(
+                level.route,
+                _combine(verdicts) if len(verdicts) == len(level.exports) else verdicts[-1],
+                _combine(z3s) if len(z3s) == len(level.exports) else "",
+                units,
+                "; ".join(details),
+                tuple(ex.key for ex in level.exports),
+            )
+        )
+        if attempts[-1].cvc5 in ("sat", "unsat"):
+            break
+    reason = "" if attempts and attempts[-1].cvc5 in ("sat", "unsat") else SINGLE_SOLVER.get(ob.name, "")
+    return Recheck(result.name, result.profile, result.expected, tuple(attempts), reason)
+
+
+def recheck_all(
+    obligations: Sequence[Obligation],
+    results: Sequence[Result],
+    directory: Path | None = None,
+    progress: Callable[[Recheck], None] | None = None,
+    *,
+    derived: bool = False,
+) -> list[Recheck]:
+    """:func:`recheck` every result; with ``directory``, the derived exports tried are written there."""
+    by_name = {ob.name: ob for ob in obligations}
+    out: list[Recheck] = []
+
+    def save(ex: Export) -> None:
+        if directory is not None:
+            directory.mkdir(parents=True, exist_ok=True)
+            (directory / f"{ex.key}.smt2").write_text(ex.text)
+
+    with Cvc5() as cvc5:
+        for r in results:
+            rc = recheck(by_name[r.name], r, cvc5, save, derived=derived)
+            out.append(rc)
+            if progress is not None:
+                progress(rc)
+    return out
+
+
+RECORD = "cvc5.json"
+"""The re-check's record, next to the exports (``nsguard-ref prove --smt2 DIR --second-solver`` writes it)."""
+
+
+def write_record(directory: Path, rechecks: Sequence[Recheck]) -> Path:
+    path = directory / RECORD
+    doc = {
+        "rlimit_per": dict(RLIMIT_PER),
+        "rlimit_derived": dict(RLIMIT_DERIVED),
+        "results": [r.to_dict() for r in rechecks],
+    }
+    path.write_text(json.dumps(doc, indent=1) + "\n")
+    return path
+
+
+def write_second_solver(obligations: Sequence[Obligation], results: Sequence[Result], directory: Path) -> str:
+    """Re-check every result with cvc5, write the derived exports it tried and :data:`RECORD` in
+    ``directory`` (stale derived exports removed); returns a one-line summary."""
+    try:
+        _import_cvc5()
+    except SecondSolverError as exc:
+        return f"no cvc5 re-check: {exc}"
+    directory.mkdir(parents=True, exist_ok=True)
+    for old in directory.glob("*.smt2"):
+        if derived_file(old.name):
+            old.unlink()
+    total = len(results)
+    done: list[Recheck] = []
+
+    def progress(rc: Recheck) -> None:
+        done.append(rc)
+        verdict = rc.decided.cvc5 if rc.decided is not None else "no verdict"
+        print(f"  cvc5 [{len(done)}/{total}] {rc.key}: {verdict}", file=sys.stderr, flush=True)
+
+    rechecks = recheck_all(obligations, results, directory, progress)
+    write_record(directory, rechecks)
+    decided = sum(rc.decided is not None for rc in rechecks)
+    wrong = [rc.key for rc in rechecks if rc.decided is not None and not rc.agrees]
+    full = sum(rc.decided is not None and rc.decided.route == "full query" for rc in rechecks)
+    line = f"cvc5 decides {decided} of {len(rechecks)} ({full} on the full query)"
+    return line + (f"; DIFFERENT VERDICT from z3: {', '.join(wrong)}" if wrong else ", each as z3 does")
+
+
+def table(doc: Mapping[str, Any]) -> list[str]:
+    """The cvc5 table of ``docs/proofs.md`` from a record (:func:`write_record`), as lines."""
+    rows = doc.get("results", [])
+    decided = [r for r in rows if r["attempts"] and r["attempts"][-1]["cvc5"] in ("sat", "unsat")]
+    full = [r for r in decided if r["attempts"][-1]["route"] == "full query"]
+    lines = [
+        f"cvc5 {len(decided)} of {len(rows)} obligation × profile pairs decided, the same verdict as "
+        f"z3 on each ({len(full)} on the full query; the others on a derived export: `inlined` = "
+        "definitions substituted, equisatisfiable; `fixed instance` = parameters at the profile's "
+        "values, so cvc5 confirms that instance only; `split` = one export per case, each decided; "
+        "`pinned model` = a finding's inputs pinned to z3's counterexample, so cvc5 confirms that "
+        "counterexample). Budget per query: "
+        + ", ".join(f"{n:,} resource units in {logic}" for logic, n in doc.get("rlimit_per", {}).items())
+        + " (a derived export: "
+        + ", ".join(f"{n:,} in {logic}" for logic, n in doc.get("rlimit_derived", {}).items())
+        + "), tried in that order, no wall time; *units* is the most one export of the "
+        "deciding route used. Recorded by `nsguard-ref prove --smt2 proofs/smt2 --second-solver` "
+        f"(`proofs/smt2/{RECORD}`).",
+        "",
+        "| obligation | z3 | cvc5 | route | units | reason if single-solver |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        last: Mapping[str, Any] = r["attempts"][-1] if r["attempts"] else {"cvc5": ""}
+        ok = last["cvc5"] in ("sat", "unsat")
+        cvc5 = last["cvc5"] if ok else "no verdict"
+        route = last["route"] if ok else (" → ".join(a["route"] for a in r["attempts"]) or "not sent")
+        units = f"{last['units']:,}" if ok else "—"
+        why = "" if ok else r.get("reason", "")
+        lines.append(f"| `{r['name']}@{r['profile']}` | {r['z3']} | {cvc5} | {route} | {units} | {why} |")
+    return lines
+
+
+@dataclass(frozen=True)
+class Answer:
+    """cvc5 on one query: ``"sat" | "unsat" | "unknown" | "stopped" | "error"``, the resource
+    units it used (the last logic tried) and a detail (cvc5's reason for unknown)."""
+
+    verdict: str
+    units: int = 0
+    detail: str = ""
+
+
+def _cvc5_once(text: str, logic: str, rlimit: int) -> Answer:
+    cvc5 = _import_cvc5()
+    tm = cvc5.TermManager()
+    solver = cvc5.Solver(tm)
+    solver.setOption("rlimit-per", str(rlimit))
+    sm = cvc5.SymbolManager(tm)
+    parser = cvc5.InputParser(solver, sm)
+    parser.setStringInput(cvc5.InputLanguage.SMT_LIB_2_6, text.replace(_LOGIC, f"(set-logic {logic})"), "q")
+    verdict: str | None = None
+    try:
+        while True:
+            cmd = parser.nextCommand()
+            if cmd.isNull():
+                break
+            out = cmd.invoke(solver, sm)
+            if cmd.getCommandName() == "check-sat":
+                verdict = out.strip()
+    except RuntimeError as exc:
+        return Answer("error", 0, str(exc))
+    units = int(solver.getStatistics().get(True, True)["resource::resourceUnitsUsed"]["value"])
+    if verdict is None:
+        return Answer("error", units, "the query has no (check-sat)")
+    if verdict in ("sat", "unsat"):
+        return Answer(verdict, units, logic)
+    match = re.match(r"unknown(.*)", verdict)
+    return Answer("unknown", units, f"{logic}: " + (match.group(1).strip(" ()") if match else verdict))
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child process
+    """Ask the kernel to end this worker when its parent ends (Linux ``PR_SET_PDEATHSIG``): a
+    worker busy inside cvc5 never reads its pipe, so it could not notice the parent is gone."""
+    if sys.platform != "linux":
+        return
+    import ctypes
+    import signal
+
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG = 1
+    except OSError:
+        return
+
+
+def _cvc5_worker(conn: Connection) -> None:  # pragma: no cover - runs in the child process
+    _die_with_parent()
+    _import_cvc5()
+    conn.send(("ready", ""))  # start-up (imports) is not part of any query's budget
+    while True:
+        job = conn.recv()
+        if job is None:
+            return
+        text, budgets = job
+        notes: list[str] = []
+        answer = Answer("unknown")
+        for logic, rlimit in budgets:
+            answer = _cvc5_once(text, logic, rlimit)
+            if answer.verdict in ("sat", "unsat", "error"):
+                break
+            notes.append(answer.detail)
+        if answer.verdict in ("sat", "unsat", "error"):
+            conn.send(answer)
+        else:
+            conn.send(Answer("unknown", answer.units, "; ".join(notes)))
+
+
+_LOGIC = "(set-logic ALL)"
+
+
+class Cvc5:
+    """cvc5 in a child process, with a resource budget per query (:data:`RLIMIT_PER`).
+
+    The verdict is decided by cvc5's resource limit alone. The child exists so that a query on
+    which cvc5 checks no limit can still be stopped: after :data:`SAFETY_NET_S` the parent ends it
+    (answer ``stopped``, not a verdict) and starts a fresh one for the next query.
+    """
+
+    def __init__(self, rlimit: Mapping[str, int] = RLIMIT_PER, safety_net_s: float = SAFETY_NET_S) -> None:
+        _import_cvc5()
+        for logic, n in rlimit.items():
+            if not isinstance(n, int) or n < 1:
+                raise SecondSolverError(
+                    f"rlimit[{logic!r}] must be a positive number of resource units, got {n!r}"
+                )
+        self.budgets = tuple(rlimit.items())
+        self.safety_net_s = safety_net_s
+        self._ctx = multiprocessing.get_context("spawn")
+        self._proc: BaseProcess | None = None
+        self._conn: Connection | None = None
+
+    def _start(self) -> Connection:
+        parent, child = self._ctx.Pipe()
+        self._proc = self._ctx.Process(target=_cvc5_worker, args=(child,), daemon=True)
+        self._proc.start()
+        self._conn = parent
+        if not parent.poll(_START_S) or parent.recv() != ("ready", ""):
+            self.close(force=True)
+            raise SecondSolverError(f"the cvc5 worker did not start within {_START_S:g} s")
+        return parent
+
+    def check(self, text: str, rlimit: Mapping[str, int] | None = None) -> Answer:
+        """cvc5's answer on one exported query (see :class:`Answer`); ``rlimit`` overrides the
+        budgets for this query.
+
+        The logics are tried in order, each under its own budget; a logic that runs past
+        :data:`SAFETY_NET_S` without a verdict is stopped (its worker replaced) and the next one is
+        tried. The answer is the first verdict, else ``unknown`` (or ``stopped`` when every logic was)."""
+        budgets = self.budgets if rlimit is None else tuple(rlimit.items())
+        notes: list[str] = []
+        units, answered = 0, False
+        for logic, n in budgets:
+            conn = self._conn if self._conn is not None else self._start()
+            conn.send((text, ((logic, n),)))
+            if conn.poll(self.safety_net_s):
+                answer: Answer = conn.recv()
+                if answer.verdict in ("sat", "unsat", "error"):
+                    return answer
+                units, answered = answer.units, True
+                notes.append(answer.detail)
+            else:
+                self.close(force=True)
+                notes.append(f"{logic}: ran past its resource limit for {self.safety_net_s:g} s (stopped)")
+        return Answer("unknown" if answered else "stopped", units, "; ".join(notes))
+
+    def close(self, force: bool = False) -> None:
+        if self._proc is not None:
+            if not force and self._conn is not None:
+                self._conn.send(None)
+                self._proc.join(2.0)
+            if self._proc.is_alive():
+                self._proc.terminate()
+                self._proc.join(2.0)
+        self._proc, self._conn = None, None
+
+    def __enter__(self) -> Cvc5:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
