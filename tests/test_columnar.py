@@ -11,10 +11,9 @@ from typing import Any
 
 import pytest
 
-from nsguard_ref import oracle
 from nsguard_ref.columnar import Columns, decode_lines, decode_parquet_batch
 from nsguard_ref.domain import MAX_WAYPOINTS
-from nsguard_ref.oracle import check_trace
+from nsguard_ref.oracle import check_trace, parallel
 from nsguard_ref.testing.fuzz import _trace_lines
 from nsguard_ref.trace import TraceError, TraceRecord, TraceWriter, decode_raw, iter_parquet_batches, iter_raw
 from tests.test_oracle import comparable, mutant_trace
@@ -207,7 +206,7 @@ def test_the_mutant_trace_gets_the_reference_report_by_columns(
     """Parquet rows go to the workers as row-group indices, or (row groups too large for a
     worker) as column batches."""
     if suffix == ".parquet-batches":
-        monkeypatch.setattr(oracle, "_WORKER_ROW_GROUP_MAX", 10)
+        monkeypatch.setattr(parallel, "WORKER_ROW_GROUP_MAX", 10)
         suffix = ".parquet"
     path = mutant_trace(tmp_path / "t.jsonl")
     if suffix == ".parquet":

@@ -262,7 +262,7 @@ def test_every_invalid_line_is_available_as_ranges(tmp_path: Path) -> None:
 
 
 def test_replay_windows_are_the_same_for_any_jobs(tmp_path: Path) -> None:
-    from nsguard_ref.oracle import _replay_windows
+    from nsguard_ref.oracle.worst import replay_windows
 
     body = []
     for i in range(60):
@@ -270,7 +270,7 @@ def test_replay_windows_are_the_same_for_any_jobs(tmp_path: Path) -> None:
         sc["episode"], sc["step"] = f"e{i % 3}", i
         body.append(json.dumps({"scene": sc, "output": {"u": 0.6, "s": 0.0}}))
     path = _write(tmp_path, ("\n".join(body) + "\n").encode(), "t.jsonl")
-    windows = [_replay_windows(check_trace(path, jobs=j)) for j in (1, 2, 3)]
+    windows = [replay_windows(check_trace(path, jobs=j)) for j in (1, 2, 3)]
     assert windows[0] == windows[1] == windows[2] and windows[0]
 
 
