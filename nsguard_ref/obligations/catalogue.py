@@ -356,11 +356,43 @@ def _qp_only_slows(b: Builder) -> z3.BoolRef:
     return z3.And(x[0] <= x0[0], x[1] * x[1] <= x0[1] * x0[1])
 
 
+def _two_arguments(
+    b: Builder, rows: Any, rhs: Any, a: Any, c: Any, p: Any, q: Any, lam_p: Any, lam_q: Any
+) -> tuple[qp.ProjectionArgument, qp.ProjectionArgument]:
+    """The projection argument for p (of a) against q, and for q (of c) against p."""
+    first = qp.projection_argument(b, rows, rhs, a, p, lam_p, q, "_1")
+    second = qp.projection_argument(b, rows, rhs, c, q, lam_q, p, "_2")
+    return first, second
+
+
 def _qp_non_expansive(b: Builder) -> z3.BoolRef:
-    g = qp.rhs(qp.bound_inputs(b))
-    a, c = _x0(b, "_a"), _x0(b, "_b")
-    xa, xc = qp.kkt(b, a, g, "_a"), qp.kkt(b, c, g, "_b")
-    return qp.sq_dist(xa, xc) <= qp.sq_dist(a, c)
+    """Compositional: the projection argument of each certified point against the other (their
+    identities and row signs as lemmas) and qp.firm_identity."""
+    bounds = qp.bound_symbols(b)
+    g = qp.rhs({name: b.var(sym) for name, sym in bounds.items()})
+    a_sym = (b.scene("u0_a", -1.0, 1.0), b.scene("s0_a", -1.0, 1.0))
+    c_sym = (b.scene("u0_b", -1.0, 1.0), b.scene("s0_b", -1.0, 1.0))
+    pa = qp.certified(b, qp.augmented(), g, (b.var(a_sym[0]), b.var(a_sym[1])), "_a")
+    pc = qp.certified(b, qp.augmented(), g, (b.var(c_sym[0]), b.var(c_sym[1])), "_b")
+    rows, rhs = qp.rows_sym(), qp.rhs_sym(bounds)
+    first, second = _two_arguments(b, rows, rhs, a_sym, c_sym, pa.x_sym, pc.x_sym, pa.lam_sym, pc.lam_sym)
+    for arg in (first, second):
+        b.lemma(f"qp.projection_identity.m{qp.GENERAL_ROWS[0]}", arg.identity)
+        for fact in arg.rows:
+            b.lemma("qp.kkt_row_signs", fact)
+    firm, dist_ac = qp.firm_identity(b, a_sym, c_sym, pa.x_sym, pc.x_sym, first, second)
+    b.lemma("qp.firm_identity", firm)
+    return first.dist_yx <= dist_ac
+
+
+def _qp_firm_identity(b: Builder) -> z3.BoolRef:
+    """qp.firm_identity's statement over free points (the two arguments' definitions, no
+    certificate: an algebraic identity)."""
+    a, c, p, q = (qp.point(b, n)[1] for n in ("a", "c", "p", "q"))
+    lam = [[b.scene(f"lambda{t}_{i}") for i in range(len(qp.augmented()))] for t in ("_p", "_q")]
+    bounds = qp.bound_symbols(b)
+    first, second = _two_arguments(b, qp.rows_sym(), qp.rhs_sym(bounds), a, c, p, q, lam[0], lam[1])
+    return qp.firm_identity(b, a, c, p, q, first, second)[0]
 
 
 def _clamp_optimal(xc: qp.Point, x0: qp.Point, y: qp.Point, g: list[z3.ArithRef]) -> z3.BoolRef:
@@ -368,10 +400,20 @@ def _clamp_optimal(xc: qp.Point, x0: qp.Point, y: qp.Point, g: list[z3.ArithRef]
     return z3.And(qp.in_set(xc, g), z3.Implies(qp.in_set(y, g), qp.sq_dist(xc, x0) <= qp.sq_dist(y, x0)))
 
 
+def _qp_clamp_axis(b: Builder) -> z3.BoolRef:
+    x, lo, hi, y = (b.var(b.scene(n)) for n in ("x", "lo", "hi", "y"))
+    return qp.clamp_axis_fact(x, lo, hi, y)
+
+
 def _qp_clamp_optimal(b: Builder) -> z3.BoolRef:
+    """Compositional: the clamp lies in C (qp.feasible) and, axis by axis, is no farther from x0
+    than any y between that axis's bounds (qp.clamp_axis); C's rows bound each axis of y."""
     g = qp.rhs(qp.bound_inputs(b))
     x0 = _x0(b)
     y = (b.var(b.scene("y_u")), b.var(b.scene("y_s")))
+    b.lemma("qp.feasible", qp.in_set(qp.clamp(x0, g), g))
+    for axis in (0, 1):
+        b.lemma("qp.clamp_axis", qp.clamp_axis_fact(x0[axis], *qp.axis_bounds(g, axis), y[axis]))
     return _clamp_optimal(qp.clamp(x0, g), x0, y, g)
 
 
@@ -1248,18 +1290,37 @@ CATALOGUE: tuple[Obligation, ...] = (
         _qp_only_slows,
     ),
     Obligation(
+        "qp.firm_identity",
+        "Eq. 11 (a lemma of qp.non_expansive)",
+        "|a - c|^2 - |p - q|^2 = |(a - c) - (p - q)|^2 + (|q - a|^2 - |p - a|^2 + |p - c|^2 - "
+        "|q - c|^2) - 2 |p - q|^2, |q - p|^2 = |p - q|^2 and |(a - c) - (p - q)|^2 >= 0",
+        "any points a, c, p, q (every one free; an algebraic identity)",
+        _qp_firm_identity,
+    ),
+    Obligation(
         "qp.non_expansive",
         "Eq. 11",
         "|x*(a) - x*(b)|^2 <= |a - b|^2 for two proposals under the same bounds",
-        "as for qp.optimal, for two proposals a, b",
+        "as for qp.optimal, for two proposals a, b; qp.projection_identity.m"
+        f"{qp.GENERAL_ROWS[0]}, qp.kkt_row_signs and qp.firm_identity enter as lemmas",
         _qp_non_expansive,
+        lemmas=(f"qp.projection_identity.m{qp.GENERAL_ROWS[0]}", "qp.kkt_row_signs", "qp.firm_identity"),
+    ),
+    Obligation(
+        "qp.clamp_axis",
+        "Eq. 11, axis-aligned D (a lemma of qp.clamp_optimal, one axis)",
+        "lo <= y <= hi implies (clamp(x, lo, hi) - x)^2 <= (y - x)^2",
+        "any reals x, lo, hi, y (every one free)",
+        _qp_clamp_axis,
     ),
     Obligation(
         "qp.clamp_optimal",
         "Eq. 11, axis-aligned D (a lemma of qp.clamp_equals_projection)",
         "the clamp lies in C and is optimal over C: |clamp(x0) - x0|^2 <= |y - x0|^2 for all y in C",
-        "x0 in [-1, 1]^2, bounds as for qp.feasible; no certificate",
+        "x0 in [-1, 1]^2, bounds as for qp.feasible; no certificate; qp.feasible and qp.clamp_axis "
+        "enter as lemmas",
         _qp_clamp_optimal,
+        lemmas=("qp.feasible", "qp.clamp_axis"),
     ),
     Obligation(
         "qp.clamp_equals_projection",

@@ -309,6 +309,7 @@ def projection_argument(
     x: Sequence[sp.Symbol],
     lam: Sequence[sp.Symbol],
     y: Sequence[sp.Symbol],
+    tag: str = "",
 ) -> ProjectionArgument:
     """Define the quantities of the projection proof for ``x`` (multipliers ``lam``) against ``y``.
 
@@ -319,10 +320,12 @@ def projection_argument(
         integers for the box rows).
     x0, x, lam, y
         Symbols of the proposal, the certified point, its multipliers and a competitor.
+    tag
+        Appended to the names it defines (two arguments in one query).
     """
     slack_y, slack_x, signs = [], [], []
     for i, (r, bi, li) in enumerate(zip(rows, b_vec, lam, strict=True)):
-        sy, sx, fact = row_argument(b, r, bi, li, x, y, f"_{i}")
+        sy, sx, fact = row_argument(b, r, bi, li, x, y, f"{tag}_{i}")
         slack_y.append(sy)
         slack_x.append(sx)
         signs.append(fact)
@@ -332,9 +335,9 @@ def projection_argument(
     stationary = z3.And(
         *[xz[k] == x0z[k] - z3.Sum([r[k] * li for r, li in zip(rows_z, lam_z, strict=True)]) for k in (0, 1)]
     )
-    dist_y = b.var(b.define("dist_y", _sq(y, x0), abstractable=True))
-    dist_x = b.var(b.define("dist_x", _sq(x, x0), abstractable=True))
-    dist_yx = b.var(b.define("dist_yx", _sq(y, x), abstractable=True))
+    dist_y = b.var(b.define(f"dist_y{tag}", _sq(y, x0), abstractable=True))
+    dist_x = b.var(b.define(f"dist_x{tag}", _sq(x, x0), abstractable=True))
+    dist_yx = b.var(b.define(f"dist_yx{tag}", _sq(y, x), abstractable=True))
     different = z3.Or(b.var(y[0]) != xz[0], b.var(y[1]) != xz[1])
     identity = z3.And(
         z3.Implies(stationary, dist_y - dist_x == dist_yx + 2 * z3.Sum(slack_y) - 2 * z3.Sum(slack_x)),
@@ -342,6 +345,42 @@ def projection_argument(
         z3.Implies(different, dist_yx > 0),
     )
     return ProjectionArgument(dist_y, dist_x, dist_yx, identity, signs)
+
+
+def firm_identity(
+    b: Builder,
+    a: Sequence[sp.Symbol],
+    c: Sequence[sp.Symbol],
+    p: Sequence[sp.Symbol],
+    q: Sequence[sp.Symbol],
+    first: ProjectionArgument,
+    second: ProjectionArgument,
+) -> tuple[z3.BoolRef, z3.ArithRef]:
+    r"""The lemma ``qp.firm_identity`` for two projections, and :math:`\lVert a - c\rVert^2`.
+
+    ``first`` is the argument for :math:`p` (the projection of :math:`a`) against :math:`q`,
+    ``second`` the one for :math:`q` (of :math:`c`) against :math:`p`. The identity
+
+    .. math::
+
+        \lVert a - c\rVert^2 - \lVert p - q\rVert^2 = \lVert (a - c) - (p - q)\rVert^2
+          + (\lVert q - a\rVert^2 - \lVert p - a\rVert^2 + \lVert p - c\rVert^2
+          - \lVert q - c\rVert^2) - 2 \lVert p - q\rVert^2
+
+    (the bracket is :math:`2 (p - q)^\top (a - c)`), with the two copies of
+    :math:`\lVert p - q\rVert^2` equal and the square non-negative: what makes the projection
+    non-expansive once each argument bounds its bracket from below.
+    """
+    diff = [a[k] - c[k] - p[k] + q[k] for k in (0, 1)]
+    dist_ac = b.var(b.define("dist_ac", _sq(a, c), abstractable=True))
+    firm = b.var(b.define("dist_firm", diff[0] ** 2 + diff[1] ** 2, abstractable=True))
+    bracket = first.dist_y - first.dist_x + second.dist_y - second.dist_x
+    statement = z3.And(
+        dist_ac - first.dist_yx == firm + bracket - 2 * first.dist_yx,
+        first.dist_yx == second.dist_yx,
+        firm >= 0,
+    )
+    return statement, dist_ac
 
 
 def _z(b: Builder, e: sp.Expr) -> Any:
@@ -353,27 +392,44 @@ def _z(b: Builder, e: sp.Expr) -> Any:
     raise ObligationError(f"row entry {e} is neither a symbol nor an integer")
 
 
-def clamp(x0: Point, b_vec: Sequence[z3.ArithRef], table: RulesTable = TABLE) -> Point:
-    """The coordinate clamp of x0 between the bounds the (axis-aligned) rows imply."""
+def axis_bounds(
+    b_vec: Sequence[z3.ArithRef], axis: int, table: RulesTable = TABLE
+) -> tuple[z3.ArithRef, z3.ArithRef]:
+    """The largest lower and the smallest upper bound the (axis-aligned) rows put on one axis."""
     if not is_axis_aligned(table.D):
         raise ObligationError("the clamp is the projection only for an axis-aligned rules table")
-    out: list[z3.ArithRef] = []
-    for axis in (0, 1):
-        hi: z3.ArithRef | None = None
-        lo: z3.ArithRef | None = None
-        for r, bi in zip(augmented(table), b_vec, strict=True):
-            c = r[axis]
-            if c > 0:
-                v = bi / exact(c)
-                hi = v if hi is None else z3.If(v < hi, v, hi)
-            elif c < 0:
-                v = bi / exact(c)
-                lo = v if lo is None else z3.If(v > lo, v, lo)
-        if hi is None or lo is None:
-            raise ObligationError("the box rows bound both axes; a table without them has no clamp")
-        raised = z3.If(x0[axis] < lo, lo, x0[axis])
-        out.append(z3.If(raised > hi, hi, raised))
-    return out[0], out[1]
+    hi: z3.ArithRef | None = None
+    lo: z3.ArithRef | None = None
+    for r, bi in zip(augmented(table), b_vec, strict=True):
+        c = r[axis]
+        if c > 0:
+            v = bi / exact(c)
+            hi = v if hi is None else z3.If(v < hi, v, hi)
+        elif c < 0:
+            v = bi / exact(c)
+            lo = v if lo is None else z3.If(v > lo, v, lo)
+    if hi is None or lo is None:
+        raise ObligationError("the box rows bound both axes; a table without them has no clamp")
+    return lo, hi
+
+
+def clamp_1d(x: z3.ArithRef, lo: z3.ArithRef, hi: z3.ArithRef) -> z3.ArithRef:
+    """``x`` raised to ``lo``, then lowered to ``hi``."""
+    raised = z3.If(x < lo, lo, x)
+    return z3.If(raised > hi, hi, raised)
+
+
+def clamp(x0: Point, b_vec: Sequence[z3.ArithRef], table: RulesTable = TABLE) -> Point:
+    """The coordinate clamp of x0 between the bounds the (axis-aligned) rows imply."""
+    u = clamp_1d(x0[0], *axis_bounds(b_vec, 0, table))
+    s = clamp_1d(x0[1], *axis_bounds(b_vec, 1, table))
+    return u, s
+
+
+def clamp_axis_fact(x: z3.ArithRef, lo: z3.ArithRef, hi: z3.ArithRef, y: z3.ArithRef) -> z3.BoolRef:
+    """``qp.clamp_axis``: ``lo <= y <= hi`` implies the clamp of ``x`` is no farther from ``x``."""
+    c = clamp_1d(x, lo, hi)
+    return z3.Implies(z3.And(lo <= y, y <= hi), (c - x) * (c - x) <= (y - x) * (y - x))
 
 
 def sq_dist(x: Point, y: Point) -> z3.ArithRef:

@@ -98,12 +98,6 @@ _START_S = 300.0
 """How long a fresh cvc5 worker may take to start (importing the package), outside any budget."""
 
 
-NOT_SENT: Mapping[str, str] = {
-    "qp.non_expansive": "cvc5 1.4 runs on past any resource limit (its coverings phase spends none)",
-}
-"""Obligation → why its exports (every level) are not sent to cvc5: cvc5 ignores its resource limit
-on them, so each would only run into :data:`SAFETY_NET_S`. Listed as single-solver results."""
-
 ROUTES: Mapping[str, tuple[str, ...]] = {
     **dict.fromkeys(
         (
@@ -132,12 +126,6 @@ _MONOTONE = (
     "0) that coverings runs past the hang net on"
 )
 SINGLE_SOLVER: Mapping[str, str] = {
-    "qp.non_expansive": "two certified points, twenty KKT multipliers with disjunctive "
-    "complementarity: cvc5 runs on past any resource limit (its coverings phase spends none); the "
-    "projection's optimality (qp.optimal, qp.certificate_is_projection.*) is re-checked",
-    "qp.clamp_optimal": "the clamp's nested if-then-else terms under squared distances: coverings "
-    "answers INCOMPLETE and linearisation runs out of budget, on the query, its inlined form and "
-    "every case of its split; qp.clamp_equals_projection, which assumes it, is re-checked",
     "r1.v_allow_monotone_v_obs": _MONOTONE,
     "sampled.cap_monotone_d": "the cap at two distances, each a root of the one-period margin: no "
     "cvc5 verdict on the full query, and the first case of its fixed-parameter split runs out of "
@@ -358,8 +346,6 @@ def recheck(
     shipped record and the test use the full query alone).
 
     ``written`` is called with every derived export tried (to save it next to the full one)."""
-    if ob.name in NOT_SENT:
-        return Recheck(result.name, result.profile, result.expected, (), f"not sent: {NOT_SENT[ob.name]}")
     attempts: list[Attempt] = []
     levels = ladder(ob, result) if derived else _routed(ob, result)
     for level in levels:
