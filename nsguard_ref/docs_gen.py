@@ -368,6 +368,7 @@ _TP = "tests/test_projection.py::"
 _TS = "tests/test_scene.py::"
 _TE = "tests/test_examples.py::"
 _R1 = "nsguard_ref.rules.r1_collision:"
+_FK = "nsguard_ref.fast.kernels:RuleKernels."
 
 FIDELITY: tuple[FidelityRow, ...] = (
     _eq(
@@ -682,7 +683,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "not in the paper: the gate of Eq. 6 only sees objects projecting ahead on the path; here "
         "an object touching the ego's footprint or its first d_emergency (gap along the heading "
         "<= d_emergency) gets the emergency cap whatever the path (DESIGN §11, R1 never blind)",
-        (_R1 + "near_ego_gap_m", _R1 + "R1Collision._assess", "nsguard_ref.fast:FastGuard._r1_obstacles"),
+        (_R1 + "near_ego_gap_m", _R1 + "R1Collision._assess", _FK + "r1_obstacles"),
         (
             "tests/test_r1_never_blind.py::test_each_reproducer_brakes_in_the_reference_and_the_fast_guard",
             "tests/test_r1_never_blind.py::test_objects_clear_of_the_ego_footprint_are_not_near_it",
@@ -699,7 +700,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         (
             "nsguard_ref.geometry:Path.reaching",
             _R1 + "R1Collision.path_for",
-            "nsguard_ref.fast:FastGuard._r1_path",
+            _FK + "r1_path",
         ),
         (
             "tests/test_r1_never_blind.py::test_known_answer_path_is_extended_to_the_stopping_distance",
@@ -1042,11 +1043,11 @@ def render_derivations(src: DocSources) -> str:
 
 
 _RULE_CODE: dict[str, tuple[str, str]] = {
-    "R1": ("nsguard_ref.rules.r1_collision:R1Collision._bound", "nsguard_ref.fast:FastGuard._obstacle_bound"),
-    "R2": ("nsguard_ref.rules.r2_speed:R2SpeedLimit.evaluate", "nsguard_ref.fast:FastGuard._r2"),
-    "R3": ("nsguard_ref.rules.r3_red_light:R3RedLight.evaluate", "nsguard_ref.fast:FastGuard._r3"),
-    "R4": ("nsguard_ref.rules.r4_pedestrian:R4Pedestrian.evaluate", "nsguard_ref.fast:FastGuard._r4"),
-    "R5": ("nsguard_ref.rules.r5_steering:R5Steering.evaluate", "nsguard_ref.fast:FastGuard._r5"),
+    "R1": ("nsguard_ref.rules.r1_collision:R1Collision._bound", _FK + "obstacle_bound"),
+    "R2": ("nsguard_ref.rules.r2_speed:R2SpeedLimit.evaluate", _FK + "r2"),
+    "R3": ("nsguard_ref.rules.r3_red_light:R3RedLight.evaluate", _FK + "r3"),
+    "R4": ("nsguard_ref.rules.r4_pedestrian:R4Pedestrian.evaluate", _FK + "r4"),
+    "R5": ("nsguard_ref.rules.r5_steering:R5Steering.evaluate", _FK + "r5"),
 }
 """Where each rule's composition is evaluated: the reference rule and the fast guard."""
 

@@ -141,7 +141,7 @@ def test_stopping_reach_of_the_fast_guard_is_the_scalar_twin() -> None:
     wx = rng.uniform(-5.0, 8.0, (b, 2))
     wy = rng.uniform(-3.0, 3.0, (b, 2))
     wm = np.ones((b, 2), dtype=bool)
-    px, py, pm = fg._r1_path(speeds, wx.T.copy(), wy.T.copy(), wm.T.copy())
+    px, py, pm = fg.kernels.r1_path(speeds, wx.T.copy(), wy.T.copy(), wm.T.copy())
     for i in range(b):
         ref = Path.from_waypoints([tuple(p) for p in zip(wx[i], wy[i], strict=True)])
         reach = (

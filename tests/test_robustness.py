@@ -294,7 +294,7 @@ def test_an_exception_inside_the_fast_guard_fails_every_lane_safe(monkeypatch: p
     def boom(*args: Any) -> Any:
         raise IndexError("index 3 is out of bounds")
 
-    monkeypatch.setattr(fg, "_r1_obstacles", boom)
+    monkeypatch.setattr(fg.kernels, "r1_obstacles", boom)
     d, state = fg.step_batch(pack([Scene.from_dict(base()), Scene.from_dict(base())]))
     assert d.u.tolist() == [-1.0, -1.0] and d.s.tolist() == [0.0, 0.0]
     assert d.projection_failed.all() and state.size == 2
