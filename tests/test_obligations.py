@@ -482,3 +482,20 @@ def test_lemmas_of_lemmas_run_first() -> None:
             assert order.index(lem) < order.index(r.name), (lem, r.name)
     assert "sampled.cap_units" in order and order[-1] == "step.invariant.r1"
     assert all(r.status == "proved" for r in results)
+
+
+def test_the_same_query_is_remembered_and_a_changed_one_is_solved_again() -> None:
+    """discharge remembers a result by its query: the same obligation again is the same Result;
+    a weaker source (rss.v_allow_rss := 0) changes the query, and it is solved afresh (and still
+    proved: 0 is a sound, if useless, allowed speed); clear_memo forgets."""
+    from nsguard_ref.obligations.discharge import clear_memo
+
+    ob = obligation("r1.v_allow_sound")
+    first = discharge(ob, "rss")
+    assert discharge(ob, "rss") is first
+    weaker = Sources.default().replace("rss.v_allow_rss", sp.Integer(0))
+    other = discharge(ob, "rss", sources=weaker)
+    assert other is not first and other.smt2 != first.smt2
+    clear_memo()
+    again = discharge(ob, "rss")
+    assert again is not first and (again.status, again.smt2) == (first.status, first.smt2)

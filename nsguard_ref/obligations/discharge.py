@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import fnmatch
+import hashlib
 import time
 from collections.abc import Callable, Iterable, Sequence
 from fractions import Fraction
@@ -100,6 +101,26 @@ def build(ob: Obligation, params: Params, sources: Sources | None = None) -> Que
     return b.query(goal)
 
 
+_MEMO: dict[str, Result] = {}
+_MEMO_SIZE = 4096
+
+
+def clear_memo() -> None:
+    """Forget every remembered result (:func:`discharge` then solves every query again)."""
+    _MEMO.clear()
+
+
+def _memo_key(ob: Obligation, profile: str, q: Query, documented: str | None) -> str:
+    """What decides a result: the queries as z3 prints them, the strategies, the timeout and the
+    documented finding (a changed derivation, parameter, source or catalogue entry changes a query)."""
+    parts = [ob.name, profile, repr(ob.strategies), repr(ob.timeout_s), repr(documented)]
+    parts += [a.sexpr() for a in q.assumptions()]
+    parts += ["--abstract--", *(a.sexpr() for a in q.assumptions(abstract=True))]
+    parts += ["--goal--", q.goal.sexpr(), repr(sorted(q.uses)), repr(sorted(q.fixed.items()))]
+    parts += [f"{r.radicand.sexpr()} {[c.sexpr() for c in r.side]}" for r in q.radicands]
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()
+
+
 def discharge(
     ob: Obligation,
     profile: str,
@@ -107,11 +128,27 @@ def discharge(
     sources: Sources | None = None,
     params: Params | None = None,
 ) -> Result:
-    """Discharge ``ob`` under ``profile`` (or ``params``); see the module docstring."""
+    """Discharge ``ob`` under ``profile`` (or ``params``); see the module docstring.
+
+    Results are remembered in the process by the query they decide (:func:`_memo_key`): the
+    same query again (the docs generator re-runs the catalogue on every render) returns the
+    same :class:`Result`, its time that of the solve; anything that changes a query is solved
+    afresh. :func:`clear_memo` forgets them."""
     t0 = time.perf_counter()
     params = params if params is not None else load_params(profile)
     q = build(ob, params, sources)
     documented = ob.findings.get(profile)
+    key = _memo_key(ob, profile, q, documented)
+    if key in _MEMO:
+        return _MEMO[key]
+    res = _discharge(ob, profile, q, documented, t0)
+    if len(_MEMO) >= _MEMO_SIZE:
+        _MEMO.pop(next(iter(_MEMO)))
+    _MEMO[key] = res
+    return res
+
+
+def _discharge(ob: Obligation, profile: str, q: Query, documented: str | None, t0: float) -> Result:
     _check = Checker(ob.strategies, ob.timeout_s)
 
     def result(
