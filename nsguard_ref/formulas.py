@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 from nsguard_ref.generated import lowered_math as _M
 from nsguard_ref.generated import lowered_numpy as _V
 from nsguard_ref.lower import runtime
+from nsguard_ref.lower.registry import FORMULAS, by_constant
 from nsguard_ref.params import Params
 
 if TYPE_CHECKING:
@@ -26,10 +27,11 @@ if TYPE_CHECKING:
 
 # The derivation results these methods call, as generated code (nsguard_ref.generated, printed by
 # nsguard_ref.lower.python from the sympy source): D_SAFE_RSS is _M.rss_d_safe_rss (the vector
-# twin _V.rss_d_safe_rss), and so on (nsguard_ref.lower.python.RESULTS lists the argument orders).
-# The module attributes D_SAFE_RSS, V_ALLOW_RSS, V_STOP, G_TEMPLATE, S_MAX, A_LAT and U_CAP are
-# their sympy lowerings (nsguard_ref.lower.numeric.Lowered), built on first access (imports sympy).
-LOWERED: tuple[str, ...] = ("D_SAFE_RSS", "V_ALLOW_RSS", "V_STOP", "G_TEMPLATE", "S_MAX", "A_LAT", "U_CAP")
+# twin _V.rss_d_safe_rss), and so on. The registry nsguard_ref.lower.registry.FORMULAS lists them
+# with their argument orders; each entry's constant is a module attribute here, its sympy lowering
+# (nsguard_ref.lower.numeric.Lowered), built on first access (imports sympy).
+LOWERED: tuple[str, ...] = tuple(f.constant for f in FORMULAS)
+"""The module attributes that are lowered formulas (the registry's constants, in its order)."""
 
 
 def __getattr__(name: str) -> Lowered:
@@ -37,11 +39,10 @@ def __getattr__(name: str) -> Lowered:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     from nsguard_ref.derivations import symbols as S
     from nsguard_ref.lower.numeric import lower
-    from nsguard_ref.lower.python import RESULTS
 
-    const, derivation, result, args = next(r for r in RESULTS if r[0] == name)
-    low = lower(derivation, result, tuple(getattr(S, a) for a in args))
-    globals()[const] = low
+    f = by_constant(name)
+    low = lower(f.derivation, f.result, tuple(getattr(S, a) for a in f.args))
+    globals()[f.constant] = low
     return low
 
 
@@ -49,9 +50,7 @@ def _lambdified() -> tuple[Any, Any]:
     """Namespaces like the generated math and numpy modules' results, lambdified (imports sympy)."""
     from types import SimpleNamespace
 
-    from nsguard_ref.lower.python import RESULTS, result_function
-
-    lows = {result_function(d, r): __getattr__(c) for c, d, r, _ in RESULTS}
+    lows = {f.function: __getattr__(f.constant) for f in FORMULAS}
     return (
         SimpleNamespace(**{k: low.scalar for k, low in lows.items()}),
         SimpleNamespace(**{k: low.vector for k, low in lows.items()}),

@@ -22,6 +22,7 @@ from nsguard_ref.derivations import symbols as S
 from nsguard_ref.derivations.compositions import BUILDERS, Choices, composition
 from nsguard_ref.lower.agreement import close, compare, sympy_value, z3_value
 from nsguard_ref.lower.numeric import Lowered, lower_composition
+from nsguard_ref.lower.registry import FORMULAS
 from nsguard_ref.params import PROFILES, load_params, parameter_info
 from nsguard_ref.projection import Projector
 
@@ -177,10 +178,7 @@ def _projection_clamp() -> CheckResult:
 
 def run_selfcheck(z3_every: int = 25) -> list[CheckResult]:
     """Run every self-check; ``z3_every`` thins the (slower) z3 evaluations on the grid."""
-    results = [
-        _agreement(low, z3_every)
-        for low in (FM.D_SAFE_RSS, FM.V_ALLOW_RSS, FM.V_STOP, FM.G_TEMPLATE, FM.S_MAX, FM.A_LAT, FM.U_CAP)
-    ]
+    results = [_agreement(getattr(FM, f.constant), z3_every) for f in FORMULAS]
     for profile in PROFILES:
         results.extend(_composition_agreement(rule, profile, z3_every) for rule in BUILDERS)
     results.append(_composition_agreement("R3", "paper", z3_every, {"dilemma_zone": True}))

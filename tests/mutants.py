@@ -25,6 +25,7 @@ from nsguard_ref.derivations.compositions import derivation_result
 from nsguard_ref.formulas import Formulas
 from nsguard_ref.guard import Decision, Guard, GuardState
 from nsguard_ref.lower.numeric import lower_composition
+from nsguard_ref.lower.registry import LoweredFormula, by_constant
 from nsguard_ref.params import Params
 from nsguard_ref.rules import RULES
 from nsguard_ref.rules.base import RuleContext, RuleOutput
@@ -45,18 +46,19 @@ def _syms(args: tuple[Any, ...]) -> tuple[Any, ...]:
 # ------------------------------------------------------------------------------ formula mutants
 
 
-def _source(key: str, subs: Mapping[Any, Any]) -> Callable[[str], Any]:
-    """The derivations' results with ``key`` transformed by ``subs`` (what a wrong port computes)."""
+def _source(formula: LoweredFormula, subs: Mapping[Any, Any]) -> Callable[[str], Any]:
+    """The derivations' results with the lowered ``formula`` (an entry of the registry) transformed
+    by ``subs`` (what a wrong port computes)."""
 
     def result(name: str) -> Any:
         expr = derivation_result(name)
-        return expr.subs(subs) if name == key else expr
+        return expr.subs(subs) if name == formula.key else expr
 
     return result
 
 
-_VOBS_FLIPPED = _source("rss.v_allow_rss", {S.v_obs.symbol: -S.v_obs.symbol})
-_R5_NO_SQUARE = _source("bicycle.s_max", {S.v_ego.symbol**2: S.v_ego.symbol})
+_VOBS_FLIPPED = _source(by_constant("V_ALLOW_RSS"), {S.v_obs.symbol: -S.v_obs.symbol})
+_R5_NO_SQUARE = _source(by_constant("S_MAX"), {S.v_ego.symbol**2: S.v_ego.symbol})
 
 
 class VObsFlippedFormulas(Formulas):

@@ -29,6 +29,7 @@ from nsguard_ref.lower import c as lower_c
 from nsguard_ref.lower import python as lower_python
 from nsguard_ref.lower import runtime
 from nsguard_ref.lower.numeric import lower_composition
+from nsguard_ref.lower.registry import FORMULAS, LoweredFormula
 from nsguard_ref.params import PROFILES, load_params
 
 
@@ -100,11 +101,11 @@ def _draw(name: str, rng: random.Random) -> float:
     return rng.choice((0.0, rng.uniform(0.0, 40.0)))
 
 
-@pytest.mark.parametrize("spec", lower_python.RESULTS, ids=lambda r: r[0])
-def test_generated_results_equal_the_lambdified(spec: tuple[str, str, str, tuple[str, ...]]) -> None:
-    const, derivation, result, args = spec
+@pytest.mark.parametrize("spec", FORMULAS, ids=lambda f: f.constant)
+def test_generated_results_equal_the_lambdified(spec: LoweredFormula) -> None:
+    const, args = spec.constant, spec.args
     low = getattr(FM, const)  # the lambdified lowering (sympy)
-    name = lower_python.result_function(derivation, result)
+    name = spec.function
     scalar, vector = getattr(lowered_math, name), getattr(lowered_numpy, name)
     rng = random.Random(const)
     rows = []

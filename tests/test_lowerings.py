@@ -6,6 +6,8 @@ formulas are most delicate at (gap → 0, v_obs = 0, v → 0) drawn explicitly.
 
 from __future__ import annotations
 
+import math
+
 import cvxpy as cp
 import numpy as np
 import pytest
@@ -17,9 +19,11 @@ from hypothesis import strategies as st
 from nsguard_ref import formulas as FM
 from nsguard_ref.constraints import BOUND_NAMES, TABLE
 from nsguard_ref.derivations import DERIVATIONS
+from nsguard_ref.derivations import symbols as S
 from nsguard_ref.lower.agreement import close, compare, sympy_value, z3_value
 from nsguard_ref.lower.latex import derivation_latex, to_latex
 from nsguard_ref.lower.numeric import Lowered
+from nsguard_ref.lower.registry import FORMULAS
 from nsguard_ref.lower.z3 import LoweringError, to_z3
 from nsguard_ref.params import parameter_info
 
@@ -41,6 +45,27 @@ obstacle_speeds = _edge(-30.0, 30.0, 0.0, -0.0, 1e-12, -1e-12)
 gaps = _edge(0.0, 200.0, 0.0, 1e-12)
 distances = _edge(-50.0, 200.0, 0.0, -1e-9)
 
+
+
+def _dyadic(low: float, high: float) -> st.SearchStrategy[float]:
+    """Multiples of 2**-10 in [low, high], the ends and zero among them.
+
+    ``u_cap`` branches on sums of terms of very different sizes (``delta_brake**2``,
+    ``delta_brake*v_ref``, ``d``); at inputs like ``delta_brake = 1e-217`` beside ``dt = 1`` the
+    60-digit reference (:func:`~nsguard_ref.lower.agreement.sympy_value`) cannot decide them and z3
+    rightly disagrees with it. On this grid every product of the formula is exact in 60 digits.
+    """
+    k_low, k_high = math.ceil(low * 1024), math.floor(high * 1024)
+    ends = [k for k in (k_low, 0, k_high) if k_low <= k <= k_high]
+    return st.one_of(st.sampled_from(ends), st.integers(k_low, k_high)).map(lambda k: k / 1024)
+
+
+def _dyadic_param(name: str) -> st.SearchStrategy[float]:
+    info = INFO[name]
+    assert info.low is not None and info.high is not None
+    return _dyadic(info.low, info.high)
+
+
 R1_PARAMS = st.tuples(
     _param("a_ego_mps2"), _param("a_obs_mps2"), _param("delta_brake_s"), _param("rss_accel_max_mps2")
 )
@@ -48,37 +73,52 @@ BIKE_PARAMS = st.tuples(
     _param("wheelbase_m"), _param("steer_gain_rad"), _param("a_lat_max_mps2"), _param("s_floor")
 )
 
-CASES: dict[str, tuple[Lowered, st.SearchStrategy[tuple[float, ...]]]] = {
-    "d_safe_rss": (
-        FM.D_SAFE_RSS,
-        st.tuples(speeds, obstacle_speeds).flatmap(lambda a: R1_PARAMS.map(lambda p: a + p)),
+CASES: dict[str, st.SearchStrategy[tuple[float, ...]]] = {
+    "D_SAFE_RSS": st.tuples(speeds, obstacle_speeds).flatmap(lambda a: R1_PARAMS.map(lambda p: a + p)),
+    "V_ALLOW_RSS": st.tuples(gaps, obstacle_speeds).flatmap(lambda a: R1_PARAMS.map(lambda p: a + p)),
+    "V_STOP": st.tuples(distances, _param("a_red_mps2")),
+    "G_TEMPLATE": st.tuples(speeds, speeds, _param("v_comfort_mps"), st.floats(-1.0, 0.0)),
+    "S_MAX": st.tuples(speeds).flatmap(lambda a: BIKE_PARAMS.map(lambda p: a + p)),
+    "A_LAT": st.tuples(speeds, st.floats(-1.0, 1.0), _param("wheelbase_m"), _param("steer_gain_rad")),
+    "U_CAP": st.tuples(
+        _dyadic(0.0, 40.0),
+        _dyadic(-50.0, 200.0),
+        *(_dyadic_param(p) for p in ("delta_brake_s", "dt_s", "a_brake_max_mps2", "a_throttle_max_mps2")),
     ),
-    "v_allow_rss": (
-        FM.V_ALLOW_RSS,
-        st.tuples(gaps, obstacle_speeds).flatmap(lambda a: R1_PARAMS.map(lambda p: a + p)),
-    ),
-    "v_stop": (FM.V_STOP, st.tuples(distances, _param("a_red_mps2"))),
-    "g_template": (FM.G_TEMPLATE, st.tuples(speeds, speeds, _param("v_comfort_mps"), st.floats(-1.0, 0.0))),
-    "s_max": (FM.S_MAX, st.tuples(speeds).flatmap(lambda a: BIKE_PARAMS.map(lambda p: a + p))),
 }
+"""Inputs of every lowered formula of the registry (:data:`nsguard_ref.lower.registry.FORMULAS`),
+keyed by its constant, in its argument order."""
+
+REGISTERED = [f.constant for f in FORMULAS]
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
+def _case(constant: str) -> tuple[Lowered, st.SearchStrategy[tuple[float, ...]]]:
+    return getattr(FM, constant), CASES[constant]
+
+
+def test_every_registered_formula_has_inputs_of_its_arity() -> None:
+    """No lowered formula is left out of the agreement tests below (they run over the registry)."""
+    assert sorted(CASES) == sorted(REGISTERED)
+    for f in FORMULAS:
+        assert getattr(FM, f.constant).args == tuple(getattr(S, a).symbol for a in f.args)
+
+
+@pytest.mark.parametrize("case", REGISTERED)
 @settings(max_examples=150, deadline=None)
 @given(data=st.data())
 def test_math_numpy_and_sympy_agree(case: str, data: st.DataObject) -> None:
-    low, strategy = CASES[case]
+    low, strategy = _case(case)
     values = data.draw(strategy)
     result = compare(low, values, with_z3=False)
     assert close(result.scalar, result.exact), result
     assert close(result.vector, result.exact), result
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("case", REGISTERED)
 @settings(max_examples=40, deadline=None)
 @given(data=st.data())
 def test_z3_model_value_equals_sympy_value(case: str, data: st.DataObject) -> None:
-    low, strategy = CASES[case]
+    low, strategy = _case(case)
     values = data.draw(strategy)
     exact = float(sympy_value(low, values))
     assert close(float(z3_value(low, values)), exact), (values, exact)

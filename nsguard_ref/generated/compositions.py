@@ -11,10 +11,10 @@ from __future__ import annotations
 
 from typing import Any
 
-SOURCES_SHA256 = '2551510b4914a191ce26901b2a5cd66da72a44bb6a4588577a78c236bf9bf526'
+SOURCES_SHA256 = '115411ef3197cda374cac3c33e7339cdbcbe64557f65d1c3877dbe2c4454a3ee'
 """SHA-256 of the sources this lowering was printed from (nsguard_ref.lower.python.SOURCES)."""
 
-SOURCES = ('derivations/*.py', 'lower/numeric.py', 'lower/python.py')
+SOURCES = ('derivations/*.py', 'lower/numeric.py', 'lower/python.py', 'lower/registry.py')
 
 CHOICES: tuple[str, ...] = ('sampled', 'r1_distance', 'dilemma_zone', 'r1_throttle_block')
 """The profile choices (Params fields) that select a variant."""

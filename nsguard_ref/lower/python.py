@@ -10,7 +10,7 @@ the same rewriting (:func:`~nsguard_ref.lower.numeric.merge_roots`):
   :func:`nsguard_ref.lower.c.rule_variants`) one straight-line function of the parameters and the
   measured inputs that returns every stage's value over Python floats (what the reference rules
   run), and the derivation results :class:`~nsguard_ref.formulas.Formulas` binds
-  (:data:`RESULTS`);
+  (the registry :data:`nsguard_ref.lower.registry.FORMULAS`);
 - ``lowered_numpy.py`` — the same over numpy arrays (what the fast guard runs);
 - ``lowered_exact.py`` — each ``inward`` stage (the ``sampled`` cap) as exact rational arithmetic
   with enclosed square roots (:mod:`nsguard_ref.lower.enclosure`), which rounds the float stage
@@ -51,11 +51,11 @@ from nsguard_ref.derivations import symbols as S
 from nsguard_ref.derivations.compositions import BUILDERS, Composition, Stage
 from nsguard_ref.lower.c import CHOICE_FIELDS, CVariant, rule_variants
 from nsguard_ref.lower.numeric import merge_roots
+from nsguard_ref.lower.registry import FORMULAS, result_function
 
 __all__ = [
     "FILES",
     "REGENERATE",
-    "RESULTS",
     "check_drift",
     "generate",
     "output_dir",
@@ -65,19 +65,6 @@ __all__ = [
 ]
 
 REGENERATE: Final = "nsguard-ref codegen"
-
-RESULTS: Final[tuple[tuple[str, str, str, tuple[str, ...]], ...]] = (
-    ("D_SAFE_RSS", "rss", "d_safe_rss", ("v_ego", "v_obs", "a_ego", "a_obs", "delta_brake", "a_accel")),
-    ("V_ALLOW_RSS", "rss", "v_allow_rss", ("gap", "v_obs", "a_ego", "a_obs", "delta_brake", "a_accel")),
-    ("V_STOP", "template", "v_stop", ("d", "a_brake")),
-    ("G_TEMPLATE", "template", "g_clipped", ("v_stop", "v_ref", "v_comfort", "u_min")),
-    ("S_MAX", "bicycle", "s_max", ("v_ego", "wheelbase", "steer_gain", "a_lat_max", "s_floor")),
-    ("A_LAT", "bicycle", "a_lat", ("v_ego", "s", "wheelbase", "steer_gain")),
-    ("U_CAP", "sampled", "u_cap", ("v_ref", "d", "delta_brake", "dt", "a_brake_max", "a_throttle_max")),
-)
-"""The derivation results :mod:`nsguard_ref.formulas` binds: ``(constant, derivation, result,
-argument quantities)``, each quantity an attribute of :mod:`nsguard_ref.derivations.symbols`, in
-call order."""
 
 FILES: Final[tuple[str, ...]] = (
     "__init__.py",
@@ -99,11 +86,6 @@ def _banner(what: str) -> str:
         '"""\n\n'
         "# ruff: noqa\n"
     )
-
-
-def result_function(derivation: str, result: str) -> str:
-    """The generated name of a derivation result (``rss_d_safe_rss``)."""
-    return f"{derivation}_{result}"
 
 
 def variant_function(variant: CVariant) -> str:
@@ -301,10 +283,10 @@ def _exact_name(var: _Variant, st: Stage) -> str:
 
 def _result_exprs() -> list[tuple[str, str, sp.Expr, tuple[sp.Symbol, ...]]]:
     out = []
-    for const, derivation, result, args in RESULTS:
-        expr = DERIVATIONS[derivation].result(result)
-        syms = tuple(getattr(S, a).symbol for a in args)
-        out.append((const, result_function(derivation, result), expr, syms))
+    for f in FORMULAS:
+        expr = DERIVATIONS[f.derivation].result(f.result)
+        syms = tuple(getattr(S, a).symbol for a in f.args)
+        out.append((f.constant, f.function, expr, syms))
     return out
 
 
@@ -473,7 +455,12 @@ def _exact_file(variants: Sequence[_Variant]) -> str:
     return "\n".join(head + body) + "\n"
 
 
-SOURCES: Final[tuple[str, ...]] = ("derivations/*.py", "lower/numeric.py", "lower/python.py")
+SOURCES: Final[tuple[str, ...]] = (
+    "derivations/*.py",
+    "lower/numeric.py",
+    "lower/python.py",
+    "lower/registry.py",
+)
 """What the generated code is printed from, as globs under ``nsguard_ref/`` (hashed into it)."""
 
 
