@@ -64,19 +64,25 @@ Layout (the data flow, one module per stage):
 - :mod:`~nsguard_ref.oracle.engines`: what computes the answer (:class:`ReferenceEngine`, the fast
   engine :class:`FastReplayer`, :class:`FastCandidate`);
 - :mod:`~nsguard_ref.oracle.replay`: records in episode order (:class:`Replayer`);
-- :mod:`~nsguard_ref.oracle.certify`: the fast engine's certificate (:func:`certify_fast`);
+- :mod:`~nsguard_ref.oracle.crosscheck`: the same classes for a live candidate guard over scenes
+  (public as :mod:`nsguard_ref.testing.crosscheck`), :mod:`~nsguard_ref.oracle.episodes` the
+  scripted episodes;
+- :mod:`~nsguard_ref.oracle.certify`: the fast engine's certificate (:func:`certify_fast`: the
+  conformance vectors and the scripted episodes);
 - :mod:`~nsguard_ref.oracle.report`: aggregation (:class:`Summary`) and the :class:`Report`;
 - :mod:`~nsguard_ref.oracle.checker`, :mod:`~nsguard_ref.oracle.check`,
   :mod:`~nsguard_ref.oracle.parallel`, :mod:`~nsguard_ref.oracle.progress`: checking a trace file
   (:func:`check_trace`), serially or over processes, with a progress bar;
 - :mod:`~nsguard_ref.oracle.worst`: worst cases as replayable scenes (:func:`write_worst_cases`).
 
-This package re-exports the public names of its modules; code inside it imports each name from
-the module that defines it.
+A candidate's answer is read by :func:`nsguard_ref.candidate.candidate_output`. This package
+re-exports the public names of its modules; code inside it imports each name from the module
+that defines it.
 """
 
 from __future__ import annotations
 
+from nsguard_ref.candidate import candidate_output
 from nsguard_ref.oracle.certify import FastCertificate, certify_fast
 from nsguard_ref.oracle.check import check_trace
 from nsguard_ref.oracle.checker import CheckConfig, episode_of, make_checker
@@ -90,7 +96,6 @@ from nsguard_ref.oracle.classify import (
     Mismatch,
     RecordClass,
     RecordResult,
-    candidate_output,
 )
 from nsguard_ref.oracle.engines import (
     ENGINES,

@@ -7,8 +7,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from nsguard_ref.oracle.crosscheck import crosscheck
 from nsguard_ref.oracle.engines import FastCandidate
+from nsguard_ref.oracle.episodes import scripted_episodes
 from nsguard_ref.params import Params
+from nsguard_ref.vectors.io import CONFORMANCE_TOL
+from nsguard_ref.vectors.run import run_vectors
 
 
 @dataclass(frozen=True)
@@ -32,9 +36,6 @@ def certify_fast(params: Params) -> FastCertificate:
     reference to 1e-12 on the scripted episodes under ``params`` themselves (which may be a user
     override that no vector uses).
     """
-    from nsguard_ref.testing.crosscheck import crosscheck, scripted_episodes
-    from nsguard_ref.vectors import CONFORMANCE_TOL, run_vectors
-
     vec = run_vectors(FastCandidate, tol=CONFORMANCE_TOL)
     cc = crosscheck(FastCandidate(params), scripted_episodes(6, 40), params=params, tol=CONFORMANCE_TOL)
     bad = cc.summary.records - cc.summary.classes["agree"]

@@ -81,7 +81,7 @@ def check_trace(
     fast_batch: int = 8192,
     audit_every: int = 256,
 ) -> Report:
-    """Check a trace file against the reference; see the module docstring for the classes.
+    """Check a trace file against the reference; see :mod:`nsguard_ref.oracle` for the classes.
 
     Parameters
     ----------

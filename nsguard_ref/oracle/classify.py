@@ -12,7 +12,7 @@ from fractions import Fraction
 from typing import Any, Final, Literal
 
 from nsguard_ref.constraints import BOUND_NAMES, TABLE, RulesTable
-from nsguard_ref.errors import NsguardError, SceneError, short_repr
+from nsguard_ref.errors import NsguardError, short_repr
 from nsguard_ref.projection import is_feasible_exact
 from nsguard_ref.scene import Command, Scene
 from nsguard_ref.trace import (
@@ -95,7 +95,7 @@ class RecordResult:
     line
         Line (JSON Lines) or row (Parquet) number; the position in the input for crosscheck.
     cls
-        The record's class (the worst that applies, see the module docstring).
+        The record's class (the worst that applies, see :mod:`nsguard_ref.oracle`).
     command_class
         ``agree``, ``conservative`` or ``unsafe`` for the command alone (``None`` if invalid).
     rules
@@ -197,54 +197,6 @@ def invalid_result(line: int, exc: TraceError | NsguardError, episode: str | Non
     return RecordResult(line, "invalid", episode=episode, reason=reason, field=field_)
 
 
-def candidate_output(obj: Any) -> tuple[Command, Mapping[str, float] | None]:
-    """Normalise a candidate's answer to ``(command, bounds)``.
-
-    Accepted: a :class:`~nsguard_ref.scene.Command`; a ``(Command, bounds)`` pair (``bounds`` a
-    mapping over ``coll, speed, red, ped, lat``, any subset, or ``None``); a mapping ``{"u", "s"}``;
-    an object with ``.command`` and ``.bounds`` (a :class:`~nsguard_ref.guard.Decision`).
-
-    Raises
-    ------
-    SceneError
-        If the answer is none of these, or a value is out of range (``field`` names it).
-    """
-    if isinstance(obj, Command):
-        return obj, None
-    if isinstance(obj, tuple) and len(obj) == 2 and isinstance(obj[0], Command):
-        cmd, bounds = obj
-        return cmd, _bounds(bounds)
-    if isinstance(obj, Mapping):
-        return Command.from_dict(obj), None
-    command = getattr(obj, "command", None)
-    if isinstance(command, Command):
-        return command, _bounds(getattr(obj, "bounds", None))
-    raise SceneError(
-        "output",
-        obj,
-        "a candidate must return a Command, a (Command, bounds) pair, {'u', 's'} or an object with .command",
-    )
-
-
-def _bounds(raw: object) -> Mapping[str, float] | None:
-    if raw is None:
-        return None
-    if not isinstance(raw, Mapping):
-        raise SceneError("bounds", raw, "expected a mapping over coll, speed, red, ped, lat")
-    if not raw:
-        return None  # e.g. a fail-safe Decision reports no bounds
-    out: dict[str, float] = {}
-    for key, value in raw.items():
-        if key not in BOUND_NAMES:
-            raise SceneError(
-                f"bounds.{key}", value, f"unknown bound; expected one of: {', '.join(BOUND_NAMES)}"
-            )
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise SceneError(f"bounds.{key}", value, "expected a finite number")
-        out[key] = float(value)
-    return out
-
-
 class Classifier:
     """Classify one candidate output against the reference's :class:`Expected`.
 
@@ -283,7 +235,7 @@ class Classifier:
         replay_from: int | None = None,
         gap_steps: int = 0,
     ) -> RecordResult:
-        """The verdict on one record (see the module docstring for the classes)."""
+        """The verdict on one record (see :mod:`nsguard_ref.oracle` for the classes)."""
         return self.classify_values(
             line,
             scene.episode,

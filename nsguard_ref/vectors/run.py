@@ -8,8 +8,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from nsguard_ref.candidate import candidate_output
 from nsguard_ref.errors import SceneError
-from nsguard_ref.oracle import candidate_output
 from nsguard_ref.params import Params, load_params
 from nsguard_ref.scene import Scene
 from nsguard_ref.vectors.io import CONFORMANCE_TOL, apply_nonfinite, load_vectors
