@@ -111,7 +111,7 @@ ROUTES: Mapping[str, tuple[str, ...]] = {
         ),
         ("fixed",),
     ),
-    "sampled.cap_units_converse": ("fixed.split",),
+    **dict.fromkeys(("sampled.cap_units_converse", "sampled.cap_monotone_d"), ("fixed.split",)),
     "step.invariant.r1": ("fixed", "pinned"),
     **dict.fromkeys(("qp.projection_identity.m6", "qp.projection_identity.m8"), ("inline",)),
 }
@@ -120,16 +120,21 @@ gives no verdict on the full query (a route that does not apply — nothing free
 pin — is passed over). Chosen by measurement: ``recheck(..., derived=True)`` walks the whole ladder,
 and the obligations of :data:`SINGLE_SOLVER` are those no route decided."""
 
+ROUTE_BUDGETS: Mapping[str, tuple[Mapping[str, int], float]] = {
+    "sampled.cap_monotone_d": ({"QF_NRA": 2_000_000}, 300.0),
+}
+"""Obligation → the budget of its derived exports and their hang net (s), where
+:data:`RLIMIT_DERIVED` is too small: coverings decides every case of ``sampled.cap_monotone_d``'s
+fixed-parameter split, the largest at 1,353,210 units (56 s on a loaded 2-core machine)."""
+
 _MONOTONE = (
     "two instances of a square-root term compared across its case split: no cvc5 verdict on the "
-    "full query, and its fixed-parameter split leaves one case (obstacle speeds on either side of "
-    "0) that coverings runs past the hang net on"
+    "full query; its fixed-parameter split has a case (the obstacle speeds on either side of 0, "
+    "the two branches of v_allow compared) on which coverings ran 150 s without spending its "
+    "budget (3,000,000 units), the other cases decided"
 )
 SINGLE_SOLVER: Mapping[str, str] = {
     "r1.v_allow_monotone_v_obs": _MONOTONE,
-    "sampled.cap_monotone_d": "the cap at two distances, each a root of the one-period margin: no "
-    "cvc5 verdict on the full query, and the first case of its fixed-parameter split runs out of "
-    "400,000 coverings units",
     "tight.no_needless_braking.r1": "R1's whole composition (v_allow, the template, the sampled "
     "cap) under the out-of-reach hypotheses: no cvc5 verdict on the full query or on the cases of "
     "its split within the budget or the hang net",
@@ -351,11 +356,15 @@ def recheck(
     for level in levels:
         verdicts, z3s, details = [], [], []
         units = 0
-        budget = None if level.route == "full query" else RLIMIT_DERIVED
+        budget, net = (
+            (None, None)
+            if level.route == "full query"
+            else ROUTE_BUDGETS.get(ob.name, (RLIMIT_DERIVED, None))
+        )
         for ex in level.exports:
             if written is not None and ex.assertions:
                 written(ex)
-            answer = cvc5.check(ex.text, budget)
+            answer = cvc5.check(ex.text, budget, net)
             verdicts.append(answer.verdict)
             units = max(units, answer.units)
             if answer.detail and answer.verdict not in ("sat", "unsat"):
@@ -589,20 +598,23 @@ class Cvc5:
             raise SecondSolverError(f"the cvc5 worker did not start within {_START_S:g} s")
         return parent
 
-    def check(self, text: str, rlimit: Mapping[str, int] | None = None) -> Answer:
+    def check(
+        self, text: str, rlimit: Mapping[str, int] | None = None, safety_net_s: float | None = None
+    ) -> Answer:
         """cvc5's answer on one exported query (see :class:`Answer`); ``rlimit`` overrides the
-        budgets for this query.
+        budgets for this query, ``safety_net_s`` the hang net of each logic.
 
-        The logics are tried in order, each under its own budget; a logic that runs past
-        :data:`SAFETY_NET_S` without a verdict is stopped (its worker replaced) and the next one is
-        tried. The answer is the first verdict, else ``unknown`` (or ``stopped`` when every logic was)."""
+        The logics are tried in order, each under its own budget; a logic that runs past the
+        hang net without a verdict is stopped (its worker replaced) and the next one is tried. The
+        answer is the first verdict, else ``unknown`` (or ``stopped`` when every logic was)."""
+        net = self.safety_net_s if safety_net_s is None else safety_net_s
         budgets = self.budgets if rlimit is None else tuple(rlimit.items())
         notes: list[str] = []
         units, answered = 0, False
         for logic, n in budgets:
             conn = self._conn if self._conn is not None else self._start()
             conn.send((text, ((logic, n),)))
-            if conn.poll(self.safety_net_s):
+            if conn.poll(net):
                 answer: Answer = conn.recv()
                 if answer.verdict in ("sat", "unsat", "error"):
                     return answer
@@ -610,7 +622,7 @@ class Cvc5:
                 notes.append(answer.detail)
             else:
                 self.close(force=True)
-                notes.append(f"{logic}: ran past its resource limit for {self.safety_net_s:g} s (stopped)")
+                notes.append(f"{logic}: ran past its resource limit for {net:g} s (stopped)")
         return Answer("unknown" if answered else "stopped", units, "; ".join(notes))
 
     def close(self, force: bool = False) -> None:
