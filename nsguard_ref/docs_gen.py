@@ -1615,7 +1615,17 @@ ARCHITECTURE: tuple[ArchNode, ...] = (
     ArchNode("scene", "scene (read)", ("nsguard_ref.scene", "nsguard_ref.geometry"), (8.0, 2.6)),
     ArchNode("rules", "rules R1–R5 (reason)", ("nsguard_ref.rules",), (8.0, 1.25)),
     ArchNode("guard", "guard (restrict)", ("nsguard_ref.guard", "nsguard_ref.projection"), (10.0, 1.25)),
-    ArchNode("oracle", "oracle / fast guard", ("nsguard_ref.oracle", "nsguard_ref.fast"), (12.0, 2.6)),
+    ArchNode(
+        "oracle",
+        "oracle / fast guard",
+        (
+            "nsguard_ref.oracle.engines",
+            "nsguard_ref.oracle.classify",
+            "nsguard_ref.vectors",
+            "nsguard_ref.fast",
+        ),
+        (12.0, 2.6),
+    ),
     ArchNode(
         "docs",
         "docs and figures",
