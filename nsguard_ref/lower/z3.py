@@ -14,9 +14,11 @@ from fractions import Fraction
 import sympy as sp
 import z3
 
-from nsguard_ref.errors import LoweringError
+from nsguard_ref.errors import NsguardError
 
-__all__ = ["LoweringError", "to_z3", "to_z3_bool"]  # LoweringError: re-exported from nsguard_ref.errors
+
+class LoweringError(NsguardError):
+    """An expression uses a construct a lowering cannot translate faithfully."""
 
 
 def _num(value: sp.Expr) -> z3.ArithRef:
