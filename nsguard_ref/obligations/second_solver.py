@@ -136,8 +136,9 @@ _MONOTONE = (
 SINGLE_SOLVER: Mapping[str, str] = {
     "r1.v_allow_monotone_v_obs": _MONOTONE,
     "tight.no_needless_braking.r1": "R1's whole composition (v_allow, the template, the sampled "
-    "cap) under the out-of-reach hypotheses: no cvc5 verdict on the full query or on the cases of "
-    "its split within the budget or the hang net",
+    "cap) under the out-of-reach hypotheses: no cvc5 verdict on the full query; of the 8 cases of "
+    "its inlined split 7 are decided and on the first coverings ran 120 s without spending its "
+    "budget (3,000,000 units)",
 }
 """Obligation → why cvc5 gives no verdict on any of its exports (every profile it runs under).
 An obligation left undecided by cvc5 and not listed here fails the re-check test."""
