@@ -55,3 +55,7 @@ class ProjectionError(NsguardError):
 
 class InfeasibleError(ProjectionError):
     """The constraint set C = {x in U : D x <= g} is empty."""
+
+
+class LoweringError(NsguardError):
+    """An expression uses a construct a lowering (z3, cvxpy) cannot translate faithfully."""

@@ -20,7 +20,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from nsguard_ref.commands import FULL_BRAKE
 from nsguard_ref.constraints import BOUND_NAMES, TABLE, RulesTable
@@ -32,6 +32,9 @@ from nsguard_ref.params import Params, load_params
 from nsguard_ref.projection import INWARD_ULPS, Projection, Projector, inward_radius
 from nsguard_ref.rules import RULES, Rule, RuleContext, RuleOutput
 from nsguard_ref.scene import Command, Scene
+
+if TYPE_CHECKING:
+    from nsguard_ref.rules.base import RuleState
 
 Status = Literal["ok", "invalid_input", "projection_failed"]
 
@@ -62,7 +65,7 @@ class GuardState:
     The same scenes in the same order from the same state give the same decisions.
     """
 
-    rules: Mapping[str, Any] = field(default_factory=dict)
+    rules: Mapping[str, RuleState] = field(default_factory=dict)
     steps: int = 0
     episode: str | None = None
 
@@ -187,7 +190,7 @@ class Guard:
             state = GuardState(episode=scene.episode)  # a new episode starts with no memory
         path = PlannedPath.from_waypoints(scene.waypoints)
         outputs: dict[str, RuleOutput] = {}
-        memory: dict[str, Any] = {}
+        memory: dict[str, RuleState] = {}
         for rule in self.rules:
             ctx = RuleContext(scene, self.params, self.formulas, path, state.rules.get(rule.name))
             out = rule.evaluate(ctx)

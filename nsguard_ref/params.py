@@ -195,7 +195,8 @@ def _check_value(info: ParamInfo, value: object, source: str) -> float | int | b
     if info.kind == "int" and not (isinstance(value, int) or float(value).is_integer()):
         raise ParamError(f"{where} = {value!r}: expected a whole number")
     num = float(value)
-    assert info.low is not None and info.high is not None
+    if info.low is None or info.high is None:
+        raise ParamError(f"{where}: spec/params.toml declares no range for this number")
     if not math.isfinite(num) or not info.low <= num <= info.high:
         raise ParamError(
             f"{where} = {value!r} is outside its valid range [{info.low:g}, {info.high:g}] {info.unit}"

@@ -87,7 +87,7 @@ from typing import Any, Literal, TypeVar
 import clarabel
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sp
+import scipy.sparse as sparse
 
 from nsguard_ref import certificate
 from nsguard_ref.errors import InfeasibleError, ProjectionError
@@ -709,8 +709,8 @@ class Projector:
         settings.presolve_enable = False  # keeps the data updatable in place
         for key, val in self._clarabel_opts.items():
             setattr(settings, key, val)
-        P = sp.csc_matrix(np.eye(2))
-        A = sp.csc_matrix(self._A)
+        P = sparse.csc_matrix(np.eye(2))
+        A = sparse.csc_matrix(self._A)
         return clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(self._m + 4)], settings)
 
     # ------------------------------------------------------------------ properties

@@ -126,12 +126,16 @@ class TraceRecord:
 
     @property
     def episode(self) -> str:
-        assert self.scene.episode is not None
+        """``scene.episode``; :class:`TraceError` if the record was built without one."""
+        if self.scene.episode is None:
+            raise TraceError(self.line, "scene.episode", None, "required in a trace record (a string)")
         return self.scene.episode
 
     @property
     def step(self) -> int:
-        assert self.scene.step is not None
+        """``scene.step``; :class:`TraceError` if the record was built without one."""
+        if self.scene.step is None:
+            raise TraceError(self.line, "scene.step", None, "required in a trace record (an integer >= 0)")
         return self.scene.step
 
     def to_dict(self) -> dict[str, Any]:

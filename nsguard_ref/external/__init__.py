@@ -12,8 +12,9 @@
   simulators apply the guard's command through.
 
 The third-party packages are optional: each module imports its package only when it is used and
-raises :class:`ExternalUnavailable` (an :class:`ImportError`) naming the ``pip install`` line when it
-is missing. Failures inside a third-party call surface as :class:`ExternalError`.
+raises :class:`ExternalUnavailable` (an :class:`~nsguard_ref.errors.NsguardError` and an
+:class:`ImportError`) naming the ``pip install`` line when it is missing. Failures inside a
+third-party call surface as :class:`ExternalError`.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ class ExternalError(NsguardError):
     """A third-party library or simulator refused an input or failed (the message says which)."""
 
 
-class ExternalUnavailable(ImportError):
+class ExternalUnavailable(NsguardError, ImportError):
     """An optional third-party package is not installed; the message names the pip requirement."""
 
     def __init__(self, package: str, requirement: str) -> None:

@@ -17,8 +17,9 @@ import numpy as np
 import sympy as sp
 import z3
 
+from nsguard_ref.errors import LoweringError
 from nsguard_ref.lower.numeric import Lowered
-from nsguard_ref.lower.z3 import LoweringError, to_z3
+from nsguard_ref.lower.z3 import to_z3
 
 REL_TOL = 1e-12
 """Relative tolerance (floor 1 absolute unit scale) for float lowerings against exact values."""

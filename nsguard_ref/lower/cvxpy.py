@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import sympy as sp
 
-from nsguard_ref.lower.z3 import LoweringError
+from nsguard_ref.errors import LoweringError
 
 if TYPE_CHECKING:
     import cvxpy as cp

@@ -14,11 +14,9 @@ from fractions import Fraction
 import sympy as sp
 import z3
 
-from nsguard_ref.errors import NsguardError
+from nsguard_ref.errors import LoweringError
 
-
-class LoweringError(NsguardError):
-    """An expression uses a construct a lowering cannot translate faithfully."""
+__all__ = ["LoweringError", "to_z3", "to_z3_bool"]  # LoweringError: re-exported from nsguard_ref.errors
 
 
 def _num(value: sp.Expr) -> z3.ArithRef:

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any, Final
 
 from nsguard_ref.constraints import TABLE
+from nsguard_ref.errors import NsguardError
 from nsguard_ref.oracle.classify import CLASSES, COMMAND_CLASSES, EXACT_BAND_MIN, RecordResult
 from nsguard_ref.trace import (
     TraceStreamError,
@@ -106,7 +107,8 @@ class Summary:
                 self.invalid.append(r)
             _add_line(self.invalid_ranges, r.line)
             return
-        assert r.command_class is not None
+        if r.command_class is None:
+            raise NsguardError(f"line {r.line}: a {r.cls} record result without a command class")
         self.command_classes[r.command_class] += 1
         if r.command_class == "unsafe":
             for rule in r.rules:
@@ -285,7 +287,7 @@ class Report:
 
     # -- text ----------------------------------------------------------------------------------
     def _case_line(self, r: RecordResult) -> str:
-        assert r.candidate is not None and r.expected is not None
+        cand, ref = _commands(r)
         what = {
             "unsafe": f"outside C by {r.violation:.3g}",
             "bound_mismatch": "; ".join(
@@ -298,8 +300,8 @@ class Report:
         replay = f"  replay: {self.worst_files[r.line]}" if r.line in self.worst_files else ""
         return (
             f"  line {r.line} ({r.episode}, step {r.step}): "
-            f"candidate ({r.candidate[0]!r}, {r.candidate[1]!r}) "
-            f"reference ({r.expected[0]!r}, {r.expected[1]!r}); {what}; rules {rules}{exact}{replay}"
+            f"candidate ({cand[0]!r}, {cand[1]!r}) "
+            f"reference ({ref[0]!r}, {ref[1]!r}); {what}; rules {rules}{exact}{replay}"
         )
 
     def to_text(self) -> str:
@@ -417,7 +419,7 @@ class Report:
                 "| ---: | --- | ---: | --- | --- | --- | --- | --- | --- |",
             ]
             for r in cases:
-                assert r.candidate is not None and r.expected is not None
+                cand, ref = _commands(r)
                 dep = {
                     "unsafe": f"outside C by {r.violation:.3g}",
                     "bound_mismatch": "; ".join(
@@ -427,8 +429,8 @@ class Report:
                 }[cls]
                 replay = f"`{self.worst_files[r.line]}`" if r.line in self.worst_files else ""
                 md.append(
-                    f"| {r.line} | {r.episode} | {r.step} | ({r.candidate[0]!r}, {r.candidate[1]!r}) | "
-                    f"({r.expected[0]!r}, {r.expected[1]!r}) | {dep} | {', '.join(r.named_rules) or '-'} | "
+                    f"| {r.line} | {r.episode} | {r.step} | ({cand[0]!r}, {cand[1]!r}) | "
+                    f"({ref[0]!r}, {ref[1]!r}) | {dep} | {', '.join(r.named_rules) or '-'} | "
                     f"{'yes' if r.exact else ''} | {replay} |"
                 )
         if s.invalid:
@@ -449,6 +451,13 @@ class Report:
                 "list replays the episode stretch in order; the last scene is the case).",
             ]
         return "\n".join(md) + "\n"
+
+
+def _commands(r: RecordResult) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The candidate's command and the reference x* of a classified record (never ``invalid``)."""
+    if r.candidate is None or r.expected is None:
+        raise NsguardError(f"line {r.line}: a {r.cls} record result without its commands")
+    return r.candidate, r.expected
 
 
 def _lines(lines: Sequence[int], limit: int = 30) -> str:

@@ -11,12 +11,19 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, TypeAlias
 
 from nsguard_ref.formulas import Formulas
 from nsguard_ref.geometry import Path
 from nsguard_ref.params import Params
 from nsguard_ref.scene import Scene
+
+if TYPE_CHECKING:  # r1_collision imports this module: the type is for the checker only
+    from nsguard_ref.rules.r1_collision import Track
+
+    RuleState: TypeAlias = Track
+    """What a stateful rule carries from one step to the next: R1's :class:`Track` (the only
+    stateful rule; a new one adds its state type here as a union member)."""
 
 
 @dataclass(frozen=True)
@@ -30,7 +37,7 @@ class RuleContext:
     params: Params
     formulas: Formulas
     path: Path
-    state: Any = None
+    state: RuleState | None = None
 
 
 @dataclass(frozen=True)
@@ -84,7 +91,7 @@ class RuleOutput:
     reason: str
     details: Mapping[str, Any] = field(default_factory=dict)
     hazard: Hazard | None = None
-    state: Any = None
+    state: RuleState | None = None
     trace: Any = None
 
 
@@ -98,6 +105,8 @@ class Rule(Protocol):
     def evaluate(self, ctx: RuleContext) -> RuleOutput: ...
 
 
-def inactive(rule: str, bound: str, why: str, state: Any = None, trace: Any = None) -> RuleOutput:
+def inactive(
+    rule: str, bound: str, why: str, state: RuleState | None = None, trace: Any = None
+) -> RuleOutput:
     """A rule that imposes nothing this step (bound 1)."""
     return RuleOutput(rule, bound, 1.0, False, f"{rule}: {why}", {}, None, state, trace)
