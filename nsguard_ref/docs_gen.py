@@ -12,9 +12,9 @@ page cannot drift from it:
   (:func:`~nsguard_ref.params.parameter_info`, :func:`~nsguard_ref.params.load_params`);
 - ``fidelity.md`` — the paper-fidelity table :data:`FIDELITY`: each equation of §3, each line of
   Algorithm 1, each rule of Table 1 and each sub-step of R1, with its code and its tests;
-- ``examples.md`` and ``figures/<scene>.svg`` — the (u, s) picture (:mod:`nsguard_ref.plot`) of
+- ``examples.md`` and ``figures/<scene>.svg`` — the (u, s) picture (:mod:`nsguard_ref.plot.model`) of
   every scene in ``examples/scenes/``, with the documented outcome; then the timeline
-  (:mod:`nsguard_ref.plot_timeline`) of each episode of :data:`TIMELINES` from the bundled traces
+  (:mod:`nsguard_ref.plot.timeline`) of each episode of :data:`TIMELINES` from the bundled traces
   in ``examples/traces/``, ``figures/timeline-<trace>-<episode>.svg``;
 - ``figures/architecture.svg`` — the data-flow diagram of :data:`ARCHITECTURE`;
 - ``evaluation.md`` and ``figures/evaluation.svg`` — the closed-loop tables, intervals and figure
@@ -1431,9 +1431,9 @@ def _read_figure_meta(svg: Path) -> dict[str, Any] | None:
 
 def _render_examples(src: DocSources, out: Path) -> str:
     from nsguard_ref.guard import Guard
-    from nsguard_ref.plot import decide, load_scenes, picture
-    from nsguard_ref.plot_draw import draw_step
-    from nsguard_ref.plot_scene import scene_picture
+    from nsguard_ref.plot.drawing.scene import draw_step
+    from nsguard_ref.plot.model import decide, load_scenes, picture
+    from nsguard_ref.plot.scene import scene_picture
 
     if not src.scenes_dir.is_dir():
         raise DocsError(f"example scenes folder not found: {src.scenes_dir}")
@@ -1525,8 +1525,8 @@ def _render_timelines(src: DocSources, out: Path) -> list[str]:
     import matplotlib
 
     from nsguard_ref.guard import Guard
-    from nsguard_ref.plot_draw import draw_timeline
-    from nsguard_ref.plot_timeline import episode_steps, figure_data, timeline
+    from nsguard_ref.plot.drawing.timeline import draw_timeline
+    from nsguard_ref.plot.timeline import episode_steps, figure_data, timeline
 
     traces = src.scenes_dir.parent / "traces"
     lines = [
@@ -1629,7 +1629,7 @@ ARCHITECTURE: tuple[ArchNode, ...] = (
     ArchNode(
         "docs",
         "docs and figures",
-        ("nsguard_ref.docs_gen", "nsguard_ref.plot", "nsguard_ref.plot_scene", "nsguard_ref.plot_draw"),
+        ("nsguard_ref.docs_gen", "nsguard_ref.plot", "nsguard_ref.plot.drawing"),
         (12.0, 1.25),
     ),
     ArchNode("proofs", "proof obligations", ("nsguard_ref.obligations",), (12.0, -0.4)),
@@ -1677,7 +1677,7 @@ def _render_architecture(out: Path) -> None:
     from matplotlib.figure import Figure
     from matplotlib.patches import FancyArrowPatch, FancyBboxPatch
 
-    from nsguard_ref.plot import SVG_HASH_SALT
+    from nsguard_ref.plot.drawing.figure import SVG_HASH_SALT
 
     w, h = 1.7, 1.0
     with matplotlib.rc_context({"svg.hashsalt": SVG_HASH_SALT, "svg.fonttype": "none"}):

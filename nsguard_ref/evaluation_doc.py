@@ -437,7 +437,7 @@ def draw(record: Mapping[str, Any], out: Path, generator: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from nsguard_ref.plot import RC, save
+    from nsguard_ref.plot.drawing.figure import RC, save
 
     pic = picture(record)
     runs = pic["runs"]

@@ -23,10 +23,10 @@ from typing import Any
 
 from nsguard_ref.guard import Guard
 from nsguard_ref.oracle import CLASSES, RecordResult, Report
-from nsguard_ref.plot import decide, load_scenes, picture
-from nsguard_ref.plot_draw import draw_step, draw_timeline
-from nsguard_ref.plot_scene import scene_picture
-from nsguard_ref.plot_timeline import EpisodeStep, timeline
+from nsguard_ref.plot.drawing import draw_step, draw_timeline
+from nsguard_ref.plot.model import decide, load_scenes, picture
+from nsguard_ref.plot.scene import scene_picture
+from nsguard_ref.plot.timeline import EpisodeStep, timeline
 from nsguard_ref.scene import Scene
 from nsguard_ref.trace import TraceError, read_trace
 

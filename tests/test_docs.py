@@ -154,7 +154,7 @@ def test_examples_page_draws_the_timelines_of_bundled_traces_and_the_check_cover
 ) -> None:
     """Each TIMELINES episode has its figure on examples.md, carrying the timeline's data (that of
     `nsguard-ref plot TRACE --episode E`); an edited step or a missing figure fails the check."""
-    from nsguard_ref.plot_timeline import episode_steps, timeline
+    from nsguard_ref.plot.timeline import episode_steps, timeline
 
     page = (ROOT / "docs" / "examples.md").read_text()
     for trace, episode, _ in TIMELINES:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from fractions import Fraction
 from pathlib import Path
 
@@ -273,3 +275,24 @@ def test_plot_cli_honours_profile_and_params(tmp_path: Path) -> None:
     out = tmp_path / "r5.svg"
     assert main(["plot", str(SCENES / "r5_sharp_steer.json"), "-o", str(out), "--params", str(params)]) == 0
     assert "R5 lat: s ≤ 0.108" in out.read_text()
+
+
+_LAYER_PROBE = """
+import json, sys
+import nsguard_ref.plot, nsguard_ref.plot.model, nsguard_ref.plot.scene, nsguard_ref.plot.timeline
+layers = ("matplotlib", "nsguard_ref.plot.drawing")
+loaded = sorted(m for m in sys.modules if any(m == p or m.startswith(p + ".") for p in layers))
+from nsguard_ref.plot import draw
+import nsguard_ref.plot.drawing.plane as plane
+print(json.dumps({"loaded": loaded, "draw_is_the_plane_function": draw is plane.draw}))
+"""
+
+
+def test_the_picture_models_import_neither_matplotlib_nor_the_drawing() -> None:
+    """The models (the (u, s) plane, the scene, the timeline) are plain data: importing them, or the
+    package, loads no matplotlib module and no drawing module; asking the package for ``draw`` then
+    loads the drawing and gives its function (the name it has always offered)."""
+    out = subprocess.run([sys.executable, "-c", _LAYER_PROBE], capture_output=True, text=True, check=True)
+    probe = json.loads(out.stdout)
+    assert probe["loaded"] == []
+    assert probe["draw_is_the_plane_function"] is True

@@ -12,9 +12,9 @@ from PIL import Image
 
 from nsguard_ref.cli import main
 from nsguard_ref.guard import Guard
-from nsguard_ref.plot import DPI, decide, load_scenes, picture
-from nsguard_ref.plot_draw import STEP_FIGSIZE_IN, draw_step
-from nsguard_ref.plot_scene import along_path, point_at, scene_picture
+from nsguard_ref.plot.drawing import DPI, STEP_FIGSIZE_IN, draw_step
+from nsguard_ref.plot.model import decide, load_scenes, picture
+from nsguard_ref.plot.scene import along_path, point_at, scene_picture
 
 SCENES = Path(__file__).resolve().parents[1] / "examples" / "scenes"
 

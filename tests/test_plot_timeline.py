@@ -11,9 +11,8 @@ from PIL import Image
 
 from nsguard_ref.cli import main
 from nsguard_ref.guard import Guard
-from nsguard_ref.plot import DPI
-from nsguard_ref.plot_draw import TIMELINE_FIGSIZE_IN
-from nsguard_ref.plot_timeline import episode_steps, timeline
+from nsguard_ref.plot.drawing import DPI, TIMELINE_FIGSIZE_IN
+from nsguard_ref.plot.timeline import episode_steps, timeline
 
 ROOT = Path(__file__).resolve().parents[1]
 COAST = ROOT / "examples" / "scenes" / "coast_recovery.json"

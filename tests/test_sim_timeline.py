@@ -1,7 +1,7 @@
 """``nsguard-ref sim … --plot-episode N``: the timeline of one guarded episode of a closed-loop run.
 
 The simulators hand the guarded steps of episode N (and no other) to an
-:class:`~nsguard_ref.plot_timeline.EpisodeRecorder`; the figure is the one ``plot --episode``
+:class:`~nsguard_ref.plot.timeline.EpisodeRecorder`; the figure is the one ``plot --episode``
 draws, with its numbers embedded. These tests run a short real simulation and compare the
 figure's data with the steps the run recorded and with the run's own counts.
 """
@@ -22,9 +22,8 @@ from PIL import Image
 from nsguard_ref.cli import main
 from nsguard_ref.cli import sim as sim_cli
 from nsguard_ref.constraints import BOUND_NAMES
-from nsguard_ref.plot import DPI
-from nsguard_ref.plot_draw import TIMELINE_FIGSIZE_IN
-from nsguard_ref.plot_timeline import EpisodeRecorder
+from nsguard_ref.plot.drawing import DPI, TIMELINE_FIGSIZE_IN
+from nsguard_ref.plot.timeline import EpisodeRecorder
 from nsguard_ref.scene import Scene
 
 

@@ -21,7 +21,7 @@ from nsguard_ref.cli import sim as sim_cli
 from nsguard_ref.external import highway
 from nsguard_ref.external.sim_trace import params_path
 from nsguard_ref.params import load_params
-from nsguard_ref.plot_timeline import EpisodeRecorder
+from nsguard_ref.plot.timeline import EpisodeRecorder
 from nsguard_ref.scene import Scene
 from nsguard_ref.trace import TraceError, TraceRecord, read_trace
 

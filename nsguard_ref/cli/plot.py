@@ -3,7 +3,7 @@
 ``--plane-only`` draws the (u, s) plane alone (the earlier figure). ``--episode E`` draws the
 timeline of episode E instead, from a trace (``.jsonl``, ``.jsonl.gz``, ``.parquet``) or a JSON list
 of scenes; the figure embeds the timeline's numbers as its description
-(:func:`~nsguard_ref.plot_timeline.figure_data`).
+(:func:`~nsguard_ref.plot.timeline.figure_data`).
 """
 
 from __future__ import annotations
@@ -15,9 +15,8 @@ from pathlib import Path
 from nsguard_ref.cli.common import add_profile_arguments
 from nsguard_ref.external.sim_trace import params_hint
 from nsguard_ref.guard import Guard
-from nsguard_ref.plot import plot_file
-from nsguard_ref.plot_draw import draw_timeline, plot_step_file
-from nsguard_ref.plot_timeline import episode_steps, figure_data, timeline
+from nsguard_ref.plot.drawing import draw_timeline, plot_file, plot_step_file
+from nsguard_ref.plot.timeline import episode_steps, figure_data, timeline
 
 NAME = "plot"
 HELP = (

@@ -40,7 +40,7 @@ from nsguard_ref.external.sim_trace import (
 )
 from nsguard_ref.guard import Guard
 from nsguard_ref.params import Params, load_params
-from nsguard_ref.plot_timeline import EpisodeRecorder, StepRecorder
+from nsguard_ref.plot.timeline import EpisodeRecorder, StepRecorder
 
 NAME = "sim"
 HELP = "closed-loop runs in SUMO or highway-env, guarded vs unguarded"
@@ -291,8 +291,8 @@ def _plot_episode(
 ) -> None:
     """Draw the recorded episode's timeline (the reference guard, with the run's parameters, over
     the scenes the run's guard read) to ``out``."""
-    from nsguard_ref.plot_draw import draw_timeline
-    from nsguard_ref.plot_timeline import figure_data, timeline
+    from nsguard_ref.plot.drawing.timeline import draw_timeline
+    from nsguard_ref.plot.timeline import figure_data, timeline
 
     res = next(r for r in results if r.guarded and r.seed == seed and r.episode == recorder.episode)
     title = (

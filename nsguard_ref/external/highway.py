@@ -49,7 +49,7 @@ from nsguard_ref.params import Params
 from nsguard_ref.scene import Command, DetectionClass, Ego, Scene
 
 if TYPE_CHECKING:
-    from nsguard_ref.plot_timeline import StepRecorder
+    from nsguard_ref.plot.timeline import StepRecorder
 
 ENVS: tuple[str, ...] = ("highway-fast", "merge", "intersection")
 """Environments; episode ``i`` runs ``ENVS[i % 3]`` unless one is chosen."""

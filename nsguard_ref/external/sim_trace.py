@@ -1,7 +1,7 @@
 """A closed-loop run's guarded steps as a trace (``nsguard-ref sim … --trace-out F``).
 
 :class:`TraceRecorder` is handed every guarded step of every episode of every seed (it is a
-:class:`~nsguard_ref.plot_timeline.StepRecorder`) and streams each as one trace record
+:class:`~nsguard_ref.plot.timeline.StepRecorder`) and streams each as one trace record
 (:mod:`nsguard_ref.trace`, the layout ``check`` reads): the scene the guard read, with the
 simulator's episode id and step index; the executed command x* as the candidate's ``output``; the
 bound vector g it was projected under as ``bounds``. Nothing is kept in memory but the counts.
@@ -24,7 +24,7 @@ from pathlib import Path
 
 from nsguard_ref.guard import Decision, GuardState
 from nsguard_ref.params import PROFILES, Params, parameter_names
-from nsguard_ref.plot_timeline import StepRecorder
+from nsguard_ref.plot.timeline import StepRecorder
 from nsguard_ref.scene import Scene
 from nsguard_ref.trace import TraceWriter
 

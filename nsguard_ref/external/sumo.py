@@ -60,7 +60,7 @@ from nsguard_ref.params import Params
 from nsguard_ref.scene import Command, DetectionClass, Ego, Scene, TrafficLightState
 
 if TYPE_CHECKING:
-    from nsguard_ref.plot_timeline import StepRecorder
+    from nsguard_ref.plot.timeline import StepRecorder
 
 SCENARIOS: tuple[str, ...] = ("leader", "red_light", "pedestrian", "cut_in", "obstacle")
 """Scenario kinds; episode ``i`` stages ``SCENARIOS[i % 5]``."""

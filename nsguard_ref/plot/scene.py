@@ -1,6 +1,6 @@
 r"""The bird's-eye picture of one guard step: the scene as the rules saw it.
 
-Beside the (u, s) plane of :mod:`nsguard_ref.plot`, this panel answers *why* a rule fired: where
+Beside the (u, s) plane of :mod:`nsguard_ref.plot.model`, this panel answers *why* a rule fired: where
 the planned path runs (and how R1 extended it), R1's gate corridor (nominal, or tightened on bypass
 intent), every detection (class, confidence, reported velocity) and radar return (radial velocity,
 fused onto a detection or not), which of them each channel gated in, the chosen obstacle with its
@@ -17,7 +17,10 @@ evaluates no formula. The footprint is the profile's (``rear_overhang_m``, ``fro
 
 Ego frame as in the scene: x forward, y left, metres, origin at the ego's reference point (the rear
 axle). :func:`scene_picture` builds the data (:class:`ScenePicture`, comparable with
-:meth:`ScenePicture.to_dict`); :mod:`nsguard_ref.plot_draw` draws it.
+:meth:`ScenePicture.to_dict`); :mod:`nsguard_ref.plot.drawing.scene` draws it.
+
+Over 600 lines: the panel's data model (six dataclasses) and its one builder, which fills every
+field; split apart, the dataclasses would sit in a module with a single user.
 """
 
 from __future__ import annotations

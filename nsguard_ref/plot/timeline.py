@@ -5,7 +5,7 @@ order through the reference guard, threading its state: the proposal and the exe
 (and the candidate's output when the steps come from a trace), every bound of g, the binding
 rules, the ego speed against R1's v_allow and R2's limit, and R1's track state (``none``, ``seen``
 before confirmation, ``confirmed``, ``coasting``). Everything is read from the decisions and the
-rules' outputs; :func:`nsguard_ref.plot_draw.draw_timeline` draws it. A trace's invalid
+rules' outputs; :func:`nsguard_ref.plot.drawing.timeline.draw_timeline` draws it. A trace's invalid
 records (which ``check`` reports by line) have no scene to run and are not drawn; nor is a record
 whose step does not follow its episode's previous one in the file (``check`` calls it invalid,
 out of order, and does not run it).
@@ -29,7 +29,7 @@ from typing import Any, Protocol
 from nsguard_ref.constraints import BOUND_NAMES
 from nsguard_ref.errors import SceneError
 from nsguard_ref.guard import Decision, Guard, GuardState
-from nsguard_ref.plot import load_scenes
+from nsguard_ref.plot.model import load_scenes
 from nsguard_ref.rules.r1_collision import Track
 from nsguard_ref.scene import Command, Scene
 from nsguard_ref.trace import TraceError, read_trace
