@@ -15,8 +15,8 @@ from typing import Any
 from numpy import abs, greater, greater_equal, less, less_equal, logical_and, logical_or, maximum, minimum, nan, select, sqrt
 from numpy import errstate as _errstate
 
-from nsguard_ref.lower.runtime import as_condition as _condition
-from nsguard_ref.lower.runtime import as_number as _number
+from nsguard_ref.lower.broadcast import as_condition as _condition
+from nsguard_ref.lower.broadcast import as_number as _number
 
 
 def rss_d_safe_rss(v_ego: Any, v_obs: Any, a_ego: Any, a_obs: Any, delta_brake: Any, a_accel: Any) -> Any:

@@ -393,8 +393,8 @@ def _numpy_file(variants: Sequence[_Variant]) -> str:
         *(i for i in _imports(used) if i.startswith("from numpy ")),
         "from numpy import errstate as _errstate",
         "",
-        "from nsguard_ref.lower.runtime import as_condition as _condition",
-        "from nsguard_ref.lower.runtime import as_number as _number",
+        "from nsguard_ref.lower.broadcast import as_condition as _condition",
+        "from nsguard_ref.lower.broadcast import as_number as _number",
     ]
     return "\n".join(head + body) + "\n"
 

@@ -5,8 +5,9 @@ printed from sympy by :mod:`nsguard_ref.lower.python`. This module is what uses 
 importing sympy: :func:`bind` selects a rule's variant from the profile's choices and fills its
 parameters, giving a :class:`BoundComposition` whose :meth:`~BoundComposition.scalar` and
 :meth:`~BoundComposition.vector` behave as those of :class:`nsguard_ref.lower.numeric.BoundComposition`
-(the lambdified lowering, which tests compare it with); :func:`as_number` and :func:`as_condition`
-are the array conventions the generated numpy code applies to every stage.
+(the lambdified lowering, which tests compare it with). The array conventions the generated numpy
+code applies to every stage live in :mod:`nsguard_ref.lower.broadcast` (the generated code imports
+them from there, so it never imports this module back).
 """
 
 from __future__ import annotations
@@ -17,9 +18,8 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from nsguard_ref.generated.compositions import CHOICES, RULES, SOURCES, SOURCES_SHA256
+from nsguard_ref.lower.broadcast import as_condition, as_number
 
 if TYPE_CHECKING:
     from nsguard_ref.derivations.compositions import Composition
@@ -45,18 +45,6 @@ def stale() -> bool:
     except OSError:
         return False
     return h.hexdigest() != SOURCES_SHA256
-
-
-def as_number(out: Any, args: tuple[Any, ...]) -> Any:
-    """A numeric stage's value as a float64 array of the inputs' broadcast shape."""
-    return np.asarray(out, dtype=np.float64) + np.zeros(np.broadcast_shapes(*(np.shape(v) for v in args)))
-
-
-def as_condition(out: Any, args: tuple[Any, ...]) -> Any:
-    """A condition stage's value as a bool array of the inputs' broadcast shape."""
-    return np.asarray(out, dtype=np.bool_) & np.ones(
-        np.broadcast_shapes(*(np.shape(v) for v in args)), dtype=np.bool_
-    )
 
 
 def choices_of(params: Params) -> dict[str, Any]:
