@@ -1,6 +1,7 @@
-r"""The physical domain of a scene: each numeric field's range, read once from the scene schema.
+r"""The physical domain of a scene: each numeric field's range, from the table of scene fields.
 
-``spec/scene.schema.json`` gives every numeric scene field a ``minimum``/``maximum`` (or an
+The table (:mod:`nsguard_ref.scene_fields`, which ``spec/scene.schema.json`` is generated from)
+gives every numeric scene field a ``minimum``/``maximum`` (or an
 exclusive bound): speeds up to 100 m/s, coordinates within 1 km of the ego, object sizes up to
 50 m, radial velocities up to 200 m/s, at most 10,000 waypoints (DESIGN §11 "Physical domain").
 A value outside its range is invalid input — the guard answers it with the fail-safe command and
@@ -17,14 +18,12 @@ Keys are ``"<schema definition>.<property>"``: ``ego.speed_mps``, ``ego.wheelbas
 
 from __future__ import annotations
 
-import functools
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Final
+from typing import Final
 
-from nsguard_ref._resources import spec_path
+from nsguard_ref.scene_fields import GROUPS, field
 
 __all__ = ["MAX_WAYPOINTS", "RANGES", "Range", "domain_range"]
 
@@ -64,60 +63,29 @@ def _num(x: float) -> str:
     return str(int(x)) if math.isfinite(x) and x.is_integer() else repr(x)
 
 
-def _range_of(prop: Mapping[str, Any]) -> Range | None:
-    keys = ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum")
-    if not any(k in prop for k in keys):
-        return None
-    lo, lo_open = (
-        (float(prop["exclusiveMinimum"]), True)
-        if "exclusiveMinimum" in prop
-        else (
-            float(prop.get("minimum", -math.inf)),
-            False,
-        )
-    )
-    hi, hi_open = (
-        (float(prop["exclusiveMaximum"]), True)
-        if "exclusiveMaximum" in prop
-        else (
-            float(prop.get("maximum", math.inf)),
-            False,
-        )
-    )
-    return Range(lo, hi, lo_open, hi_open)
-
-
-@functools.cache
-def _schema() -> dict[str, Any]:
-    schema = json.loads(spec_path("scene.schema.json").read_text(encoding="utf-8"))
-    if not isinstance(schema, dict):
-        raise ValueError("spec/scene.schema.json does not hold a JSON object")
-    return schema
-
-
 def _collect() -> dict[str, Range]:
-    schema = _schema()
     out: dict[str, Range] = {}
-    for name, prop in schema["properties"].items():
-        r = _range_of(prop)
-        if r is not None:
-            out[f"scene.{name}"] = r
-    for def_name, definition in schema["$defs"].items():
-        for name, prop in definition.get("properties", {}).items():
-            r = _range_of(prop)
-            if r is not None:
-                out[f"{def_name}.{name}"] = r
-        for i, item in enumerate(definition.get("prefixItems", ())):
-            r = _range_of(item)
-            if r is not None:
-                out[f"{def_name}.{('x_m', 'y_m')[i]}"] = r
+    for g in GROUPS:
+        for f in g.fields:
+            if f.lo is not None or f.hi is not None:
+                lo = -math.inf if f.lo is None else float(f.lo)
+                hi = math.inf if f.hi is None else float(f.hi)
+                out[f"{g.name}.{f.name}"] = Range(lo, hi, f.lo_open, f.hi_open)
     return out
 
 
-RANGES: Final[Mapping[str, Range]] = _collect()
-"""Every numeric scene field's physical range, from ``spec/scene.schema.json``."""
+def _waypoint_limit() -> int:
+    limit = field("scene", "waypoints").max_items
+    if limit is None:
+        raise ValueError("nsguard_ref.scene_fields: the waypoints have no maxItems")
+    return limit
 
-MAX_WAYPOINTS: Final[int] = int(_schema()["properties"]["waypoints"]["maxItems"])
+
+RANGES: Final[Mapping[str, Range]] = _collect()
+"""Every numeric scene field's physical range (the table :mod:`nsguard_ref.scene_fields`, from which
+``spec/scene.schema.json`` is generated)."""
+
+MAX_WAYPOINTS: Final[int] = _waypoint_limit()
 """The most waypoints a scene may hold (the schema's ``maxItems``)."""
 
 

@@ -18,7 +18,8 @@ unknown keys raise :class:`~nsguard_ref.errors.SceneError`, whose ``field`` is t
 of the offending value (``detections[2].confidence``, ``proposal.u``, ``waypoints[0][1]``) and whose
 message includes the value. Nothing is defaulted silently.
 
-The JSON layout is fixed by ``spec/scene.schema.json`` (see :func:`scene_schema`); floats are
+The JSON layout is the table :mod:`nsguard_ref.scene_fields` (the readers' keys and the ranges come
+from it), from which ``spec/scene.schema.json`` is generated (see :func:`scene_schema`); floats are
 written with ``repr`` so that ``save_scene`` then ``load_scene`` returns an equal :class:`Scene`.
 """
 
@@ -34,10 +35,12 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Final, Literal, TypeGuard, TypeVar, get_args
 
+from nsguard_ref import scene_fields
 from nsguard_ref._resources import spec_path
 from nsguard_ref.domain import MAX_WAYPOINTS, RANGES, Range
 from nsguard_ref.errors import SceneError
 from nsguard_ref.jsonio import loads, read_json_file
+from nsguard_ref.scene_fields import keys
 
 __all__ = [
     "DETECTION_CLASSES",
@@ -56,7 +59,7 @@ __all__ = [
     "scene_schema",
 ]
 
-SCHEMA_ID: Final = "nsguard-ref/scene/v1"
+SCHEMA_ID: Final = scene_fields.SCHEMA_ID
 """Value of the ``schema`` key written on output (optional on input, checked when present)."""
 
 DetectionClass = Literal["vehicle", "pedestrian", "bicycle", "static", "unknown"]
@@ -685,24 +688,19 @@ def _instances(value: object, field: str, kind: type[_T]) -> tuple[_T, ...]:
 
 
 def _parse_command(obj: object, path: str) -> Command:
-    f = _fields(obj, path, ("u", "s"))
+    f = _fields(obj, path, *keys("command"))
     with _at(path):
         return Command(u=f["u"], s=f["s"])
 
 
 def _parse_ego(obj: object, path: str) -> Ego:
-    f = _fields(obj, path, ("speed_mps",), ("wheelbase_m",))
+    f = _fields(obj, path, *keys("ego"))
     with _at(path):
         return Ego(speed_mps=f["speed_mps"], wheelbase_m=f.get("wheelbase_m"))
 
 
 def _parse_detection(obj: object, path: str) -> Detection:
-    f = _fields(
-        obj,
-        path,
-        ("x_m", "y_m", "class", "confidence", "length_m", "width_m"),
-        ("vx_mps", "vy_mps"),
-    )
+    f = _fields(obj, path, *keys("detection"))
     with _at(path):
         return Detection(
             x_m=f["x_m"],
@@ -717,13 +715,13 @@ def _parse_detection(obj: object, path: str) -> Detection:
 
 
 def _parse_radar(obj: object, path: str) -> RadarReturn:
-    f = _fields(obj, path, ("x_m", "y_m", "radial_velocity_mps"))
+    f = _fields(obj, path, *keys("radar_return"))
     with _at(path):
         return RadarReturn(x_m=f["x_m"], y_m=f["y_m"], radial_velocity_mps=f["radial_velocity_mps"])
 
 
 def _parse_traffic_light(obj: object, path: str) -> TrafficLight:
-    f = _fields(obj, path, ("state", "stop_line_m"), ("confidence_bev", "confidence_detector"))
+    f = _fields(obj, path, *keys("traffic_light"))
     with _at(path):
         return TrafficLight(
             state=f["state"],
@@ -743,12 +741,7 @@ def _parse_list(value: object, path: str, parse: Callable[[object, str], _P]) ->
 
 
 def _parse_scene(obj: object) -> Scene:
-    f = _fields(
-        obj,
-        "",
-        ("ego", "proposal", "waypoints"),
-        ("schema", "detections", "radar", "traffic_light", "speed_limit_mps", "episode", "step"),
-    )
+    f = _fields(obj, "", *keys("scene"))
     if "schema" in f and f["schema"] != SCHEMA_ID:
         raise SceneError("schema", f["schema"], f"unsupported scene schema; expected {SCHEMA_ID!r}")
     ego = _parse_ego(f["ego"], "ego")

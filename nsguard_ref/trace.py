@@ -45,6 +45,7 @@ from nsguard_ref.constraints import BOUND_NAMES
 from nsguard_ref.errors import NsguardError, SceneError, short_repr
 from nsguard_ref.jsonio import loads
 from nsguard_ref.scene import _MISSING, Command, Scene
+from nsguard_ref.scene_fields import arrow_type
 
 __all__ = [
     "PARQUET_INSTALL_HINT",
@@ -479,36 +480,8 @@ def _drop_nulls(value: Any) -> Any:
 def _arrow_schema() -> Any:
     pa, _ = _pyarrow()
     f64 = pa.float64()
-    command = pa.struct([("u", f64), ("s", f64)])
-    detection = pa.struct(
-        [
-            ("x_m", f64),
-            ("y_m", f64),
-            ("class", pa.string()),
-            ("confidence", f64),
-            ("length_m", f64),
-            ("width_m", f64),
-            ("vx_mps", f64),
-            ("vy_mps", f64),
-        ]
-    )
-    radar = pa.struct([("x_m", f64), ("y_m", f64), ("radial_velocity_mps", f64)])
-    light = pa.struct(
-        [("state", pa.string()), ("stop_line_m", f64), ("confidence_bev", f64), ("confidence_detector", f64)]
-    )
-    scene = pa.struct(
-        [
-            ("ego", pa.struct([("speed_mps", f64), ("wheelbase_m", f64)])),
-            ("proposal", command),
-            ("waypoints", pa.list_(pa.list_(f64, 2))),
-            ("detections", pa.list_(detection)),
-            ("radar", pa.list_(radar)),
-            ("traffic_light", light),
-            ("speed_limit_mps", f64),
-            ("episode", pa.string()),
-            ("step", pa.int64()),
-        ]
-    )
+    # the scene and the command as the table of scene fields lays them out
+    scene, command = arrow_type(pa, "scene"), arrow_type(pa, "command")
     bounds = pa.struct([(b, f64) for b in BOUND_NAMES])
     return pa.schema([("scene", scene), ("output", command), ("bounds", bounds)])
 
