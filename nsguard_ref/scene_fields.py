@@ -76,6 +76,9 @@ class SceneField:
         An array's length limits and the schema's ``$comment`` on them.
     attr
         The Python attribute where it differs from ``name`` (``cls`` for ``class``).
+    batch
+        The array of :class:`nsguard_ref.fast.batch.SceneBatch` holding it (``det_x_m``), if any;
+        its physical range is checked there for the real entries (NaN where ``nullable``).
     """
 
     name: str
@@ -94,6 +97,7 @@ class SceneField:
     max_items: int | None = None
     comment: str = ""
     attr: str | None = None
+    batch: str | None = None
 
     @property
     def python_name(self) -> str:
@@ -116,8 +120,9 @@ class FieldGroup:
     tuple_of: bool = False
 
 
-def _n(name: str, unit: str, lo: float, hi: float, doc: str, **kw: Any) -> SceneField:
-    return SceneField(name, "number", doc, unit, lo, hi, **kw)
+def _n(name: str, batch: str, unit: str, lo: float, hi: float, doc: str, **kw: Any) -> SceneField:
+    """A number field (``batch``: its SceneBatch array)."""
+    return SceneField(name, "number", doc, unit, lo, hi, batch=batch, **kw)
 
 
 _XY_DOC: Final = "positive ahead, in [-1000, 1000]"
@@ -174,6 +179,7 @@ GROUPS: Final[tuple[FieldGroup, ...]] = (
             ),
             _n(
                 "speed_limit_mps",
+                "speed_limit_mps",
                 "m/s",
                 0,
                 100,
@@ -208,6 +214,7 @@ GROUPS: Final[tuple[FieldGroup, ...]] = (
         (
             _n(
                 "u",
+                "proposal_u",
                 "1",
                 -1,
                 1,
@@ -216,6 +223,7 @@ GROUPS: Final[tuple[FieldGroup, ...]] = (
             ),
             _n(
                 "s",
+                "proposal_s",
                 "1",
                 -1,
                 1,
@@ -230,6 +238,7 @@ GROUPS: Final[tuple[FieldGroup, ...]] = (
         (
             _n(
                 "speed_mps",
+                "ego_speed_mps",
                 "m/s",
                 0,
                 100,
@@ -237,6 +246,7 @@ GROUPS: Final[tuple[FieldGroup, ...]] = (
                 "serves).",
             ),
             _n(
+                "wheelbase_m",
                 "wheelbase_m",
                 "m",
                 0,
@@ -253,9 +263,14 @@ GROUPS: Final[tuple[FieldGroup, ...]] = (
         "point",
         "A point [x_m, y_m] in the ego frame, m (x forward, y left).",
         (
-            _n("x_m", "m", -1000, 1000, f"x_m: longitudinal position in m, {_XY_DOC}."),
+            _n("x_m", "waypoints_x_m", "m", -1000, 1000, f"x_m: longitudinal position in m, {_XY_DOC}."),
             _n(
-                "y_m", "m", -1000, 1000, "y_m: lateral position in m, positive to the left, in [-1000, 1000]."
+                "y_m",
+                "waypoints_y_m",
+                "m",
+                -1000,
+                1000,
+                "y_m: lateral position in m, positive to the left, in [-1000, 1000].",
             ),
         ),
         tuple_of=True,
@@ -266,6 +281,7 @@ GROUPS: Final[tuple[FieldGroup, ...]] = (
         (
             _n(
                 "x_m",
+                "det_x_m",
                 "m",
                 -1000,
                 1000,
@@ -273,6 +289,7 @@ GROUPS: Final[tuple[FieldGroup, ...]] = (
             ),
             _n(
                 "y_m",
+                "det_y_m",
                 "m",
                 -1000,
                 1000,
@@ -285,11 +302,19 @@ GROUPS: Final[tuple[FieldGroup, ...]] = (
                 choices=("vehicle", "pedestrian", "bicycle", "static", "unknown"),
                 attr="cls",
             ),
-            _n("confidence", "1", 0, 1, "Detector confidence, dimensionless, in [0, 1]."),
-            _n("length_m", "m", 0, 50, "Extent along the object's heading in m, in [0, 50] (a road train)."),
-            _n("width_m", "m", 0, 50, "Extent across the object's heading in m, in [0, 50]."),
+            _n("confidence", "det_confidence", "1", 0, 1, "Detector confidence, dimensionless, in [0, 1]."),
+            _n(
+                "length_m",
+                "det_length_m",
+                "m",
+                0,
+                50,
+                "Extent along the object's heading in m, in [0, 50] (a road train).",
+            ),
+            _n("width_m", "det_width_m", "m", 0, 50, "Extent across the object's heading in m, in [0, 50]."),
             _n(
                 "vx_mps",
+                "det_vx_mps",
                 "m/s",
                 -100,
                 100,
@@ -300,6 +325,7 @@ GROUPS: Final[tuple[FieldGroup, ...]] = (
             ),
             _n(
                 "vy_mps",
+                "det_vy_mps",
                 "m/s",
                 -100,
                 100,
@@ -315,10 +341,18 @@ GROUPS: Final[tuple[FieldGroup, ...]] = (
         "radar_return",
         "One radar return (an element of V), ego frame.",
         (
-            _n("x_m", "m", -1000, 1000, f"Longitudinal position in m, {_XY_DOC}."),
-            _n("y_m", "m", -1000, 1000, "Lateral position in m, positive to the left, in [-1000, 1000]."),
+            _n("x_m", "radar_x_m", "m", -1000, 1000, f"Longitudinal position in m, {_XY_DOC}."),
+            _n(
+                "y_m",
+                "radar_y_m",
+                "m",
+                -1000,
+                1000,
+                "Lateral position in m, positive to the left, in [-1000, 1000].",
+            ),
             _n(
                 "radial_velocity_mps",
+                "radar_radial_mps",
                 "m/s",
                 -200,
                 200,
@@ -339,6 +373,7 @@ GROUPS: Final[tuple[FieldGroup, ...]] = (
             ),
             _n(
                 "stop_line_m",
+                "light_stop_line_m",
                 "m",
                 -1000,
                 1000,
@@ -347,6 +382,7 @@ GROUPS: Final[tuple[FieldGroup, ...]] = (
             ),
             _n(
                 "confidence_bev",
+                "light_confidence_bev",
                 "1",
                 0,
                 1,
@@ -357,6 +393,7 @@ GROUPS: Final[tuple[FieldGroup, ...]] = (
             ),
             _n(
                 "confidence_detector",
+                "light_confidence_detector",
                 "1",
                 0,
                 1,

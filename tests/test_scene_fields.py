@@ -9,6 +9,7 @@ import math
 import pathlib
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 import pytest
 
@@ -16,6 +17,7 @@ from nsguard_ref import scene_fields as SF
 from nsguard_ref import trace
 from nsguard_ref.domain import MAX_WAYPOINTS, RANGES
 from nsguard_ref.errors import SceneError
+from nsguard_ref.fast import SceneBatch, pack
 from nsguard_ref.scene import (
     DETECTION_CLASSES,
     TRAFFIC_LIGHT_STATES,
@@ -178,3 +180,29 @@ def test_the_parquet_schema_is_the_tables_layout() -> None:
     assert scene.field("step").type == pa.int64()
     assert scene.field("waypoints").type == pa.list_(pa.list_(pa.float64(), 2))
     assert schema.field("output").type == SF.arrow_type(pa, "command")
+
+
+def test_the_batch_checks_cover_every_number_of_the_table() -> None:
+    """Every number of the layout has its SceneBatch array (the step is not batched), and every
+    float array of SceneBatch is one of them."""
+    columns = {f.batch for g in SF.GROUPS for f in g.fields if f.batch is not None}
+    unbatched = {
+        f"{g.name}.{f.name}" for g in SF.GROUPS for f in g.fields if f.kind == "number" and not f.batch
+    }
+    assert unbatched == set()
+    floats = {f.name for f in dataclasses.fields(SceneBatch) if f.type == "FloatArray"}
+    assert floats == columns
+
+
+@pytest.mark.parametrize("name", ["ego", "scene", "point", "detection", "radar_return", "traffic_light"])
+def test_every_range_of_the_table_is_enforced_by_the_batch_checks(name: str) -> None:
+    batch = pack([Scene.from_dict(FULL)])
+    for f in SF.group(name).fields:
+        if f.batch is None:
+            continue
+        for value in _outside(f):
+            arr = np.array(getattr(batch, f.batch), copy=True)
+            arr.flat[0] = value
+            with pytest.raises(SceneError) as err:
+                dataclasses.replace(batch, **{f.batch: arr})
+            assert err.value.field.startswith(f"{f.batch}[0"), (f.batch, value, err.value.field)

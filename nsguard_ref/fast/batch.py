@@ -18,6 +18,7 @@ from typing import Any, Final
 import numpy as np
 import numpy.typing as npt
 
+from nsguard_ref import scene_fields
 from nsguard_ref.domain import MAX_WAYPOINTS, RANGES
 from nsguard_ref.errors import SceneError
 from nsguard_ref.fast.floats import BoolArray, FloatArray, IntArray, ObjArray
@@ -267,31 +268,23 @@ class SceneBatch:
                 f"at most {MAX_WAYPOINTS} waypoints (spec/scene.schema.json)",
             )
         lanes = np.ones(self.size, dtype=bool)
-        for name, key, mask, nan_ok in (
-            ("ego_speed_mps", "ego.speed_mps", lanes, False),
-            ("wheelbase_m", "ego.wheelbase_m", lanes, True),
-            ("speed_limit_mps", "scene.speed_limit_mps", lanes, True),
-            ("waypoints_x_m", "point.x_m", m, False),
-            ("waypoints_y_m", "point.y_m", m, False),
-            ("det_x_m", "detection.x_m", dm, False),
-            ("det_y_m", "detection.y_m", dm, False),
-            ("det_length_m", "detection.length_m", dm, False),
-            ("det_width_m", "detection.width_m", dm, False),
-            ("det_vx_mps", "detection.vx_mps", dm, True),
-            ("det_vy_mps", "detection.vy_mps", dm, True),
-            ("radar_x_m", "radar_return.x_m", rm, False),
-            ("radar_y_m", "radar_return.y_m", rm, False),
-            ("radar_radial_mps", "radar_return.radial_velocity_mps", rm, False),
-            ("light_stop_line_m", "traffic_light.stop_line_m", present, False),
-        ):
-            v = getattr(self, name)
-            r = RANGES[key]
-            lo_ok = (v > r.lo) if r.lo_open else (v >= r.lo)
-            hi_ok = (v < r.hi) if r.hi_open else (v <= r.hi)
-            inside = lo_ok & hi_ok
-            if nan_ok:
-                inside |= np.isnan(v)
-            _where(name, mask & ~inside, v, f"outside the physical domain {r.text} (spec/scene.schema.json)")
+        # every batch array of the table of scene fields, over the real entries of its object
+        masks = {"ego": lanes, "scene": lanes, "command": lanes, "point": m}
+        masks |= {"detection": dm, "radar_return": rm, "traffic_light": present}
+        for group_name, mask in masks.items():
+            for f in scene_fields.group(group_name).fields:
+                if f.batch is None:
+                    continue
+                name, key, nan_ok = f.batch, f"{group_name}.{f.name}", f.nullable
+                v = getattr(self, name)
+                r = RANGES[key]
+                lo_ok = (v > r.lo) if r.lo_open else (v >= r.lo)
+                hi_ok = (v < r.hi) if r.hi_open else (v <= r.hi)
+                inside = lo_ok & hi_ok
+                if nan_ok:
+                    inside |= np.isnan(v)
+                why = f"outside the physical domain {r.text} (spec/scene.schema.json)"
+                _where(name, mask & ~inside, v, why)
 
     @property
     def size(self) -> int:
