@@ -159,10 +159,37 @@ def _v_allow_monotone(b: Builder) -> z3.BoolRef:
     return b.var(_v_allow_of(b, g1, vo, "_1")) <= b.var(_v_allow_of(b, g2, vo, "_2"))
 
 
+def _v_allow_monotone_vobs_side(side: str) -> Callable[[Builder], z3.BoolRef]:
+    """v_obs_1 <= v_obs_2 on one side of 0 ("below": v_obs_2 <= 0; "above": v_obs_1 >= 0)."""
+
+    def build(b: Builder) -> z3.BoolRef:
+        gap, vo1, vo2 = b.scene("gap_m"), b.scene("v_obs_1_mps"), b.scene("v_obs_2_mps")
+        b.assume(b.var(vo1) <= b.var(vo2))
+        b.assume(b.var(vo2) <= 0 if side == "below" else b.var(vo1) >= 0)
+        return b.var(_v_allow_of(b, gap, vo1, "_1")) <= b.var(_v_allow_of(b, gap, vo2, "_2"))
+
+    return build
+
+
 def _v_allow_monotone_vobs(b: Builder) -> z3.BoolRef:
+    """Compositional: on each side of 0 (the two lemmas), and across it through v_obs = 0."""
     gap, vo1, vo2 = b.scene("gap_m"), b.scene("v_obs_1_mps"), b.scene("v_obs_2_mps")
+    zero = b.scene("v_obs_0_mps")
+    b.assume(b.var(zero) == 0)
     b.assume(b.var(vo1) <= b.var(vo2))
-    return b.var(_v_allow_of(b, gap, vo1, "_1")) <= b.var(_v_allow_of(b, gap, vo2, "_2"))
+    v1, v0, v2 = (
+        b.var(
+            _r1(b, b.scene(f"v_ego{t}_mps", 0.0), gap, vo, suffix=t, until="v_allow", abstract=("v_allow",))[
+                "v_allow"
+            ]
+        )
+        for vo, t in ((vo1, "_1"), (zero, "_0"), (vo2, "_2"))
+    )
+    o1, o0, o2 = b.var(vo1), b.var(zero), b.var(vo2)
+    for (lo, va_lo), (hi, va_hi) in (((o1, v1), (o2, v2)), ((o1, v1), (o0, v0)), ((o0, v0), (o2, v2))):
+        b.lemma("r1.v_allow_monotone_v_obs.below_0", z3.Implies(z3.And(lo <= hi, hi <= 0), va_lo <= va_hi))
+        b.lemma("r1.v_allow_monotone_v_obs.above_0", z3.Implies(z3.And(lo <= hi, lo >= 0), va_lo <= va_hi))
+    return v1 <= v2
 
 
 _R1_LEMMA_STAGES = ("v_allow", "g_template", "u_cap")
@@ -1177,13 +1204,27 @@ CATALOGUE: tuple[Obligation, ...] = (
         "any gaps (negative included), one v_obs",
         _v_allow_monotone,
     ),
+    *[
+        Obligation(
+            f"r1.v_allow_monotone_v_obs.{side}_0",
+            "Eq. 7 inverted (R1 step 4; a lemma of r1.v_allow_monotone_v_obs)",
+            f"v_obs_1 <= v_obs_2 {'<= 0' if side == 'below' else 'with 0 <= v_obs_1'} implies "
+            "v_allow(v_obs_1) <= v_allow(v_obs_2) (R1's stage)",
+            f"any gap, obstacle speeds {side} 0",
+            _v_allow_monotone_vobs_side(side),
+            strategies=("preprocess", "default"),
+        )
+        for side in ("below", "above")
+    ],
     Obligation(
         "r1.v_allow_monotone_v_obs",
         "Eq. 7 inverted (R1 step 4)",
         "v_obs_1 <= v_obs_2 implies v_allow(v_obs_1) <= v_allow(v_obs_2) (R1's stage)",
-        "any gap and obstacle speeds",
+        "any gap and obstacle speeds; r1.v_allow_monotone_v_obs.below_0 and .above_0 enter as "
+        "lemmas (through v_obs = 0 when the speeds straddle it)",
         _v_allow_monotone_vobs,
         strategies=("preprocess", "default"),
+        lemmas=("r1.v_allow_monotone_v_obs.below_0", "r1.v_allow_monotone_v_obs.above_0"),
     ),
     Obligation(
         "sampled.cap_range",

@@ -128,13 +128,14 @@ ROUTE_BUDGETS: Mapping[str, tuple[Mapping[str, int], float]] = {
 fixed-parameter split, the largest at 1,353,210 units (56 s on a loaded 2-core machine)."""
 
 _MONOTONE = (
-    "two instances of a square-root term compared across its case split: no cvc5 verdict on the "
-    "full query; its fixed-parameter split has a case (the obstacle speeds on either side of 0, "
-    "the two branches of v_allow compared) on which coverings ran 150 s without spending its "
-    "budget (3,000,000 units), the other cases decided"
+    "v_allow's two branches compared (an obstacle speed below 0 against one at 0, where the "
+    "branches meet): no cvc5 verdict on the full query or its fixed-parameter instance; of the 8 "
+    "cases of the instance's split 7 are decided and on that one coverings ran 60 s without "
+    "spending its budget (1,000,000 units); r1.v_allow_monotone_v_obs, which assumes it, and the "
+    "above-0 lemma are re-checked"
 )
 SINGLE_SOLVER: Mapping[str, str] = {
-    "r1.v_allow_monotone_v_obs": _MONOTONE,
+    "r1.v_allow_monotone_v_obs.below_0": _MONOTONE,
     "tight.no_needless_braking.r1": "R1's whole composition (v_allow, the template, the sampled "
     "cap) under the out-of-reach hypotheses: no cvc5 verdict on the full query; of the 8 cases of "
     "its inlined split 7 are decided and on the first coverings ran 120 s without spending its "
