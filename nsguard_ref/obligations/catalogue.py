@@ -1429,7 +1429,8 @@ CATALOGUE: tuple[Obligation, ...] = (
     Obligation(
         "step.throttle_block",
         "R1 throttle block (§3.2), the executed command",
-        "an obstacle not pulling away (v_obs - v_ego <= v_pull) implies u* <= 0",
+        "an obstacle not pulling away (v_obs - v_ego <= v_pull) implies u* <= 0 (under "
+        "r1_throttle_block = stopping_distance: one within d_block)",
         "any proposal, gap and speeds; R1's composition; every other bound free in its range",
         _step_throttle_block,
     ),
