@@ -114,7 +114,8 @@ class BoundComposition:
 
 def bind(rule: str, params: Params) -> BoundComposition:
     """``rule``'s generated composition under ``params``'s choices, with its parameters filled."""
-    # imported here: the generated numpy module imports this one's array conventions
+    # imported on first use: the generated modules are large, and a caller that only reads RULES
+    # (the docs, the code generator) does not need them
     from nsguard_ref.generated import lowered_math, lowered_numpy
 
     entry = RULES[rule]
