@@ -115,6 +115,7 @@ class Decision:
 
     @property
     def command_exact(self) -> tuple[Fraction, Fraction] | None:
+        """The certified :math:`x^\\star = (u, s)` as exact rationals; ``None`` without a certificate."""
         return None if self.certificate is None else self.certificate.x_exact
 
     def to_dict(self) -> dict[str, Any]:
@@ -200,7 +201,25 @@ class Guard:
         return outputs, GuardState(memory, state.steps + 1, scene.episode)
 
     def bounds(self, outputs: Mapping[str, RuleOutput]) -> dict[str, float]:
-        """The bound vector g_act (Eq. 4) from the rule outputs (Algorithm 1 line 6)."""
+        r"""The bound vector g_act (paper Eq. 4) from the rule outputs (Algorithm 1 line 6).
+
+        .. math::
+
+            \mathbf{g}_\text{act}(o) = \big[g_\text{coll}, g_\text{speed}, g_\text{red},
+            g_\text{ped}, g_\text{lat}\big]^\top \qquad \text{(paper Eq. 4)}
+
+        Each entry is the smallest value of the rules that fill it, 1 when none does.
+
+        Parameters
+        ----------
+        outputs
+            The rule outputs of :meth:`reason`, by rule name.
+
+        Returns
+        -------
+        dict
+            Bound name (``coll``, ``speed``, ``red``, ``ped``, ``lat``) -> its value.
+        """
         g = {b: 1.0 for b in BOUND_NAMES}
         for out in outputs.values():
             g[out.bound] = min(g[out.bound], out.value)
@@ -208,7 +227,31 @@ class Guard:
 
     # -- restrict -------------------------------------------------------------------------------
     def restrict(self, proposal: Command, bounds: Mapping[str, float]) -> Projection:
-        """The exact projection of the proposal onto C (Eq. 11, Algorithm 1 line 7)."""
+        r"""The exact projection of the proposal onto C (paper Eqs. 10–11, Algorithm 1 line 7).
+
+        .. math::
+
+            x^\star = \operatorname*{arg\,min}_{x \in C(o)} \tfrac12 \lVert x - x_0 \rVert_2^2,
+            \qquad C(o) = \{x \in U : D x \le g(o)\} \qquad \text{(paper Eqs. 10, 11)}
+
+        Parameters
+        ----------
+        proposal
+            The nominal command :math:`x_0 = (u_0, s_0)` (paper Eq. 2).
+        bounds
+            The bound vector by name, as :meth:`bounds` returns it; the rules table turns it into
+            the right-hand side :math:`g(o)` of every row of :math:`D`.
+
+        Returns
+        -------
+        Projection
+            The certified :math:`x^\star` with its active rows and exact multipliers.
+
+        Raises
+        ------
+        ProjectionError, InfeasibleError
+            As :meth:`Projector.project <nsguard_ref.projection.Projector.project>` does.
+        """
         return self.projector.project((proposal.u, proposal.s), self.table.g(bounds))
 
     def _binding(self, proposal: Command, g: list[float], cert: Projection, exact: bool) -> tuple[str, ...]:
@@ -255,7 +298,32 @@ class Guard:
     def step(
         self, scene: Scene | Mapping[str, Any], state: GuardState | None = None
     ) -> tuple[Decision, GuardState]:
-        """One guard step. Never raises on bad input: see the module docstring."""
+        r"""One guard step: read → reason → restrict (paper Eq. 9, Algorithm 1).
+
+        .. math::
+
+            \text{(i)}\ x_0 = \pi_\theta(o), \qquad
+            \text{(ii)}\ g(o) = \mathcal{R}\big(\mathcal{S}(o)\big), \qquad
+            \text{(iii)}\ x^\star = \Pi_{C(o)}(x_0) \qquad \text{(paper Eq. 9)}
+
+        The proposal :math:`x_0` is read from the scene, the rules fill :math:`g` (Eq. 4,
+        :meth:`reason` and :meth:`bounds`) and the command is the certified projection onto
+        :math:`C(o)` (Eqs. 10–11). Never raises on bad input: see the module docstring.
+
+        Parameters
+        ----------
+        scene
+            The step's scene, or its JSON dict (read with :meth:`Scene.from_dict`).
+        state
+            The guard's state after the previous step (``None`` at the start).
+
+        Returns
+        -------
+        tuple of (Decision, GuardState)
+            The decision (command, bounds, binding rules, certificate, status) and the next state;
+            on invalid input or a failed projection, the fail-safe command (full brake, steer 0)
+            with its status and reason.
+        """
         t0 = time.perf_counter()
         state = state if state is not None else GuardState()
         if not isinstance(scene, Scene):

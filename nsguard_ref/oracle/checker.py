@@ -49,13 +49,29 @@ class _ReferenceChecker:
 
     @property
     def episodes(self) -> int:
+        """Number of distinct episodes seen so far."""
         return self.replayer.episodes
 
     def feed(self, line: int, raw: RawRecord) -> list[RecordResult]:
+        """Decode and check one raw record against the reference guard.
+
+        Parameters
+        ----------
+        line
+            The record's 1-based line (or row) number in the trace.
+        raw
+            The record as read from the trace, not yet decoded.
+
+        Returns
+        -------
+        list of RecordResult
+            Its verdict (always exactly one: the reference engine does not buffer).
+        """
         self.stats["reference"] += 1
         return [self.replayer.feed(line, decode_raw(line, raw))]
 
     def flush(self) -> list[RecordResult]:
+        """Verdicts still buffered: none, since :meth:`feed` decides every record at once."""
         return []
 
 

@@ -83,6 +83,7 @@ class Mismatch:
 
     @property
     def difference(self) -> float:
+        """Signed difference ``candidate - reference`` of the bound (command units)."""
         return self.candidate - self.reference
 
 
@@ -142,6 +143,7 @@ class RecordResult:
 
     @property
     def mismatched_rules(self) -> tuple[str, ...]:
+        """The rules whose reported bound differs from the reference's, de-duplicated, in order."""
         return tuple(dict.fromkeys(m.rule for m in self.mismatches))
 
     @property
@@ -160,6 +162,7 @@ class RecordResult:
         return 0.0
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form of the verdict (the fields its class needs, for the JSON report)."""
         d: dict[str, Any] = {
             "line": self.line,
             "class": self.cls,

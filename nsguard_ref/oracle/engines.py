@@ -38,7 +38,22 @@ class Engine(Protocol):
 
     name: str
 
-    def expect(self, scene: Scene, state: GuardState | None) -> tuple[Expected, GuardState]: ...
+    def expect(self, scene: Scene, state: GuardState | None) -> tuple[Expected, GuardState]:
+        """The reference's answer for one scene, given the guard state before it.
+
+        Parameters
+        ----------
+        scene
+            The recorded scene (with the candidate's proposal).
+        state
+            The reference guard's state before this step (``None`` at an episode's start).
+
+        Returns
+        -------
+        tuple of (Expected, GuardState)
+            The reference's bounds, g, command x* and binding rules, and the state after the step.
+        """
+        ...
 
 
 class ReferenceEngine:
@@ -51,6 +66,27 @@ class ReferenceEngine:
         self._rules = tuple(r.rule for r in guard.table.rows)
 
     def expect(self, scene: Scene, state: GuardState | None) -> tuple[Expected, GuardState]:
+        r"""The reference guard's read → reason → restrict for one scene (paper Eq. 9).
+
+        .. math::
+
+            g = \mathcal{R}\big(\mathcal{S}(o)\big) \ \text{(Eq. 4)}, \qquad
+            x^\star = \operatorname*{arg\,min}_{x \in C(o)} \tfrac12 \lVert x - x_0 \rVert_2^2
+            \ \text{(Eqs. 10, 11)}
+
+        Parameters
+        ----------
+        scene
+            The recorded scene (with the candidate's proposal x0).
+        state
+            The reference guard's state before this step (``None`` at an episode's start).
+
+        Returns
+        -------
+        tuple of (Expected, GuardState)
+            The reference's bounds, g, exact x* and the rules of its active rows (full brake with
+            status ``projection_failed`` if the projection fails), and the next state.
+        """
         guard = self.guard
         outputs, next_state = guard.reason(scene, state)
         bounds = guard.bounds(outputs)
@@ -105,6 +141,21 @@ class FastCandidate:
         self._pack = fast.pack
 
     def step(self, scene: Scene | Mapping[str, Any], state: Any = None) -> tuple[Any, Any]:
+        """One fast-guard step on one scene.
+
+        Parameters
+        ----------
+        scene
+            A :class:`Scene` or its JSON dict (read with :meth:`Scene.from_dict`).
+        state
+            The fast guard's state from the previous step (``None`` at the start).
+
+        Returns
+        -------
+        tuple
+            ``((command, bounds), next_state)``: the executed :class:`Command`, the bound of each
+            entry of g by name, and the fast guard's next state.
+        """
         sc = scene if isinstance(scene, Scene) else Scene.from_dict(scene)
         d, nxt = self.guard.step_batch(self._pack([sc]), state)
         bounds = {b: float(getattr(d, b)[0]) for b in BOUND_NAMES}
@@ -157,15 +208,31 @@ class FastReplayer:
 
     @property
     def episodes(self) -> int:
+        """Number of distinct episodes seen so far."""
         return len(self._episodes)
 
     def feed(self, line: int, raw: RawRecord) -> list[RecordResult | AgreeBlock]:
+        """Buffer one raw record; check the buffer once it holds ``batch`` records.
+
+        Parameters
+        ----------
+        line
+            The record's 1-based line (or row) number in the trace.
+        raw
+            The record as read from the trace, not yet decoded.
+
+        Returns
+        -------
+        list of RecordResult or AgreeBlock
+            The verdicts of the checked batch (empty while the record is only buffered).
+        """
         self._buffer.append((line, raw))
         if len(self._buffer) >= self.batch:
             return self.flush()
         return []
 
     def flush(self) -> list[RecordResult | AgreeBlock]:
+        """Check every buffered record now and return the verdicts (empty if none is buffered)."""
         items, self._buffer = self._buffer, []
         return self.feed_columns(self._columnar.decode_lines(items)) if items else []
 

@@ -80,6 +80,31 @@ def _worker(config: CheckConfig, inbox: Any, outbox: Any) -> None:
 def check_parallel(
     path: str | os.PathLike[str], config: CheckConfig, jobs: int, progress: Progress, batch_size: int = 256
 ) -> tuple[Summary, dict[str, int]]:
+    """Check a trace with ``jobs`` worker processes, each owning whole episodes.
+
+    Parameters
+    ----------
+    path
+        The trace file (JSON lines, gzip or Parquet).
+    config
+        What to check against (profile, tolerance, engine).
+    jobs
+        Number of worker processes.
+    progress
+        The progress bar to update as records are routed.
+    batch_size
+        Records sent to a worker per message.
+
+    Returns
+    -------
+    tuple of (Summary, dict)
+        The merged summary of every worker's verdicts, and the summed engine counters.
+
+    Raises
+    ------
+    StreamBroken
+        If the trace's stream broke; it carries the summary of every record before the break.
+    """
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context("spawn")
     inboxes = [ctx.Queue(maxsize=8) for _ in range(jobs)]
     outbox = ctx.Queue()

@@ -25,6 +25,17 @@ class Progress:
         self._last = 0.0
 
     def update(self, done: int, records: int, *, force: bool = False) -> None:
+        """Redraw the bar (at most every 0.2 s unless ``force``).
+
+        Parameters
+        ----------
+        done
+            Progress in the unit of ``total`` (bytes, rows or records).
+        records
+            Records checked so far (for the rate).
+        force
+            Redraw even if the last redraw was under 0.2 s ago.
+        """
         if not self.enabled:
             return
         now = time.perf_counter()
@@ -46,12 +57,21 @@ class Progress:
         self.stream.flush()
 
     def close(self) -> None:
+        """End the bar's line (when it is drawn at all)."""
         if self.enabled:
             self.stream.write("\n")
             self.stream.flush()
 
 
 def progress_total(path: str | os.PathLike[str]) -> tuple[int | None, str]:
+    """How far a check of ``path`` has to go, and in which unit.
+
+    Returns
+    -------
+    tuple of (int or None, str)
+        The file's size in ``"bytes"``, a Parquet file's ``"rows"``, or ``None`` when unknown in
+        advance (a gzip file's ``"records"``, or Parquet metadata that cannot be read).
+    """
     name = os.fspath(path).lower()
     if name.endswith(".gz"):
         return None, "records"
@@ -65,4 +85,5 @@ def progress_total(path: str | os.PathLike[str]) -> tuple[int | None, str]:
 
 
 def progress_step(raw: RawRecord) -> int:
+    """How far one raw record advances the bar: its bytes plus the newline, or one row."""
     return len(raw) + 1 if isinstance(raw, bytes) else 1

@@ -63,6 +63,24 @@ class Replayer:
     def feed_record(
         self, line: int, scene: Scene, output: Command, bounds: Mapping[str, float] | None
     ) -> RecordResult:
+        """Check one decoded record and advance its episode's reference state.
+
+        Parameters
+        ----------
+        line
+            The record's 1-based line (or row) number in the trace.
+        scene
+            The recorded scene (with the candidate's proposal).
+        output
+            The command the candidate executed.
+        bounds
+            The bounds the candidate reported, by name, or ``None`` when it reported none.
+
+        Returns
+        -------
+        RecordResult
+            The verdict (safe, unsafe, bound mismatch, conservative, invalid) with its evidence.
+        """
         episode = scene.episode if scene.episode is not None else ""
         step = scene.step
         ep = None if self.independent else self._episodes.get(episode)

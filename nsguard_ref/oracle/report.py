@@ -187,6 +187,7 @@ class Summary:
         }
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form: the counts by class and rule, and the worst cases."""
         return {
             "records": self.records,
             "episodes": self.episodes,
@@ -242,6 +243,7 @@ class Report:
 
     @property
     def ok(self) -> bool:
+        """No unsafe or invalid record, and the trace's stream did not break."""
         return self.summary.ok and self.stream_error is None
 
     @property
@@ -254,9 +256,11 @@ class Report:
 
     @property
     def records_per_s(self) -> float:
+        """Records checked per second of wall time (infinite for a zero-time check)."""
         return self.summary.records / self.seconds if self.seconds > 0 else math.inf
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form of the report (``nsguard-ref check --json``)."""
         d = {
             "source": self.source,
             "profile": self.profile,
@@ -305,6 +309,7 @@ class Report:
         )
 
     def to_text(self) -> str:
+        """The report as plain text for a terminal, ending with the result line."""
         s = self.summary
         out = [
             f"check {self.source}: {s.records} records, {s.episodes} episodes "
@@ -360,6 +365,7 @@ class Report:
         return "\n".join(out)
 
     def to_markdown(self) -> str:
+        """The report as a Markdown document."""
         s = self.summary
         md = [
             f"# Trace check: `{self.source}`",

@@ -18,6 +18,14 @@ from nsguard_ref.trace import (
 
 
 def replay_windows(report: Report) -> dict[int, tuple[str, int, str]]:
+    """Where each worst case's replay starts, for the cases that have an episode and a window.
+
+    Returns
+    -------
+    dict
+        Line of the case -> ``(episode, replay_from, file name)``, the file name being
+        ``<class>-<rank>-line<line>.json``.
+    """
     out: dict[int, tuple[str, int, str]] = {}
     for cls in ("unsafe", "bound_mismatch", "conservative"):
         for rank, r in enumerate(report.summary.worst_cases(cls), start=1):

@@ -102,7 +102,33 @@ class Rule(Protocol):
     bound: str
     title: str
 
-    def evaluate(self, ctx: RuleContext) -> RuleOutput: ...
+    def evaluate(self, ctx: RuleContext) -> RuleOutput:
+        r"""The rule's entry of the bound vector for one step (paper Eq. 4).
+
+        .. math::
+
+            g_\bullet(o) \in [-1, 1] \ \text{(a bound on } u\text{)} \quad\text{or}\quad
+            g_\text{lat}(o) \in (0, 1] \ \text{(a cap on } |s|\text{)},
+            \qquad \mathbf{g}_\text{act}(o) = [g_\text{coll}, g_\text{speed}, g_\text{red},
+            g_\text{ped}, g_\text{lat}]^\top \quad \text{(paper Eq. 4)}
+
+        The longitudinal rules instantiate the template of paper Eq. 8 (R1 through Eqs. 5–7);
+        R5 is the bicycle-model cap. The arithmetic is the rule's composition
+        (:mod:`nsguard_ref.derivations.compositions`), evaluated through ``ctx.formulas``.
+
+        Parameters
+        ----------
+        ctx
+            The step's scene, parameters, lowered formulas, planned path and the rule's own state
+            from the previous step.
+
+        Returns
+        -------
+        RuleOutput
+            The bound (1 when the rule imposes nothing), why, the numbers behind it, the hazard it
+            protects and, for a stateful rule, its next state.
+        """
+        ...
 
 
 def inactive(

@@ -478,6 +478,54 @@ class R1Collision:
         return ctx.path.reaching(reach)
 
     def evaluate(self, ctx: RuleContext) -> RuleOutput:
+        r"""g_coll: the smallest bound over the gated obstacles of both channels (paper Eqs. 5–8).
+
+        The path :math:`\mathcal{P}(o)` from the waypoints (Eq. 5, extended to the stopping
+        distance, :meth:`path_for`) gates each obstacle (Eq. 6, corridor :math:`\omega` or
+        :math:`\omega_\text{tight}` on bypass intent); a gated obstacle at the gap along the path
+        is bounded by R1's composition (:func:`nsguard_ref.derivations.compositions.r1`):
+
+        .. math::
+
+            \mathcal{P}(o) = \big[(0, 0), \mathbf{w}_1, \ldots, \mathbf{w}_T\big] \quad
+            \text{(Eq. 5)}, \qquad
+            d\big(\mathbf{p}, \mathcal{P}(o)\big) - \tfrac{w}{2} \le \omega(o) \quad \text{(Eq. 6)}
+
+            d_\text{safe} = \begin{cases}
+            \frac{v_\text{ego}^2}{2 a_\text{ego}} - \frac{v_\text{obs}^2}{2 a_\text{obs}}
+            + v_\text{ego}\,\delta_\text{brake} & v_\text{obs} \ge 0 \\
+            \frac{v_\text{closing}^2}{2 a_\text{ego}} + v_\text{closing}\,\delta_\text{brake}
+            & v_\text{obs} < 0 \end{cases} \quad \text{(Eq. 7)},
+            \qquad v_\text{allow} = \max\{v \ge 0 : d_\text{safe}(v) \le \text{gap}^+\}
+
+            \tilde g = \operatorname{clip}\Big(\frac{v_\text{allow} - v_\text{ego}}{v_\text{comfort}},
+            -1, 1\Big)\ [\wedge\, u_\text{cap}] \quad \text{(Eq. 8)}, \qquad
+            g_\text{coll} = \min_\text{obstacles} \begin{cases}
+            -1 & \text{gap} \le d_\text{emerg} \\
+            \min(\tilde g, 0) & v_\text{obs} - v_\text{ego} \le v_\text{pull}
+            \ [\wedge\, \text{gap} \le d_\text{block}] \\
+            \tilde g & \text{otherwise} \end{cases}
+
+        (:math:`w` is the obstacle's width, 0 for a radar return; :math:`v_\text{allow}` is 0 when
+        no speed is safe; ``rss`` keeps RSS's acceleration during the response time in
+        :math:`d_\text{safe}`; :math:`u_\text{cap}` is the one-period cap of ``sampled``;
+        :math:`d_\text{block}` applies under the ``stopping_distance`` throttle block.) An object
+        touching the ego or its first d_emergency is bounded at its straight gap whatever the path
+        says. With no obstacle gated, a confirmed track is coasted for up to n_hold steps at the
+        gap shrunk by :math:`v_\text{ego}\,dt`.
+
+        Parameters
+        ----------
+        ctx
+            The step's scene, parameters, lowered formulas, planned path and R1's :class:`Track`
+            from the previous step (``None`` at the start).
+
+        Returns
+        -------
+        RuleOutput
+            The bound of the worst obstacle (1 with none), the hazard at its gap, the next
+            :class:`Track` and the :class:`R1Trace` of every gate test.
+        """
         p, v_ego = ctx.params, ctx.scene.ego.speed_mps
         track: Track | None = ctx.state
         path, path_note = self.path_for(ctx)

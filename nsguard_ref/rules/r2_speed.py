@@ -18,10 +18,24 @@ class R2SpeedLimit:
     title = "Speed-limit compliance"
 
     def evaluate(self, ctx: RuleContext) -> RuleOutput:
-        r"""g_speed = clip((v_limit − v_ego)/v_comfort, g_speed_min, 1) (paper Eq. 8, Table 1).
+        r"""g_speed: the template with the limit as the safe speed (paper Eq. 8, Table 1).
 
         .. math:: g_\text{speed} = \operatorname{clip}\Big(\frac{v_\text{limit} - v_\text{ego}}
-            {v_\text{comfort}}, g_\text{speed,min}, 1\Big)
+            {v_\text{comfort}}, g_\text{speed,min}, 1\Big), \qquad v_\text{stop} := v_\text{limit}
+            \quad \text{(paper Eq. 8)}
+
+        The composition is :func:`nsguard_ref.derivations.compositions.r2`.
+
+        Parameters
+        ----------
+        ctx
+            The step's scene (ego speed, speed limit), parameters and lowered formulas.
+
+        Returns
+        -------
+        RuleOutput
+            The bound, against the scene's limit or, when it gives none, the profile's urban
+            ceiling (``details``: ``v_limit_mps`` and its ``source``).
         """
         p, v_ego = ctx.params, ctx.scene.ego.speed_mps
         limit = ctx.scene.speed_limit_mps

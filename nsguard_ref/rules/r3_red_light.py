@@ -26,10 +26,25 @@ class R3RedLight:
         r"""g_red = 1 − P·(1 − g(v_stop(d, a_red), v_ego)) (paper Eq. 8, §3.2), capped under ``sampled``.
 
         .. math:: g_\text{red} = 1 - P\,\big(1 - g_\text{raw}\big), \quad
-            g_\text{raw} = g\big(\sqrt{2 a_\text{red} d^+}, v_\text{ego}\big)\ [\wedge\, u_\text{cap}]
+            g_\text{raw} = \operatorname{clip}\Big(\frac{v_\text{stop} - v_\text{ego}}
+            {v_\text{comfort}}, -1, 1\Big), \quad v_\text{stop} = \sqrt{2 a_\text{red} d^+}
+            \quad \text{(paper Eq. 8)}
 
-        The procedure decides which light counts and its confidence; the composition
-        (:func:`nsguard_ref.derivations.compositions.r3`) does the rest.
+        with :math:`d` the stop-line distance less the front overhang and the buffer. Under
+        ``sampled`` the one-period cap :math:`u_\text{cap}` applies in full (ungraded) from
+        :math:`P \ge P_\text{cap}` on. The procedure decides which light counts and its
+        confidence; the composition (:func:`nsguard_ref.derivations.compositions.r3`) does the rest.
+
+        Parameters
+        ----------
+        ctx
+            The step's scene (ego speed, traffic light), parameters and lowered formulas.
+
+        Returns
+        -------
+        RuleOutput
+            The bound and the stop-line hazard at :math:`d`; inactive (1) with no red light (or
+            yellow not treated as red), a line passed, or a stop the dilemma zone excuses.
         """
         p, v_ego = ctx.params, ctx.scene.ego.speed_mps
         tl = ctx.scene.traffic_light

@@ -48,13 +48,28 @@ class R4Pedestrian:
     title = "Pedestrian right-of-way protection"
 
     def evaluate(self, ctx: RuleContext) -> RuleOutput:
-        r"""g_ped: the smallest bound over the pedestrians ahead inside the corridor (paper Table 1).
+        r"""g_ped: the smallest bound over the pedestrians ahead inside the corridor (paper Eq. 8, Table 1).
 
-        .. math:: g_\text{ped} = g\big(\sqrt{2 a_\text{ped} d^+}, v_\text{ego} + v_\text{app}\big)
-            \ [\wedge\, u_\text{cap}], \quad |y| \le \omega_\text{ped} + v_\text{ped,max} t_\text{reach}
+        .. math:: g_\text{ped} = \min_{|y| \le \omega_\text{ped} + v_\text{ped,max} t_\text{reach}}
+            \operatorname{clip}\Big(\frac{v_\text{stop} - v_\text{ref}}{v_\text{comfort}}, -1, 1\Big)
+            \ [\wedge\, u_\text{cap}], \quad v_\text{stop} = \sqrt{2 a_\text{ped} d^+}, \quad
+            v_\text{ref} = v_\text{ego} + \max(0, v_\text{app}) \quad \text{(paper Eq. 8)}
 
-        The procedure picks the candidates and their approach speed (reported, or the worst case
-        v_ped_max); the composition (:func:`nsguard_ref.derivations.compositions.r4`) does the rest.
+        with :math:`d` the pedestrian's distance ahead less the front overhang and the buffer, and
+        :math:`t_\text{reach}` the ego's time to reach it (capped at t_reach_max). The procedure
+        picks the candidates and their approach speed (reported, or the worst case v_ped_max); the
+        composition (:func:`nsguard_ref.derivations.compositions.r4`) does the rest.
+
+        Parameters
+        ----------
+        ctx
+            The step's scene (ego speed, pedestrian detections), parameters and lowered formulas.
+
+        Returns
+        -------
+        RuleOutput
+            The bound of the worst pedestrian in the corridor (1 with none), its hazard, and the
+            :class:`PedestrianCheck` of every pedestrian tested as the trace.
         """
         p, f, v_ego = ctx.params, ctx.formulas, ctx.scene.ego.speed_mps
         best: tuple[float, str, dict[str, float]] | None = None

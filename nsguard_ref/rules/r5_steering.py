@@ -18,11 +18,26 @@ class R5Steering:
     title = "Speed-conditioned steering stability"
 
     def evaluate(self, ctx: RuleContext) -> RuleOutput:
-        r"""g_lat = s_max(v_ego) of the kinematic bicycle (paper §3.2).
+        r"""g_lat = s_max(v_ego): the bicycle-model steering cap (paper §3.2, after Eq. 8).
 
         .. math::
 
             s_\max(v) = \min\Big(1, \max\Big(\frac{A_\text{lat,max} L}{g_s v^2}, s_\text{floor}\Big)\Big)
+
+        The paper's cap :math:`\max(A_\text{lat,max} L / (g_s v_\text{ego}^2), s_\text{floor})`
+        (stated with Eq. 8), limited to the command range; it bounds :math:`|s|` through the rows
+        :math:`s \le s_\max` and :math:`-s \le s_\max`. The composition is
+        :func:`nsguard_ref.derivations.compositions.r5`.
+
+        Parameters
+        ----------
+        ctx
+            The step's scene (ego speed, its wheelbase override), parameters and lowered formulas.
+
+        Returns
+        -------
+        RuleOutput
+            The cap in (0, 1]; active when it is below 1.
         """
         v_ego = ctx.scene.ego.speed_mps
         # the scene's own wheelbase (any L > 0) replaces the profile's (None: the profile's)
