@@ -37,6 +37,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -94,14 +95,8 @@ def rhs_sym(bounds: Mapping[str, sp.Symbol], table: RulesTable = TABLE) -> list[
 
 
 def rows_sym(table: RulesTable = TABLE) -> list[tuple[sp.Expr, sp.Expr]]:
-    """:func:`augmented` as sympy integers (the shipped D is integral; anything else is an error)."""
-    out: list[tuple[sp.Expr, sp.Expr]] = []
-    for row in augmented(table):
-        entries = tuple(sp.Rational(c) for c in row)
-        if not all(isinstance(e, sp.Integer) for e in entries):
-            raise ObligationError(f"rules table row {row} is not integral")
-        out.append((entries[0], entries[1]))
-    return out
+    """:func:`augmented` as exact sympy numbers."""
+    return [(sp.Rational(row[0]), sp.Rational(row[1])) for row in augmented(table)]
 
 
 def bound_symbols(b: Builder, suffix: str = "") -> dict[str, sp.Symbol]:
@@ -384,12 +379,15 @@ def firm_identity(
 
 
 def _z(b: Builder, e: sp.Expr) -> Any:
-    """A row entry as the predicate sees it: a symbol's z3 term, or the exact integer."""
+    """A row entry or right-hand side as the predicate sees it: a symbol's z3 term, an exact
+    integer or rational, or (a right-hand side such as ``g_coll + 1/2``) its lowering."""
     if isinstance(e, sp.Symbol):
         return b.var(e)
     if isinstance(e, sp.Integer):
         return int(e)
-    raise ObligationError(f"row entry {e} is neither a symbol nor an integer")
+    if isinstance(e, sp.Rational):
+        return exact(Fraction(int(e.p), int(e.q)))
+    return b.lower(e)
 
 
 def axis_bounds(
