@@ -87,6 +87,7 @@ def test_cvc5_agrees_with_z3_on_every_exported_query(results: list[Result]) -> N
     doc = {
         "rlimit_per": dict(second_solver.RLIMIT_PER),
         "rlimit_derived": dict(second_solver.RLIMIT_DERIVED),
+        "route_budgets": {n: dict(b) for n, (b, _) in second_solver.ROUTE_BUDGETS.items()},
         "results": [rc.to_dict() for rc in rechecks],
     }
     print("\n" + "\n".join(second_solver.table(doc)))

@@ -425,6 +425,7 @@ def write_record(directory: Path, rechecks: Sequence[Recheck]) -> Path:
     doc = {
         "rlimit_per": dict(RLIMIT_PER),
         "rlimit_derived": dict(RLIMIT_DERIVED),
+        "route_budgets": {name: dict(budget) for name, (budget, _) in ROUTE_BUDGETS.items()},
         "results": [r.to_dict() for r in rechecks],
     }
     path.write_text(json.dumps(doc, indent=1) + "\n")
@@ -474,6 +475,10 @@ def table(doc: Mapping[str, Any]) -> list[str]:
         + ", ".join(f"{n:,} resource units in {logic}" for logic, n in doc.get("rlimit_per", {}).items())
         + " (a derived export: "
         + ", ".join(f"{n:,} in {logic}" for logic, n in doc.get("rlimit_derived", {}).items())
+        + "".join(
+            f"; `{name}`'s own: " + ", ".join(f"{n:,} in {logic}" for logic, n in budget.items())
+            for name, budget in doc.get("route_budgets", {}).items()
+        )
         + "), tried in that order, no wall time; *units* is the most one export of the "
         "deciding route used. Recorded by `nsguard-ref prove --smt2 proofs/smt2 --second-solver` "
         f"(`proofs/smt2/{RECORD}`).",
