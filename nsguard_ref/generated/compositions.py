@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-SOURCES_SHA256 = '413107975f857a2aca4fa5f1614d84c3d99d2b623653fb7dffa7098a33fa3040'
+SOURCES_SHA256 = '133295a03b41e10a324a07855a9434492f324ad8fb8ef52ec17bc35ee37df739'
 """SHA-256 of the sources this lowering was printed from (nsguard_ref.lower.python.SOURCES)."""
 
 SOURCES = ('derivations/*.py', 'lower/numeric.py', 'lower/python.py', 'lower/registry.py')

@@ -22,9 +22,7 @@ with the system ``cc`` and compare every function with the numeric lowering.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import itertools
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +34,7 @@ from sympy.printing.c import C99CodePrinter
 from nsguard_ref._resources import spec_dirs
 from nsguard_ref.derivations import DERIVATIONS
 from nsguard_ref.derivations.compositions import BUILDERS, Choices, Composition, composition
+from nsguard_ref.lower.files import drift, write_files
 from nsguard_ref.lower.numeric import merge_roots
 from nsguard_ref.params import Params, parameter_names
 
@@ -401,26 +400,9 @@ def output_dir() -> Path:
 
 def write(out_dir: str | Path | None = None) -> list[Path]:
     """Write the generated files into ``out_dir`` (default :func:`output_dir`)."""
-    folder = Path(out_dir) if out_dir is not None else output_dir()
-    folder.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name, text in generate().items():
-        path = folder / name
-        path.write_text(text, encoding="utf-8")
-        written.append(path)
-    return written
+    return write_files(generate(), Path(out_dir) if out_dir is not None else output_dir())
 
 
 def check_drift(directory: str | Path | None = None) -> list[str]:
-    """Regenerate into a temporary folder and diff against ``directory``: the unified diff lines."""
-    folder = Path(directory) if directory is not None else output_dir()
-    diff: list[str] = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for path in write(tmp):
-            old = folder / path.name
-            before = old.read_text(encoding="utf-8").splitlines(keepends=True) if old.exists() else []
-            after = path.read_text(encoding="utf-8").splitlines(keepends=True)
-            diff += difflib.unified_diff(before, after, str(old), f"{path.name} (regenerated)")
-    if diff:
-        diff.append(f"# generated C is out of date: run `{REGENERATE}`\n")
-    return diff
+    """Regenerate in memory and diff against ``directory``: the unified diff lines (empty: up to date)."""
+    return drift(generate(), Path(directory) if directory is not None else output_dir(), REGENERATE, "C")

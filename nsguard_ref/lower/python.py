@@ -28,7 +28,6 @@ same, and the agreement tests compare every generated function with its lambdifi
 from __future__ import annotations
 
 import builtins
-import difflib
 import dis
 import functools
 import hashlib
@@ -50,6 +49,7 @@ from nsguard_ref.derivations import DERIVATIONS
 from nsguard_ref.derivations import symbols as S
 from nsguard_ref.derivations.compositions import BUILDERS, Composition, Stage
 from nsguard_ref.lower.c import CHOICE_FIELDS, CVariant, rule_variants
+from nsguard_ref.lower.files import drift, tree_sha256, write_files
 from nsguard_ref.lower.numeric import merge_roots
 from nsguard_ref.lower.registry import FORMULAS, result_function
 
@@ -441,9 +441,7 @@ def _exact_file(variants: Sequence[_Variant]) -> str:
             ]
     consts = [f"{n} = Fraction({q.numerator}, {q.denominator})" for n, q in sorted(printer.constants.items())]
     head = [
-        _banner(
-            "The inward stages (the ``sampled`` cap) in exact rationals with enclosed square roots."
-        ),
+        _banner("The inward stages (the ``sampled`` cap) in exact rationals with enclosed square roots."),
         "from __future__ import annotations",
         "",
         "from fractions import Fraction",
@@ -467,15 +465,7 @@ SOURCES: Final[tuple[str, ...]] = (
 def sources_sha256(package: Path | None = None) -> str | None:
     """SHA-256 over :data:`SOURCES` (names and contents, in name order); ``None`` when the package's
     sources cannot be read (not on a file system)."""
-    root = package if package is not None else Path(__file__).resolve().parents[1]
-    h = hashlib.sha256()
-    try:
-        for pattern in SOURCES:
-            for path in sorted(root.glob(pattern)):
-                h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
-    except OSError:
-        return None
-    return h.hexdigest()
+    return tree_sha256(package if package is not None else Path(__file__).resolve().parents[1], SOURCES)
 
 
 def _compositions_file(variants: Sequence[_Variant]) -> str:
@@ -576,26 +566,9 @@ def output_dir() -> Path:
 
 def write(out_dir: str | Path | None = None) -> list[Path]:
     """Write the generated files into ``out_dir`` (default :func:`output_dir`)."""
-    folder = Path(out_dir) if out_dir is not None else output_dir()
-    folder.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name, text in generate().items():
-        path = folder / name
-        path.write_text(text, encoding="utf-8")
-        written.append(path)
-    return written
+    return write_files(generate(), Path(out_dir) if out_dir is not None else output_dir())
 
 
 def check_drift(directory: str | Path | None = None) -> list[str]:
     """Regenerate in memory and diff against ``directory``: the unified diff lines (empty: up to date)."""
-    folder = Path(directory) if directory is not None else output_dir()
-    diff: list[str] = []
-    for name, text in generate().items():
-        old = folder / name
-        before = old.read_text(encoding="utf-8").splitlines(keepends=True) if old.exists() else []
-        after = text.splitlines(keepends=True)
-        diff += difflib.unified_diff(before, after, str(old), f"{name} (regenerated)")
-    if diff:
-        diff.append(f"# generated Python is out of date: run `{REGENERATE}`\n")
-    return diff
-
+    return drift(generate(), Path(directory) if directory is not None else output_dir(), REGENERATE, "Python")

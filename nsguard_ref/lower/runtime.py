@@ -13,13 +13,13 @@ them from there, so it never imports this module back).
 from __future__ import annotations
 
 import functools
-import hashlib
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from nsguard_ref.generated.compositions import CHOICES, RULES, SOURCES, SOURCES_SHA256
 from nsguard_ref.lower.broadcast import as_condition, as_number
+from nsguard_ref.lower.files import tree_sha256
 
 if TYPE_CHECKING:
     from nsguard_ref.derivations.compositions import Composition
@@ -33,18 +33,12 @@ def stale() -> bool:
     """Whether the sources the generated code was printed from changed since (then
     :class:`~nsguard_ref.formulas.Formulas` lambdifies sympy instead, with a warning).
 
-    The same hash as :func:`nsguard_ref.lower.python.sources_sha256`, computed without sympy; an
-    unreadable source tree (a zip import) counts as current.
+    The hash :func:`nsguard_ref.lower.python.sources_sha256` records
+    (:func:`~nsguard_ref.lower.files.tree_sha256`, no sympy); an unreadable source tree (a zip
+    import) counts as current.
     """
-    root = Path(__file__).resolve().parents[1]
-    h = hashlib.sha256()
-    try:
-        for pattern in SOURCES:
-            for path in sorted(root.glob(pattern)):
-                h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
-    except OSError:
-        return False
-    return h.hexdigest() != SOURCES_SHA256
+    digest = tree_sha256(Path(__file__).resolve().parents[1], SOURCES)
+    return digest is not None and digest != SOURCES_SHA256
 
 
 def choices_of(params: Params) -> dict[str, Any]:
