@@ -231,7 +231,7 @@ def test_the_sampled_data_obligation_fails_only_as_documented_under_paper() -> N
 def test_select_filters_by_glob_and_profile() -> None:
     pairs = select(CATALOGUE, ["sampled"], "qp.*")
     assert {p for _, p in pairs} == {"sampled"} and all(o.name.startswith("qp.") for o, _ in pairs)
-    assert len(pairs) == 15  # 10 on the shipped table (2 lemmas), the row-sign lemma, 2 x (identity, general D)
+    assert len(pairs) == 15  # 10 on the shipped table, the row-sign lemma, 2 x (identity, general D)
     assert [o.name for o, _ in select(CATALOGUE, None, "range.coll@rss")] == ["range.coll"]
 
 
