@@ -470,7 +470,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "Algorithm 1",
         "line 3",
         "g_coll from the path-gated channels; coast / recovery",
-        (_R1 + "R1Collision.evaluate", _R1 + "R1Collision.obstacles", _R1 + "Track"),
+        (_R1 + "R1Collision.evaluate", _R1 + "R1Collision.obstacles", "nsguard_ref.rules.track:Track"),
         (
             _TR + "test_r1_channel_b_alone_brakes_on_path_and_not_off_path",
             _TR + "test_r1_coast_holds_a_confirmed_obstacle_then_releases",
@@ -670,7 +670,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "R1 steps",
         "coast / recovery",
         "a confirmed obstacle that briefly vanishes keeps its bound",
-        (_R1 + "R1Collision.evaluate", _R1 + "Track", "nsguard_ref.guard:GuardState"),
+        (_R1 + "R1Collision.evaluate", "nsguard_ref.rules.track:Track", "nsguard_ref.guard:GuardState"),
         (
             _TR + "test_r1_coast_holds_a_confirmed_obstacle_then_releases",
             _TE + "test_coast_sequence_keeps_the_bound_while_the_car_is_hidden",

@@ -30,7 +30,7 @@ from nsguard_ref.constraints import BOUND_NAMES
 from nsguard_ref.errors import SceneError
 from nsguard_ref.guard import Decision, Guard, GuardState
 from nsguard_ref.plot.model import load_scenes
-from nsguard_ref.rules.r1_collision import Track
+from nsguard_ref.rules.track import Track
 from nsguard_ref.scene import Command, Scene
 from nsguard_ref.trace import TraceError, read_trace
 

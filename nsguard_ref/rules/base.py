@@ -11,19 +11,17 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol, TypeAlias
+from typing import Any, Protocol, TypeAlias
 
 from nsguard_ref.formulas import Formulas
 from nsguard_ref.geometry import Path
 from nsguard_ref.params import Params
+from nsguard_ref.rules.track import Track
 from nsguard_ref.scene import Scene
 
-if TYPE_CHECKING:  # r1_collision imports this module: the type is for the checker only
-    from nsguard_ref.rules.r1_collision import Track
-
-    RuleState: TypeAlias = Track
-    """What a stateful rule carries from one step to the next: R1's :class:`Track` (the only
-    stateful rule; a new one adds its state type here as a union member)."""
+RuleState: TypeAlias = Track
+"""What a stateful rule carries from one step to the next: R1's :class:`Track` (the only
+stateful rule; a new one adds its state type here as a union member)."""
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,7 @@ from dataclasses import dataclass, replace
 
 from nsguard_ref.geometry import Path, PathProjection
 from nsguard_ref.rules.base import Hazard, RuleContext, RuleOutput
+from nsguard_ref.rules.track import Track
 from nsguard_ref.scene import Detection, RadarReturn
 
 SOLID_CLASSES: frozenset[str] = frozenset({"vehicle", "bicycle", "static", "unknown"})
@@ -149,32 +150,6 @@ class R1Trace:
     chosen: Obstacle | None
     d_safe_m: float | None
     gap_from_m: float
-
-
-@dataclass(frozen=True, slots=True)
-class Track:
-    """R1's memory of the most constraining on-path obstacle.
-
-    Attributes
-    ----------
-    gap_m, v_obs_mps, what
-        Its last gap (already shrunk while coasting), speed along the path and description.
-    seen_steps
-        Consecutive steps with an on-path obstacle; confirmed at ``n_confirm``.
-    missing_steps
-        Steps it has been coasted since it vanished.
-    velocity_age
-        Steps since its speed was measured by radar (0: the last step); ``None`` when it was not
-        (under ``r1_velocity_hold`` a speed at most n_hold steps old is held through missed
-        radar returns).
-    """
-
-    gap_m: float
-    v_obs_mps: float
-    what: str
-    seen_steps: int
-    missing_steps: int = 0
-    velocity_age: int | None = None
 
 
 def _obstacle_speed(ctx: RuleContext, x_m: float, y_m: float, radial_mps: float) -> float:
