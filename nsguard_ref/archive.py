@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from nsguard_ref.constraints import TABLE
-from nsguard_ref.errors import NsguardError
+from nsguard_ref.errors import NsguardError, UsageError
 from nsguard_ref.oracle import (
     DEFAULT_TOL,
     ENGINES,
@@ -170,7 +170,12 @@ def _client(scheduler: str, workers: int, processes: bool) -> tuple[Any, Any]:
             n_workers=workers, threads_per_worker=1, processes=processes, dashboard_address=None
         )
         return distributed.Client(cluster), cluster
-    return distributed.Client(scheduler), None
+    try:
+        return distributed.Client(scheduler), None
+    except ValueError as exc:  # dask cannot read the address
+        raise UsageError(
+            f"scheduler: {exc}; expected 'local' or a scheduler's address such as tcp://host:8786"
+        ) from None
 
 
 def check_archive(

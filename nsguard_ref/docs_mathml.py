@@ -19,6 +19,8 @@ import html
 import re
 from typing import Any
 
+from nsguard_ref.errors import NsguardError
+
 _ELEMENT = re.compile(r'<(?P<tag>span|div) class="arithmatex">(?P<body>.*?)</(?P=tag)>', re.DOTALL)
 _TAG = re.compile(r"\\tag\{(?P<label>[^{}]*)\}")
 _INLINE_TEXT = re.compile(r"\\\((?P<tex>.*?)\\\)", re.DOTALL)
@@ -26,7 +28,7 @@ _LEFT_COMMAND = re.compile(r">[^<]*?(\\[A-Za-z]+)")
 _DELIMS = {"span": (r"\(", r"\)"), "div": (r"\[", r"\]")}
 
 
-class MathConversionError(ValueError):
+class MathConversionError(NsguardError, ValueError):
     """A TeX expression of a docs page could not be turned into MathML."""
 
 

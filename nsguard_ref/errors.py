@@ -37,6 +37,11 @@ class ParamError(NsguardError, ValueError):
     """A parameter file or override is invalid (unknown key, wrong type, value out of range)."""
 
 
+class UsageError(NsguardError, ValueError):
+    """A command-line option or argument is invalid, or options conflict; the message starts with
+    the option's name (``--episodes: must be >= 1, got 0``)."""
+
+
 class SceneError(NsguardError, ValueError):
     """A scene or command is invalid; ``field`` names the offending field (dotted path)."""
 

@@ -1,8 +1,11 @@
 """``nsguard-ref`` command line: one module per subcommand, registered in :data:`COMMANDS`.
 
 Each module exposes ``NAME``, ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int`` (the
-exit code). Errors of the project's own kinds are printed as one line naming the problem, with
-exit code 2; they never surface as a traceback.
+exit code). Errors of the project's own kinds (:class:`~nsguard_ref.errors.NsguardError`: a bad
+option is a :class:`~nsguard_ref.errors.UsageError`) and a file that cannot be opened or written
+(:class:`OSError`, named with its path) are printed as one line naming the problem, with exit
+code 2; they never surface as a traceback. Any other exception (a bare ``ValueError`` included)
+is a bug and surfaces as one.
 """
 
 from __future__ import annotations
@@ -104,10 +107,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     except NsguardError as exc:
         print(f"nsguard-ref {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except (OSError, ValueError) as exc:
-        print(f"nsguard-ref {args.command}: error: {exc}", file=sys.stderr)
+    except OSError as exc:
+        print(f"nsguard-ref {args.command}: error: {os_error_text(exc)}", file=sys.stderr)
         return 2
     return code
+
+
+def os_error_text(exc: OSError) -> str:
+    """One line for a file that could not be opened, read or written, naming its path (and the
+    second path of a rename or link)."""
+    if exc.filename is None:
+        return str(exc)
+    where = str(exc.filename) + ("" if exc.filename2 is None else f" -> {exc.filename2}")
+    return f"{where}: {exc.strerror or type(exc).__name__}"
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -8,13 +8,11 @@ usage or file error). See :mod:`nsguard_ref.oracle` for the classes.
 from __future__ import annotations
 
 import argparse
-import math
 import resource
 import sys
-from collections.abc import Callable
 from pathlib import Path
 
-from nsguard_ref.cli.common import add_profile_arguments, print_json
+from nsguard_ref.cli.common import add_profile_arguments, at_least, print_json, tolerance
 from nsguard_ref.errors import NsguardError
 from nsguard_ref.external.sim_trace import params_hint
 from nsguard_ref.guard import Guard
@@ -22,29 +20,6 @@ from nsguard_ref.oracle import DEFAULT_TOL, ENGINES, check_trace, write_worst_ca
 
 NAME = "check"
 HELP = "check a candidate guard's trace (JSON Lines or Parquet) against the reference"
-
-
-def _tolerance(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--tol: not a number: {text!r}") from None
-    if not math.isfinite(value) or value < 0:
-        raise argparse.ArgumentTypeError(f"--tol: must be a finite number >= 0, got {text!r}")
-    return value
-
-
-def _positive(option: str) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{option}: not an integer: {text!r}") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{option}: must be >= 1, got {value}")
-        return value
-
-    return parse
 
 
 def _peak_rss_mib() -> float:
@@ -79,7 +54,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_profile_arguments(parser)
     parser.add_argument(
         "--tol",
-        type=_tolerance,
+        type=tolerance("--tol"),
         default=DEFAULT_TOL,
         metavar="X",
         help=f"agreement tolerance on commands and bounds (default {DEFAULT_TOL:g})",
@@ -95,7 +70,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--jobs",
-        type=_positive("--jobs"),
+        type=at_least("--jobs"),
         default=1,
         metavar="N",
         help="worker processes; whole episodes per worker (default 1)",
@@ -117,7 +92,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--top",
-        type=_positive("--top"),
+        type=at_least("--top"),
         default=5,
         metavar="K",
         help="worst cases kept per class (default 5)",

@@ -4,12 +4,44 @@ from __future__ import annotations
 
 import argparse
 import functools
+import math
 import sys
+from collections.abc import Callable
 from typing import Any
 
 from nsguard_ref.guard import Guard
 from nsguard_ref.jsonio import dumps
 from nsguard_ref.params import PROFILES
+
+
+def tolerance(option: str) -> Callable[[str], float]:
+    """An argparse ``type``: a finite number >= 0 (a tolerance, a time), refused naming ``option``."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{option}: not a number: {text!r}") from None
+        if not math.isfinite(value) or value < 0:
+            raise argparse.ArgumentTypeError(f"{option}: must be a finite number >= 0, got {text!r}")
+        return value
+
+    return parse
+
+
+def at_least(option: str, low: int = 1) -> Callable[[str], int]:
+    """An argparse ``type``: an integer >= ``low``, refused naming ``option``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{option}: not an integer: {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{option}: must be >= {low}, got {value}")
+        return value
+
+    return parse
 
 
 def add_profile_arguments(parser: argparse.ArgumentParser) -> None:

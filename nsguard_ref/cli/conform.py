@@ -15,7 +15,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from nsguard_ref.cli.common import at_least, tolerance
 from nsguard_ref.conform import Plan, conform, replay
+from nsguard_ref.errors import SceneError, UsageError
+from nsguard_ref.jsonio import read_json_file
 from nsguard_ref.oracle import DEFAULT_TOL
 from nsguard_ref.params import PROFILES
 
@@ -32,15 +35,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="profile of the stream (repeatable; default: every profile)",
     )
-    parser.add_argument("--examples", type=int, default=2000, metavar="N", help="seeded scenes per profile")
-    parser.add_argument("--episodes", type=int, default=60, metavar="N", help="seeded episodes per profile")
-    parser.add_argument("--steps", type=int, default=24, metavar="N", help="steps per episode")
     parser.add_argument(
-        "--hypothesis", type=int, default=50, metavar="N", help="scenes drawn by the hypothesis strategies"
+        "--examples",
+        type=at_least("--examples", 0),
+        default=2000,
+        metavar="N",
+        help="seeded scenes per profile",
+    )
+    parser.add_argument(
+        "--episodes",
+        type=at_least("--episodes", 0),
+        default=60,
+        metavar="N",
+        help="seeded episodes per profile",
+    )
+    parser.add_argument(
+        "--steps", type=at_least("--steps"), default=24, metavar="N", help="steps per episode"
+    )
+    parser.add_argument(
+        "--hypothesis",
+        type=at_least("--hypothesis", 0),
+        default=50,
+        metavar="N",
+        help="scenes drawn by the hypothesis strategies",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the stream")
-    parser.add_argument("--tol", type=float, default=DEFAULT_TOL, help="classification tolerance (as check)")
-    parser.add_argument("--timeout", type=float, default=10.0, metavar="S", help="longest wait for one reply")
+    parser.add_argument(
+        "--tol", type=tolerance("--tol"), default=DEFAULT_TOL, help="classification tolerance (as check)"
+    )
+    parser.add_argument(
+        "--timeout", type=tolerance("--timeout"), default=10.0, metavar="S", help="longest wait for one reply"
+    )
     parser.add_argument("--no-vectors", action="store_true", help="skip the conformance vectors")
     parser.add_argument(
         "--out", type=Path, default=None, metavar="DIR", help="write shrunk replays (and traces) here"
@@ -57,9 +82,12 @@ def run(args: argparse.Namespace) -> int:
     if cmd and cmd[0] == "--":
         cmd = cmd[1:]
     if not cmd:
-        print("nsguard-ref conform: give the candidate's command after --", file=sys.stderr)
-        return 2
+        raise UsageError("give the candidate's command after --")
     if args.replay is not None:
+        try:
+            read_json_file(args.replay)  # the package's strict reader names what is wrong
+        except SceneError as exc:
+            raise UsageError(f"--replay: {args.replay}: {exc}") from None
         r = replay(cmd, args.replay, profile=args.replay_profile, tol=args.tol)
         if r is None:
             print("replay: the candidate failed (crash, timeout or malformed reply)")

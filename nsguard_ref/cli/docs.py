@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from nsguard_ref import evaluation_doc
 from nsguard_ref.docs_gen import REGENERATE, DocSources, check, default_docs_dir, write
+from nsguard_ref.errors import SceneError, UsageError
+from nsguard_ref.jsonio import read_json_file
 
 NAME = "docs"
 HELP = "regenerate docs/ (derivations, parameters, fidelity table, figures) from the code, or --check it"
@@ -61,16 +62,16 @@ def run(args: argparse.Namespace) -> int:
         print(f"{out}: {len(result.problems)} generated file(s) out of date; run `{REGENERATE}`")
         return 1
     if args.runs:
-        try:
-            records = [json.loads(f.read_text(encoding="utf-8")) for f in args.runs]
-        except (OSError, json.JSONDecodeError) as exc:
-            print(f"nsguard-ref docs: --runs: {exc}", file=sys.stderr)
-            return 2
+        records = []
+        for f in args.runs:
+            try:
+                records.append(read_json_file(f))
+            except SceneError as exc:
+                raise UsageError(f"--runs: {f}: {exc}") from None
         try:
             text = evaluation_doc.dump(evaluation_doc.compact(records))
         except evaluation_doc.EvaluationRecordError as exc:
-            print(f"nsguard-ref docs: --runs: {exc}", file=sys.stderr)
-            return 2
+            raise UsageError(f"--runs: {exc}") from None
         sources.evaluation_record.write_text(text, encoding="utf-8")
         print(f"wrote {sources.evaluation_record} from {len(records)} run(s)")
     files = write(out, sources)

@@ -32,6 +32,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from nsguard_ref.errors import UsageError
 from nsguard_ref.external.actuation import command_for_acceleration
 from nsguard_ref.params import Params
 
@@ -84,7 +85,7 @@ PRESETS: dict[str, DriverPreset] = {
 def preset(name: str) -> DriverPreset:
     """The preset called ``name`` (a clear error naming the field otherwise)."""
     if name not in PRESETS:
-        raise ValueError(f"--driver: unknown preset {name!r}; choose from {sorted(PRESETS)}")
+        raise UsageError(f"--driver: unknown preset {name!r}; choose from {sorted(PRESETS)}")
     return PRESETS[name]
 
 

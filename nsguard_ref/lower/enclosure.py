@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
 
+from nsguard_ref.errors import LoweringError
+
 __all__ = [
     "MAX_BITS",
     "START_BITS",
@@ -48,12 +50,19 @@ START_BITS = 64
 """Bits of the first attempt."""
 
 
-class ExactLoweringError(ValueError):
-    """The expression holds an operation this lowering does not evaluate, or cannot be decided."""
+class ExactLoweringError(LoweringError, ValueError):
+    """The expression holds an operation this lowering does not evaluate, or cannot be decided.
+
+    A :class:`~nsguard_ref.errors.LoweringError` (so a project error), and a :class:`ValueError`
+    as it always was for the callers that catch that."""
 
 
 class Undecided(Exception):
-    """The enclosure is too wide to decide a comparison; retry with more bits."""
+    """The enclosure is too wide to decide a comparison; retry with more bits.
+
+    Not a project error: a signal inside this lowering, always caught by its retry loop
+    (:func:`at_most`; :func:`nsguard_ref.lower.exact.enclose` turns it into an
+    :class:`ExactLoweringError`), never raised to a caller."""
 
 
 @dataclass(frozen=True)

@@ -90,7 +90,11 @@ def make_checker(config: CheckConfig) -> _ReferenceChecker | FastReplayer:
 
 
 class StreamBroken(Exception):
-    """Carries the partial result of a check whose trace stream broke."""
+    """Carries the partial result of a check whose trace stream broke.
+
+    Not a project error: a signal from the check loop (serial or parallel) to
+    :func:`~nsguard_ref.oracle.check.check_trace`, which always catches it and reports the break
+    with the records before it."""
 
     def __init__(self, summary: Summary, stats: dict[str, int], error: TraceStreamError) -> None:
         super().__init__(str(error))
