@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from nsguard_ref.cli.common import add_profile_arguments, print_json
+from nsguard_ref.errors import UsageError
 from nsguard_ref.external import drivers, perception
 from nsguard_ref.external.evaluation import benchmark_summary, benchmark_table
 from nsguard_ref.external.report import EpisodeResult, plot
@@ -104,21 +105,21 @@ def _check_trace_out(args: argparse.Namespace) -> None:
 
     out: Path = args.trace_out
     if args.no_guard:
-        raise ValueError("--trace-out: records the guarded steps; drop --no-guard")
+        raise UsageError("--trace-out: records the guarded steps; drop --no-guard")
     try:
         trace_format(out)
     except TraceError:
-        raise ValueError(
+        raise UsageError(
             f"--trace-out: unknown trace format {out.name!r}; use a .jsonl, .jsonl.gz or .parquet name"
         ) from None
     if out.suffix.lower() == ".json" or out.name.lower().endswith(".json.gz"):
-        raise ValueError(f"--trace-out: {out.name!r} would read back as a list of scenes; use .jsonl")
+        raise UsageError(f"--trace-out: {out.name!r} would read back as a list of scenes; use .jsonl")
     others = {"--record": args.record, "--plot": args.plot, "--plot-out": args.plot_out}
     for option, value in others.items():
         if value is not None and Path(value).resolve() in (out.resolve(), params_path(out).resolve()):
-            raise ValueError(f"--trace-out: {out} is also {option}'s file")
+            raise UsageError(f"--trace-out: {out} is also {option}'s file")
     if not out.parent.is_dir():
-        raise ValueError(f"--trace-out: no such directory: {out.parent}")
+        raise UsageError(f"--trace-out: no such directory: {out.parent}")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -138,16 +139,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.episodes < 1:
-        raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
+        raise UsageError(f"--episodes: must be >= 1, got {args.episodes}")
     if args.seeds < 1:
-        raise ValueError(f"--seeds: must be >= 1, got {args.seeds}")
+        raise UsageError(f"--seeds: must be >= 1, got {args.seeds}")
     if args.plot_episode is not None:
         if not 0 <= args.plot_episode < args.episodes:
-            raise ValueError(f"--plot-episode: must be in 0..{args.episodes - 1}, got {args.plot_episode}")
+            raise UsageError(f"--plot-episode: must be in 0..{args.episodes - 1}, got {args.plot_episode}")
         if args.no_guard:
-            raise ValueError("--plot-episode: draws a guarded episode; drop --no-guard")
+            raise UsageError("--plot-episode: draws a guarded episode; drop --no-guard")
     elif args.plot_out is not None:
-        raise ValueError("--plot-out: needs --plot-episode N")
+        raise UsageError("--plot-out: needs --plot-episode N")
     if args.trace_out is not None:
         _check_trace_out(args)
     base = load_params(args.profile, args.params)
@@ -231,7 +232,7 @@ def _open_trace(path: Path, params: Params, note: str) -> TraceRecorder:
     try:
         tracer = TraceRecorder(path)
     except ImportError as exc:  # a .parquet name without pyarrow
-        raise ValueError(f"--trace-out: {exc}") from None
+        raise UsageError(f"--trace-out: {exc}") from None
     write_params(params_path(path), params, note)
     return tracer
 

@@ -33,6 +33,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from nsguard_ref.errors import UsageError
 from nsguard_ref.scene import Detection, DetectionClass, RadarReturn, TrafficLight, TrafficLightState
 
 
@@ -84,7 +85,7 @@ PRESETS: dict[str, PerceptionPreset] = {
 def preset(name: str) -> PerceptionPreset:
     """The preset called ``name`` (a clear error naming the option otherwise)."""
     if name not in PRESETS:
-        raise ValueError(f"--preset: unknown perception preset {name!r}; choose from {sorted(PRESETS)}")
+        raise UsageError(f"--preset: unknown perception preset {name!r}; choose from {sorted(PRESETS)}")
     return PRESETS[name]
 
 
