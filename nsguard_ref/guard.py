@@ -176,7 +176,7 @@ class Guard:
         self.formulas = Formulas(self.params)
         self.table = table
         self.rules = rules
-        self.projector = Projector(table.D)
+        self.projector = Projector(table.D, closed_form=True)
         self._row_terms = [
             tuple((j, Fraction(float(c))) for j, c in enumerate(row) if c != 0.0) for row in table.D
         ]
@@ -345,7 +345,12 @@ class Guard:
         try:
             gv = self.table.g(g)
             cert = self.projector.project((scene.proposal.u, scene.proposal.s), gv)
-            command = self._float_inside(cert, gv)
+            # with unit rows the certified x* is a float pair (the command itself): compare floats
+            exact = self.projector.unit_rows and all(
+                (f.numerator, f.denominator) == x.as_integer_ratio()
+                for x, f in zip(cert.x, cert.x_exact, strict=True)
+            )
+            command = self._float_inside(cert, gv, exact)
         except NsguardError as exc:
             d = self._fail_safe(scene.proposal, "projection_failed", str(exc), state, t0, g, outputs)
             return d, next_state
@@ -354,11 +359,6 @@ class Guard:
             d = self._fail_safe(scene.proposal, "projection_failed", reason, state, t0, g, outputs)
             return d, next_state
         t2 = time.perf_counter()
-        # with unit rows the certified x* is a float pair (the command itself): compare floats
-        exact = self.projector.unit_rows and all(
-            (f.numerator, f.denominator) == x.as_integer_ratio()
-            for x, f in zip(cert.x, cert.x_exact, strict=True)
-        )
         if exact:
             intervened = cert.x != (scene.proposal.u, scene.proposal.s)
         else:
@@ -377,7 +377,7 @@ class Guard:
         )
         return decision, next_state
 
-    def _float_inside(self, cert: Projection, g: list[float]) -> Command:
+    def _float_inside(self, cert: Projection, g: list[float], exact: bool = False) -> Command:
         """The certificate's float command, checked: in C exactly and next to the exact x*.
 
         The projection rounds x* inward (:func:`~nsguard_ref.projection.inward_float`): its float
@@ -385,12 +385,12 @@ class Guard:
         to x*. Before it is executed it must lie in C in exact arithmetic (every row of D with g's
         float values, and the box) and within :data:`FLOAT_MOVE_ULPS` ulps (of x*'s coarser
         coordinate) of x* in each coordinate, so a corrupted float solution is never executed even
-        when it happens to lie inside C.
+        when it happens to lie inside C. ``exact``: the floats are x* itself (the caller compared
+        them), at distance 0, so the distance test holds without computing the radius.
         """
         u, s = cert.x
         xu, xs = cert.x_exact
-        radius = inward_radius(cert.x_exact, FLOAT_MOVE_ULPS)
-        if not (_near(u, xu, radius) and _near(s, xs, radius)):
+        if not exact and not self._near_exact(cert):
             raise ProjectionError(
                 f"the float solution {cert.x} is not the rounding of the certified x* "
                 f"({float(xu)!r}, {float(xs)!r}): refused"
@@ -398,6 +398,12 @@ class Guard:
         if not self.projector.contains(g, (u, s)):
             raise ProjectionError(f"the float solution {cert.x} is outside C in exact arithmetic: refused")
         return Command(u, s)
+
+    @staticmethod
+    def _near_exact(cert: Projection) -> bool:
+        """Whether both floats of ``cert.x`` lie within :data:`FLOAT_MOVE_ULPS` of x*."""
+        radius = inward_radius(cert.x_exact, FLOAT_MOVE_ULPS)
+        return all(_near(x, f, radius) for x, f in zip(cert.x, cert.x_exact, strict=True))
 
     def fail_safe(self, reason: str, status: Status = "invalid_input") -> Decision:
         """The fail-safe decision (full brake, steer 0) for input that never became a scene.

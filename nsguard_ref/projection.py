@@ -79,9 +79,10 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from operator import itemgetter
 from typing import Any, Literal, TypeVar
 
 import clarabel
@@ -109,8 +110,9 @@ __all__ = [
 Backend = Literal["cvxpy", "clarabel"]
 """Numerical backend: cvxpy (parametrised problem) or Clarabel called directly."""
 
-CertificateMethod = Literal["solver_active_set", "neighbour_search", "enumeration"]
-"""Which stage of the active-set search produced the certificate."""
+CertificateMethod = Literal["closed_form", "solver_active_set", "neighbour_search", "enumeration"]
+"""Which stage of the active-set search produced the certificate (``closed_form``: the clamp's
+active rows, before any solve; only with ``Projector(..., closed_form=True)`` and unit rows)."""
 
 BOX_ROW_LABELS: tuple[str, str, str, str] = ("u <= 1", "s <= 1", "-u <= 1", "-s <= 1")
 """Meaning of augmented rows ``m``, ``m+1``, ``m+2``, ``m+3`` (the box :math:`U`)."""
@@ -561,6 +563,47 @@ def _kkt(
     return (xu, xs), ((r0 * c1 - c0 * r1) / det, (a0 * r1 - a1 * r0) / det)
 
 
+_IntRow = tuple[int, int]
+
+
+def _kkt_int(
+    rows: Sequence[_IntRow], rhs: Sequence[int], x0: tuple[int, int], act: tuple[int, ...]
+) -> tuple[tuple[int, int], tuple[int, ...]] | None:
+    """:func:`_kkt` for unit rows (coefficients 0 and ±1) on integers; ``None`` if dependent."""
+    if not act:
+        return x0, ()
+    if len(act) == 1:
+        a0, a1 = rows[act[0]]
+        lam = a0 * x0[0] + a1 * x0[1] - rhs[act[0]]  # ||a|| = 1
+        return (x0[0] - a0 * lam, x0[1] - a1 * lam), (lam,)
+    i, j = act
+    (a0, a1), (c0, c1) = rows[i], rows[j]
+    det = a0 * c1 - a1 * c0  # 0 or +-1, so 1/det = det
+    if det == 0:
+        return None
+    bi, bj = rhs[i], rhs[j]
+    xu, xs = (bi * c1 - a1 * bj) * det, (a0 * bj - c0 * bi) * det
+    r0, r1 = x0[0] - xu, x0[1] - xs
+    return (xu, xs), ((r0 * c1 - c0 * r1) * det, (a0 * r1 - a1 * r0) * det)
+
+
+def _getter(idx: tuple[int, ...]) -> Callable[[Sequence[int]], tuple[int, ...]]:
+    """``seq -> tuple(seq[i] for i in idx)``, fast (``idx`` non-empty)."""
+    if len(idx) == 1:
+        (i,) = idx
+        return lambda seq: (seq[i],)
+    get: Callable[[Sequence[int]], tuple[int, ...]] = itemgetter(*idx)
+    return get
+
+
+def _dyadic(values: Sequence[float]) -> tuple[list[int], int]:
+    """Finite floats as integers over one power of two: ``(n_i, 2^K)`` with ``v_i = n_i / 2^K``
+    and ``2^K`` the largest denominator among them and the box's 1."""
+    ratios = [v.as_integer_ratio() for v in values]
+    k = max(d.bit_length() for _, d in ratios) - 1
+    return [n << (k - d.bit_length() + 1) for n, d in ratios], 1 << k
+
+
 def _det(p: _Pair, q: _Pair) -> Fraction:
     return p[0] * q[1] - p[1] * q[0]
 
@@ -618,6 +661,14 @@ class Projector:
         A row is numerically active when its residual :math:`b_i - A_i x_{solver}` is at most
         ``active_tol * max(1, ||A_i||_inf)``; its dual must exceed ``active_tol`` too. Only the
         starting guess of the search depends on it, never the certified answer.
+    closed_form
+        With unit rows (:attr:`unit_rows`), let :meth:`project` first try the clamp's active set
+        (per coordinate the tightest row the proposal violates, the first one on a tie) without
+        a numerical solve: accepted only when the certificate predicate holds for it (then
+        ``certificate_method == "closed_form"``, ``backend == "none"``, no solver point), else the
+        solve and the search run as usual. The certified point, and the positive multipliers'
+        rows up to ties between equal bounds, are those of the solve path (the projection is
+        unique); the guard uses it.
 
     Raises
     ------
@@ -645,6 +696,7 @@ class Projector:
         backend: Backend = "clarabel",
         solver_tol: float = 1e-10,
         active_tol: float = 1e-7,
+        closed_form: bool = False,
     ) -> None:
         if backend not in ("clarabel", "cvxpy"):
             raise ProjectionError(f"backend: expected 'clarabel' or 'cvxpy', got {backend!r}")
@@ -678,6 +730,17 @@ class Projector:
             tuple((k0, k1) for _, _, k0, k1, _ in self._compiled) if self._unit_rows else ()
         )
         self._certificate_rows = tuple((_literal(a0), _literal(a1)) for a0, a1 in self._rows)
+        # the clamp's rows, per coordinate: those bounding it above (+x_k <= b) and below (-x_k <= b)
+        self._clamp_rows: tuple[tuple[tuple[int, ...], tuple[int, ...]], ...] = tuple(
+            (
+                tuple(i for i, r in enumerate(self._int_rows) if r[k] == 1),
+                tuple(i for i, r in enumerate(self._int_rows) if r[k] == -1),
+            )
+            for k in (0, 1)
+            if self._unit_rows
+        )
+        self._clamp = tuple((up, lo, _getter(up), _getter(lo)) for up, lo in self._clamp_rows)
+        self._closed_form = bool(closed_form) and self._unit_rows
         self._problem: Any = None
         if backend == "cvxpy":
             self._build_cvxpy()
@@ -836,6 +899,10 @@ class Projector:
             If :math:`C` is empty; the message names the conflicting rows and their exact Farkas
             combination.
         """
+        if self._closed_form:
+            done = self._certify_closed_form(x0, g)
+            if done is not None:
+                return done
         x0_arr = _validate_vector("x0", x0, 2)
         g_arr = _validate_vector("g", g, self._m)
         t0 = time.perf_counter()
@@ -1036,6 +1103,66 @@ class Projector:
         stages.append(("enumeration", self._all_subsets()))
         return stages
 
+    def _certify_closed_form(self, x0: Sequence[float], g: Sequence[float]) -> Projection | None:
+        r"""The clamp's certificate for unit rows, before any solve (``closed_form=True``).
+
+        With every row :math:`\pm x_k \le b_i`, :math:`C` is a box and the projection is the
+        coordinate clamp (the obligation ``qp.clamp_is_projection``): per coordinate, the tightest
+        upper row if :math:`x_{0,k}` is above it, the tightest lower row if below (the first such
+        row on a tie), else none. That active set is solved and accepted by the certificate
+        predicate exactly as in :meth:`_certify_dyadic`, on the same integers; anything else
+        (an input that is not a finite float, an empty box, a failed predicate) returns ``None``
+        and :meth:`project` runs the solve and the search, which validate and decide.
+        """
+        t0 = time.perf_counter()
+        if len(x0) != 2 or len(g) != self._m:
+            return None
+        values = (*x0, *g)
+        if not all(type(v) is float and math.isfinite(v) for v in values):
+            return None
+        scaled, one = _dyadic(values)
+        x0i = (scaled[0], scaled[1])
+        rhs = (*scaled[2:], one, one, one, one)
+        act: list[int] = []
+        for k, (upper, lower, get_up, get_lo) in enumerate(self._clamp):
+            b_up, b_lo = get_up(rhs), get_lo(rhs)  # both hold a box row: never empty
+            hi, lo = min(b_up), -min(b_lo)
+            if lo > hi:
+                return None  # C is empty: the search names the conflicting rows
+            if x0i[k] > hi:
+                act.append(upper[b_up.index(hi)])
+            elif x0i[k] < lo:
+                act.append(lower[b_lo.index(-lo)])
+        active = tuple(sorted(act))
+        sol = _kkt_int(self._int_rows, rhs, x0i, active)
+        if sol is None:
+            return None
+        xi, lam = sol
+        if not certificate.holds(
+            self._int_rows, rhs, x0i, xi, self._multipliers(active, lam), certificate.EXACT
+        ):
+            return None
+        x_float = (xi[0] / one, xi[1] / one)  # each coordinate is an input or +-1: a float
+        for xf, n in zip(x_float, xi, strict=True):
+            num, den = xf.as_integer_ratio()
+            if num * one != n * den:  # not exactly the float (never with unit rows)
+                return None
+        return Projection(
+            status="optimal",
+            x=x_float,
+            x_exact=(Fraction(x_float[0]), Fraction(x_float[1])),
+            x_solver=(math.nan, math.nan),
+            active=active,
+            multipliers=tuple(Fraction(v, one) for v in lam),
+            certificate_method="closed_form",
+            solve_time_s=0.0,
+            certify_time_s=time.perf_counter() - t0,
+            solver_primal_residual=math.nan,
+            solver_status="not run (closed form certified)",
+            backend="none",
+            candidates_tried=1,
+        )
+
     def _certify_dyadic(
         self,
         x0_arr: _FloatArray,
@@ -1057,32 +1184,11 @@ class Projector:
         the accepted point and multipliers become :class:`~fractions.Fraction` s. ``None`` (then
         the rational path runs, and names an empty set) when no candidate certifies.
         """
-        values = [float(x0_arr[0]), float(x0_arr[1]), *(float(v) for v in g_arr)]
-        ratios = [v.as_integer_ratio() for v in values]
-        k = max(d.bit_length() - 1 for _, d in ratios)
-        scaled = [n << (k - d.bit_length() + 1) for n, d in ratios]
-        one = 1 << k
+        scaled, one = _dyadic([float(x0_arr[0]), float(x0_arr[1]), *(float(v) for v in g_arr)])
         x0 = (scaled[0], scaled[1])
         rhs = (*scaled[2:], one, one, one, one)
         rows = self._int_rows
         tried: set[tuple[int, ...]] = set()
-
-        def kkt(act: tuple[int, ...]) -> tuple[tuple[int, int], tuple[int, ...]] | None:
-            if not act:
-                return x0, ()
-            if len(act) == 1:
-                a0, a1 = rows[act[0]]
-                lam = a0 * x0[0] + a1 * x0[1] - rhs[act[0]]  # ||a|| = 1
-                return (x0[0] - a0 * lam, x0[1] - a1 * lam), (lam,)
-            i, j = act
-            (a0, a1), (c0, c1) = rows[i], rows[j]
-            det = a0 * c1 - a1 * c0  # 0 or +-1, so 1/det = det
-            if det == 0:
-                return None
-            bi, bj = rhs[i], rhs[j]
-            xu, xs = (bi * c1 - a1 * bj) * det, (a0 * bj - c0 * bi) * det
-            r0, r1 = x0[0] - xu, x0[1] - xs
-            return (xu, xs), ((r0 * c1 - c0 * r1) * det, (a0 * r1 - a1 * r0) * det)
 
         b_float = np.concatenate([g_arr, self._ones4])
         for method, candidates in self._candidates(num, b_float):
@@ -1090,7 +1196,7 @@ class Projector:
                 if act in tried:
                     continue
                 tried.add(act)
-                sol = kkt(act)
+                sol = _kkt_int(rows, rhs, x0, act)
                 if sol is None:
                     continue
                 xi, lam = sol
