@@ -4,10 +4,13 @@ the nominal drivers' IDM and error process, and the perception model."""
 from __future__ import annotations
 
 import math
+import re
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from nsguard_ref.errors import UsageError
 from nsguard_ref.external import drivers, metrics, perception
 from nsguard_ref.params import load_params
 
@@ -181,3 +184,65 @@ def test_actuation_lag() -> None:
     assert perception.lagged_acceleration(0.0, 3.0, 0.0, 0.1) == 3.0
     a = perception.lagged_acceleration(0.0, 3.0, 0.2, 0.1)
     assert a == pytest.approx(3.0 * (1 - math.exp(-0.5)))
+
+
+def test_perception_set_changes_one_field_and_names_bad_input() -> None:
+    noisy = perception.preset("noisy")
+    p, changes = perception.with_overrides(
+        noisy, ["light_confidence=1,1", "latency_s=0", "radar_near_surface=false"]
+    )
+    assert p.light_confidence == (1.0, 1.0) and p.latency_s == 0.0 and not p.radar_near_surface
+    assert p.miss_light == noisy.miss_light and p.name == "noisy"  # every other field kept
+    assert changes == {"light_confidence": [1.0, 1.0], "latency_s": 0.0, "radar_near_surface": False}
+    assert perception.with_overrides(noisy, []) == (noisy, {})
+    for item, message in (
+        ("latency_s", "'latency_s' is not KEY=VALUE"),
+        ("nonsense=1", "unknown field 'nonsense'"),
+        ("light_confidence=0.9,0.5", "light_confidence: '0.9,0.5': needs 0 <= LO <= HI <= 1"),
+        ("miss_light=1.5", "miss_light: '1.5': a chance, needs <= 1"),
+        ("latency_s=-1", "latency_s: '-1': needs a finite number >= 0"),
+        ("radar_near_surface=maybe", "radar_near_surface: 'maybe': not true or false"),
+    ):
+        with pytest.raises(UsageError, match="--perception-set: " + re.escape(message)):
+            perception.with_overrides(noisy, [item])
+
+
+def _decision(u: float, g_raw: float | None, confidence: float = 1.0) -> SimpleNamespace:
+    outputs = (
+        {}
+        if g_raw is None
+        else {"R3": SimpleNamespace(active=True, details={"g_raw": g_raw, "confidence": confidence})}
+    )
+    return SimpleNamespace(command=SimpleNamespace(u=u), outputs=outputs)
+
+
+def test_red_light_account_counts_cues_grading_and_the_crossing() -> None:
+    """What SUMO keeps of a guarded red light: cues red / missing / misread, the steps on which the
+    ungraded rule would have braked harder than the executed command, the first cue against the
+    stop a_red plans for, the crossing speed; nothing after the crossing."""
+    from nsguard_ref.external.sumo import RedLightAccount
+    from nsguard_ref.scene import TrafficLight
+
+    acc = RedLightAccount(PARAMS)
+    acc.step(60.0, 10.0, None, _decision(0.3, None))  # light missed
+    acc.step(59.5, 10.0, TrafficLight("green", 59.5, confidence_bev=0.9), _decision(0.3, None))  # misread
+    acc.step(59.0, 10.0, TrafficLight("red", 59.0, confidence_bev=0.9), _decision(0.3, None))  # R3 idle
+    acc.step(20.0, 8.0, TrafficLight("red", 20.0, confidence_bev=0.6), _decision(-0.2, -1.0, 0.6))  # graded
+    acc.step(5.0, 3.0, TrafficLight("red", 5.0, confidence_bev=1.0), _decision(-1.0, -1.0, 1.0))  # full rule
+    acc.crossed(2.5)
+    acc.step(-1.0, 2.4, TrafficLight("red", -1.0, confidence_bev=1.0), _decision(-1.0, -1.0))
+    d = acc.to_dict()
+    need = 10.0**2 / (2 * PARAMS.a_red_mps2) + PARAMS.tl_buffer_m
+    assert d == {
+        "red_steps": 5,
+        "cue_red_steps": 3,
+        "cue_missing_steps": 1,
+        "cue_other_steps": 1,
+        "r3_steps": 2,
+        "graded_steps": 1,
+        "mean_confidence": pytest.approx(0.8),
+        "crossing_speed_mps": 2.5,
+        "first_cue_m": 59.0,
+        "first_cue_speed_mps": 10.0,
+        "first_cue_stop_needs_m": pytest.approx(need),
+    }

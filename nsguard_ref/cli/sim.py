@@ -2,9 +2,13 @@
 
 Without ``--no-guard`` every episode runs twice, unguarded and guarded, on the same scenario and
 the same seeded driver errors and sensor noise (paired arms); with it only the unguarded agent
-runs. ``--seeds N`` runs the base seed and the N − 1 after it, ``--episodes`` each. ``--driver``
-picks the nominal driver (:mod:`~nsguard_ref.external.drivers`), ``--preset`` the perception the
-guard reads (:mod:`~nsguard_ref.external.perception`). A line per episode goes to stderr; the
+runs, with ``--guarded-only`` only the guarded one (a variant of the parameters, paired with
+another run's arms: every episode is drawn from its seed and index alone). The record's settings
+name R1's perception options (``r1_velocity_hold``, ``r1_throttle_block``) the run used;
+``--perception-set KEY=VALUE`` changes one field of the preset (an ablation, named in the settings).
+``--seeds N`` runs the base seed and the N − 1 after it, ``--episodes`` each. ``--driver`` picks
+the nominal driver (:mod:`~nsguard_ref.external.drivers`), ``--preset`` the perception the guard
+reads (:mod:`~nsguard_ref.external.perception`). A line per episode goes to stderr; the
 benchmark table (or, with ``--json``, the full record: ``driving_score``, ``success_rate``,
 ``harmonic_mean``, ``infractions_per_km`` with 95% intervals per arm, the paired differences and a
 per-episode ``success``) to stdout; ``--record F`` writes the JSON record to F as well (what
@@ -67,6 +71,20 @@ def _common(p: argparse.ArgumentParser, default_episodes: int) -> None:
     )
     p.add_argument("--record", metavar="F", default=None, help="also write the JSON record to F")
     p.add_argument("--no-guard", action="store_true", help="run only the unguarded agent")
+    p.add_argument(
+        "--guarded-only",
+        action="store_true",
+        help="run only the guarded agent (a parameter variant, say --params with R1's options, "
+        "paired with another run's arms on the same seeds and episodes)",
+    )
+    p.add_argument(
+        "--perception-set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="set one field of the perception preset (repeatable; LO,HI for a confidence range), "
+        "e.g. light_confidence=1,1: an ablation, recorded in the settings",
+    )
     p.add_argument("--json", action="store_true", help="print the full record as JSON")
     p.add_argument(
         "--plot", metavar="FILE.png", default=None, help="draw the guarded-vs-unguarded comparison"
@@ -149,19 +167,27 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError("--plot-episode: draws a guarded episode; drop --no-guard")
     elif args.plot_out is not None:
         raise UsageError("--plot-out: needs --plot-episode N")
+    if args.no_guard and args.guarded_only:
+        raise UsageError("--guarded-only: runs only the guarded agent; drop --no-guard")
     if args.trace_out is not None:
         _check_trace_out(args)
     base = load_params(args.profile, args.params)
     seeds = list(range(args.seed, args.seed + args.seeds))
     dp, pp = drivers.preset(args.driver), perception.preset(args.preset)
+    pp, perception_overrides = perception.with_overrides(pp, args.perception_set)
     settings: dict[str, Any] = {
         "episodes": args.episodes,
         "seeds": seeds,
         "profile": base.profile,
         "guarded": not args.no_guard,
+        "unguarded": not args.guarded_only,
+        "r1_velocity_hold": base.r1_velocity_hold,
+        "r1_throttle_block": base.r1_throttle_block,
         "driver": dp.to_dict(),
         "perception": pp.to_dict(),
     }
+    if perception_overrides:
+        settings["perception_overrides"] = perception_overrides
     results: list[EpisodeResult] = []
     recorder: EpisodeRecorder | None = None
     tracer: TraceRecorder | None = None
@@ -260,6 +286,7 @@ def _run(
                 params=params,
                 progress=sumo.print_progress,
                 guard_factory=None if args.no_guard else (lambda: Guard(params=params)),
+                unguarded=not args.guarded_only,
                 driver=dp,
                 perception=pp,
                 recorder=recorder_for(seed, params),
@@ -279,6 +306,7 @@ def _run(
                 envs=envs,
                 progress=highway.print_progress,
                 guard_factory=None if args.no_guard else (lambda: Guard(params=params)),
+                unguarded=not args.guarded_only,
                 driver=dp,
                 perception=pp,
                 recorder=recorder_for(seed, params),

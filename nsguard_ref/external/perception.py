@@ -27,9 +27,12 @@ A :class:`PerceptionPreset` sets
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -87,6 +90,50 @@ def preset(name: str) -> PerceptionPreset:
     if name not in PRESETS:
         raise UsageError(f"--preset: unknown perception preset {name!r}; choose from {sorted(PRESETS)}")
     return PRESETS[name]
+
+
+def with_overrides(p: PerceptionPreset, items: Sequence[str]) -> tuple[PerceptionPreset, dict[str, Any]]:
+    """``p`` with the fields ``items`` set (``KEY=VALUE``: a number, ``true``/``false``, or ``LO,HI``
+    for a confidence range), and the overrides as read; an ablation of a preset, ``sim
+    --perception-set``.
+
+    Raises
+    ------
+    UsageError
+        An item that is not ``KEY=VALUE``, an unknown field, or a value of the wrong kind (named).
+    """
+    fields = {f.name: f for f in dataclasses.fields(PerceptionPreset) if f.name != "name"}
+    changes: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key, text = key.strip(), text.strip()
+        if not sep or not key:
+            raise UsageError(f"--perception-set: {item!r} is not KEY=VALUE")
+        if key not in fields:
+            raise UsageError(f"--perception-set: unknown field {key!r}; fields: {sorted(fields)}")
+        current = getattr(p, key)
+        try:
+            if isinstance(current, bool):
+                if text.lower() not in ("true", "false"):
+                    raise ValueError("not true or false")
+                value: Any = text.lower() == "true"
+            elif isinstance(current, tuple):
+                lo, hi = (float(x) for x in text.split(","))
+                if not 0.0 <= lo <= hi <= 1.0:
+                    raise ValueError("needs 0 <= LO <= HI <= 1")
+                value = (lo, hi)
+            else:
+                value = float(text)
+                if not math.isfinite(value) or value < 0.0:
+                    raise ValueError("needs a finite number >= 0")
+                if (key.startswith("miss_") or key == "light_flip") and value > 1.0:
+                    raise ValueError("a chance, needs <= 1")
+        except ValueError as exc:
+            raise UsageError(f"--perception-set: {key}: {text!r}: {exc}") from None
+        changes[key] = value
+    return dataclasses.replace(p, **changes), {
+        k: list(v) if isinstance(v, tuple) else v for k, v in changes.items()
+    }
 
 
 @dataclass(frozen=True)

@@ -55,9 +55,9 @@ from nsguard_ref.external.metrics import MIN_SPEED_RATIO
 from nsguard_ref.external.perception import PRESETS as PERCEPTIONS
 from nsguard_ref.external.perception import Perception, PerceptionPreset, TruthActor, lagged_acceleration
 from nsguard_ref.external.report import RULE_NAMES, EpisodeResult
-from nsguard_ref.guard import Guard, GuardState
+from nsguard_ref.guard import Decision, Guard, GuardState
 from nsguard_ref.params import Params
-from nsguard_ref.scene import Command, DetectionClass, Ego, Scene, TrafficLightState
+from nsguard_ref.scene import Command, DetectionClass, Ego, Scene, TrafficLight, TrafficLightState
 
 if TYPE_CHECKING:
     from nsguard_ref.plot.timeline import StepRecorder
@@ -470,6 +470,7 @@ class SumoEpisode:
         driver = Driver(self.driver_preset, np.random.default_rng([*rng_base, 1]), self.dt, p)
         perception = Perception(self.perception_preset, np.random.default_rng([*rng_base, 2]), self.dt)
         lag = self.perception_preset.actuation_lag_s
+        red_account = RedLightAccount(p) if self.guard is not None and self.scn.kind == "red_light" else None
         state: GuardState | None = GuardState()
         collided: set[str] = set()
         conflicted: set[str] = set()
@@ -501,6 +502,8 @@ class SumoEpisode:
                 state_now = c.trafficlight.getRedYellowGreenState(prev_tls[0])[prev_tls[1]]
                 if _TLS_STATE.get(state_now) == "red" or _TLS_STATE.get(prev_tls[2]) == "red":
                     res.red_light_violations += 1
+                    if red_account is not None:
+                        red_account.crossed(v)
             prev_tls = cur
             # pedestrian conflicts (distinct persons near the moving ego's footprint)
             conflicted |= self._conflicting_persons(c, frame, v)
@@ -540,6 +543,8 @@ class SumoEpisode:
                     res.steps,
                 )
                 decision, state = self.guard.step(scene, state)
+                if red_account is not None and light_truth is not None and light_truth[0] == "red":
+                    red_account.step(light_truth[1], v, light, decision)
                 if self.recorder is not None:
                     self.recorder.add(scene, decision, state)
                 if decision.status != "ok":
@@ -585,6 +590,8 @@ class SumoEpisode:
         res.infractions["min_speed"] = int(res.speed_ratio < MIN_SPEED_RATIO)
         res.completed = res.route_completion >= 1.0 and res.collisions == 0
         res.details["staged"] = stage.phase != "armed"  # whether the hazard was triggered at all
+        if red_account is not None and red_account.red_steps:
+            res.details["red_light"] = red_account.to_dict()
         res.details["driver"] = driver.stats()
 
     def _maybe_change_lane(
@@ -671,6 +678,76 @@ class SumoEpisode:
             th = frame.heading
             ahead = [(fx + WAYPOINT_SPACING_M * math.cos(th), fy + WAYPOINT_SPACING_M * math.sin(th))]
         return tuple(frame.point(x, y) for x, y in ahead)
+
+
+class RedLightAccount:
+    """What the guard read and did while the ego's next light was red in truth (a guarded episode).
+
+    Kept per step before the stop line: the cue the guard received (red, missing, or read as another
+    state — a flip, or the latency still showing the light before it turned), the confidence P of
+    the red cues, and whether R3's rule ungraded (P = 1, ``g_raw``) would have braked harder than the
+    executed command; the truth stop-line distance and speed at the first red cue against the stop
+    R3 plans for (``v²/(2 a_red)`` plus the buffer); the speed at a crossing on red. Stored as the
+    episode's ``details["red_light"]``; ``docs/evaluation.md`` sorts the red lights the guard did not
+    stop by it.
+    """
+
+    def __init__(self, params: Params) -> None:
+        self.params = params
+        self.red_steps = 0
+        self.cue_red = 0
+        self.cue_missing = 0
+        self.cue_other = 0
+        self.r3_steps = 0
+        self.confidence_sum = 0.0
+        self.graded_steps = 0
+        self.first_cue: tuple[float, float] | None = None
+        self.crossing_speed: float | None = None
+
+    def step(self, stop_line_m: float, v: float, light: TrafficLight | None, decision: Decision) -> None:
+        """One guarded step with the truth light red, ``stop_line_m`` ahead of the ego."""
+        if self.crossing_speed is not None:
+            return
+        self.red_steps += 1
+        if light is None:
+            self.cue_missing += 1
+            return
+        if light.state != "red":
+            self.cue_other += 1
+            return
+        self.cue_red += 1
+        if self.first_cue is None:
+            self.first_cue = (stop_line_m, v)
+        r3 = decision.outputs.get("R3")
+        if r3 is None or not r3.active:
+            return
+        self.r3_steps += 1
+        self.confidence_sum += float(r3.details.get("confidence", 1.0))
+        if float(r3.details.get("g_raw", 1.0)) < decision.command.u - 1e-9:
+            self.graded_steps += 1
+
+    def crossed(self, v: float) -> None:
+        """The ego crossed the stop line on red at speed ``v``."""
+        if self.crossing_speed is None:
+            self.crossing_speed = v
+
+    def to_dict(self) -> dict[str, Any]:
+        p = self.params
+        out: dict[str, Any] = {
+            "red_steps": self.red_steps,
+            "cue_red_steps": self.cue_red,
+            "cue_missing_steps": self.cue_missing,
+            "cue_other_steps": self.cue_other,
+            "r3_steps": self.r3_steps,
+            "graded_steps": self.graded_steps,
+            "mean_confidence": self.confidence_sum / self.r3_steps if self.r3_steps else None,
+            "crossing_speed_mps": self.crossing_speed,
+        }
+        if self.first_cue is not None:
+            d, v = self.first_cue
+            need = v * v / (2.0 * p.a_red_mps2) + p.tl_buffer_m
+            out.update(first_cue_m=d, first_cue_speed_mps=v, first_cue_stop_needs_m=need)
+        return out
 
 
 def _lead(actors: Sequence[TruthActor], front_m: float) -> tuple[float, float, str] | None:
