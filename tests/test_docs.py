@@ -30,7 +30,6 @@ from nsguard_ref.docs_gen import (
     DocsError,
     DocSources,
     FidelityRow,
-    _read_figure_meta,
     check,
     cover_tokens,
     default_docs_dir,
@@ -39,6 +38,7 @@ from nsguard_ref.docs_gen import (
     has_test,
     module_present,
     obligation_index,
+    read_figure_meta,
     render_derivations,
     render_fidelity,
     render_parameters,
@@ -160,13 +160,13 @@ def test_examples_page_draws_the_timelines_of_bundled_traces_and_the_check_cover
     for trace, episode, _ in TIMELINES:
         rel = f"figures/timeline-{trace.split('.')[0]}-{episode}.svg"
         assert f"]({rel})" in page
-        meta = _read_figure_meta(ROOT / "docs" / rel)
+        meta = read_figure_meta(ROOT / "docs" / rel)
         assert meta is not None and meta["kind"] == "timeline"
         steps = episode_steps(ROOT / "examples" / "traces" / trace, episode)
         want = timeline(Guard("paper"), steps, f"{trace}: episode {episode} ({len(steps)} steps)")
         assert meta["picture"] == json.loads(json.dumps(want.to_dict()))
     dep = docs_copy / "figures" / "timeline-departures-dep-leader.svg"
-    meta = _read_figure_meta(dep)
+    meta = read_figure_meta(dep)
     assert meta is not None
     command = meta["picture"]["command"]
     command[2] = [0.5, command[2][1]]  # the reference's u* at step 2 drawn at the candidate's 0.5
@@ -455,7 +455,7 @@ def test_readme_picture_is_a_generated_two_panel_figure(readme: str) -> None:
     links = re.findall(r"!\[[^\]]*\]\(([^)]+\.svg)\)", path.read_text())
     assert len(links) == 1, links
     figure = (path.parent / links[0]).resolve()
-    meta = _read_figure_meta(figure)
+    meta = read_figure_meta(figure)
     assert meta is not None and {"picture", "scene"} <= set(meta), figure
     shown = re.findall(r"\]\(figures/([^)]+)\.svg\)", (ROOT / "docs" / "examples.md").read_text())
     scenes = sorted(p.stem for p in (ROOT / "examples" / "scenes").glob("*.json"))

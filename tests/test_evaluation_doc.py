@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 
 from nsguard_ref import evaluation_doc as ev
-from nsguard_ref.docs_gen import HEADER, REGENERATE, DocSources, _read_figure_meta, check, default_docs_dir
+from nsguard_ref.docs_gen import HEADER, REGENERATE, DocSources, check, default_docs_dir, read_figure_meta
 
 RECORD = default_docs_dir() / ev.RECORD_NAME
 
@@ -69,7 +69,7 @@ def test_page_shows_every_run_and_the_cases_not_prevented(record: dict[str, Any]
 def test_figure_plots_the_record(record: dict[str, Any], tmp_path: Path) -> None:
     out = tmp_path / ev.FIGURE_NAME
     ev.draw(record, out, REGENERATE)
-    meta = _read_figure_meta(out)
+    meta = read_figure_meta(out)
     assert meta is not None and meta["picture"] == json.loads(json.dumps(ev.picture(record)))
     first = record["runs"][0]
     assert meta["picture"]["runs"][0]["guarded"]["collision_rate"] == [
