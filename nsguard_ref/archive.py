@@ -35,17 +35,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-from nsguard_ref.constraints import TABLE
 from nsguard_ref.errors import NsguardError, UsageError
 from nsguard_ref.oracle import (
     DEFAULT_TOL,
-    ENGINES,
     CheckConfig,
-    Classifier,
     Progress,
     Report,
     Summary,
-    certify_fast,
+    check_config,
     episode_of,
     make_checker,
 )
@@ -217,23 +214,21 @@ def check_archive(
     Report
         The report of the files' records as one trace; :attr:`Report.files` lists the files.
     """
-    from nsguard_ref.params import load_params
-
     if not isinstance(workers, int) or workers < 1:
         raise NsguardError(f"workers: must be an integer >= 1 (got {workers!r})")
-    if engine not in ENGINES:
-        raise NsguardError(f"engine: unknown engine {engine!r}; expected one of {', '.join(ENGINES)}")
-    Classifier(TABLE, tol)
     files = archive_files(items)
-    resolved = params if params is not None else load_params(profile, override)
-    config = CheckConfig(resolved, float(tol), top, engine, fast_batch, audit_every)
     per_file = splits if splits is not None else workers
     t0 = time.perf_counter()
-    certificate = None
-    if engine == "fast":
-        certificate = certify_fast(resolved)
-        if not certificate.ok:
-            raise NsguardError(f"engine fast: not certified, use --engine reference\n{certificate}")
+    config, certificate = check_config(
+        profile=profile,
+        params=params,
+        override=override,
+        tol=tol,
+        engine=engine,
+        top=top,
+        fast_batch=fast_batch,
+        audit_every=audit_every,
+    )
     client, cluster = _client(scheduler, workers, processes)
     try:
         scans: list[_Scan] = client.gather(client.map(_scan, files, pure=False))
@@ -265,9 +260,9 @@ def check_archive(
     return Report(
         summary=summary,
         source=files[0] if len(files) == 1 else f"{files[0]} … ({len(files)} files)",
-        profile=resolved.profile,
-        tol=float(tol),
-        engine=engine,
+        profile=config.params.profile,
+        tol=config.tol,
+        engine=config.engine,
         jobs=workers,
         seconds=time.perf_counter() - t0,
         engine_stats=stats,

@@ -35,30 +35,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="profile of the stream (repeatable; default: every profile)",
     )
-    parser.add_argument(
-        "--examples",
-        type=at_least("--examples", 0),
-        default=2000,
-        metavar="N",
-        help="seeded scenes per profile",
-    )
-    parser.add_argument(
-        "--episodes",
-        type=at_least("--episodes", 0),
-        default=60,
-        metavar="N",
-        help="seeded episodes per profile",
-    )
-    parser.add_argument(
-        "--steps", type=at_least("--steps"), default=24, metavar="N", help="steps per episode"
-    )
-    parser.add_argument(
-        "--hypothesis",
-        type=at_least("--hypothesis", 0),
-        default=50,
-        metavar="N",
-        help="scenes drawn by the hypothesis strategies",
-    )
+    for option, low, default, what in (
+        ("--examples", 0, 2000, "seeded scenes per profile"),
+        ("--episodes", 0, 60, "seeded episodes per profile"),
+        ("--steps", 1, 24, "steps per episode"),
+        ("--hypothesis", 0, 50, "scenes drawn by the hypothesis strategies"),
+    ):
+        parser.add_argument(option, type=at_least(option, low), default=default, metavar="N", help=what)
     parser.add_argument("--seed", type=int, default=0, help="seed of the stream")
     parser.add_argument(
         "--tol", type=tolerance("--tol"), default=DEFAULT_TOL, help="classification tolerance (as check)"

@@ -84,7 +84,7 @@ from __future__ import annotations
 
 from nsguard_ref.candidate import candidate_output
 from nsguard_ref.oracle.certify import FastCertificate, certify_fast
-from nsguard_ref.oracle.check import check_trace
+from nsguard_ref.oracle.check import check_config, check_trace
 from nsguard_ref.oracle.checker import CheckConfig, episode_of, make_checker
 from nsguard_ref.oracle.classify import (
     CLASSES,
@@ -136,6 +136,7 @@ __all__ = [
     "Summary",
     "candidate_output",
     "certify_fast",
+    "check_config",
     "check_trace",
     "episode_of",
     "make_checker",

@@ -13,7 +13,7 @@ from typing import Any, TextIO
 
 from nsguard_ref.constraints import TABLE
 from nsguard_ref.errors import NsguardError
-from nsguard_ref.oracle.certify import certify_fast
+from nsguard_ref.oracle.certify import FastCertificate, certify_fast
 from nsguard_ref.oracle.checker import CheckConfig, StreamBroken, make_checker, parquet_by_columns
 from nsguard_ref.oracle.classify import DEFAULT_TOL, Classifier
 from nsguard_ref.oracle.engines import ENGINES, FastReplayer
@@ -65,6 +65,40 @@ def _check_serial(
     if broken is not None:
         raise StreamBroken(summary, dict(checker.stats), broken)
     return summary, dict(checker.stats)
+
+
+def check_config(
+    *,
+    profile: str,
+    params: Params | None,
+    override: str | Path | Mapping[str, Any] | None,
+    tol: float,
+    engine: str,
+    top: int,
+    fast_batch: int,
+    audit_every: int,
+) -> tuple[CheckConfig, FastCertificate | None]:
+    """A check's configuration, its arguments validated and its parameters resolved, and for the
+    fast engine the certificate it passed (what :func:`check_trace` and
+    :func:`nsguard_ref.archive.check_archive` both start from; their arguments of the same names).
+
+    Raises
+    ------
+    NsguardError
+        On an unknown engine, a bad tolerance or parameters, or a fast engine that is not certified.
+    """
+    from nsguard_ref.params import load_params
+
+    if engine not in ENGINES:
+        raise NsguardError(f"engine: unknown engine {engine!r}; expected one of {', '.join(ENGINES)}")
+    Classifier(TABLE, tol)  # validates tol
+    resolved = params if params is not None else load_params(profile, override)
+    certificate = None
+    if engine == "fast":
+        certificate = certify_fast(resolved)
+        if not certificate.ok:
+            raise NsguardError(f"engine fast: not certified, use --engine reference\n{certificate}")
+    return CheckConfig(resolved, float(tol), top, engine, fast_batch, audit_every), certificate
 
 
 def check_trace(
@@ -120,21 +154,19 @@ def check_trace(
     OSError
         If the file cannot be read.
     """
-    from nsguard_ref.params import load_params
-
     if not isinstance(jobs, int) or jobs < 1:
         raise NsguardError(f"jobs: must be an integer >= 1 (got {jobs!r})")
-    Classifier(TABLE, tol)  # validates tol
-    resolved = params if params is not None else load_params(profile, override)
-    if engine not in ENGINES:
-        raise NsguardError(f"engine: unknown engine {engine!r}; expected one of {', '.join(ENGINES)}")
-    config = CheckConfig(resolved, float(tol), top, engine, fast_batch, audit_every)
     t0 = time.perf_counter()
-    certificate = None
-    if engine == "fast":
-        certificate = certify_fast(resolved)
-        if not certificate.ok:
-            raise NsguardError(f"engine fast: not certified, use --engine reference\n{certificate}")
+    config, certificate = check_config(
+        profile=profile,
+        params=params,
+        override=override,
+        tol=tol,
+        engine=engine,
+        top=top,
+        fast_batch=fast_batch,
+        audit_every=audit_every,
+    )
     total, unit = progress_total(path)
     bar = Progress(total, unit, progress)
     broken: TraceStreamError | None = None
@@ -151,9 +183,9 @@ def check_trace(
     return Report(
         summary=summary,
         source=os.fspath(path),
-        profile=resolved.profile,
-        tol=float(tol),
-        engine=engine,
+        profile=config.params.profile,
+        tol=config.tol,
+        engine=config.engine,
         jobs=jobs,
         seconds=time.perf_counter() - t0,
         engine_stats=stats,

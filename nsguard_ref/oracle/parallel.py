@@ -121,10 +121,7 @@ def check_parallel(
                 records = _route_parquet(path, jobs, inboxes, workers, owner, progress)
             pairs = iter_raw(path) if not records else iter(())
             for line, raw in pairs:
-                ep = episode_of(raw)
-                k = owner.get(ep)
-                if k is None:
-                    k = owner[ep] = len(owner) % jobs  # whole episodes, round robin on first sight
+                k = _worker_of(owner, episode_of(raw), jobs)
                 buf = buffers[k]
                 buf.append((line, raw))
                 if len(buf) >= batch_size:
@@ -159,6 +156,24 @@ def check_parallel(
     return summary, stats
 
 
+def _worker_of(owner: dict[str | None, int], episode: str | None, jobs: int) -> int:
+    """The worker of ``episode``: whole episodes, round robin on first sight (``owner`` remembers)."""
+    k = owner.get(episode)
+    if k is None:
+        k = owner[episode] = len(owner) % jobs
+    return k
+
+
+def _rows_by_worker(
+    owner: dict[str | None, int], episodes: Sequence[str | None], jobs: int
+) -> list[list[int]]:
+    """The indices of ``episodes`` (one a row) that go to each of the ``jobs`` workers."""
+    per: list[list[int]] = [[] for _ in range(jobs)]
+    for i, ep in enumerate(episodes):
+        per[_worker_of(owner, ep, jobs)].append(i)
+    return per
+
+
 def _route_parquet(
     path: str | os.PathLike[str],
     jobs: int,
@@ -178,13 +193,7 @@ def _route_parquet(
             for g in range(meta.num_row_groups):
                 ids = pf.read_row_group(g, columns=["scene.episode"]).column("scene")
                 episodes = ids.combine_chunks().field("episode").to_pylist()
-                per: list[list[int]] = [[] for _ in range(jobs)]
-                for i, ep in enumerate(episodes):
-                    k = owner.get(ep)
-                    if k is None:
-                        k = owner[ep] = len(owner) % jobs
-                    per[k].append(i)
-                for k, idx in enumerate(per):
+                for k, idx in enumerate(_rows_by_worker(owner, episodes, jobs)):
                     if idx:
                         _put(inboxes[k], ("row_group", os.fspath(path), g, first, idx), workers)
                 first += len(episodes)
@@ -196,14 +205,8 @@ def _route_parquet(
     next(batches)
     rows = 0
     for first, batch in batches:
-        per = [[] for _ in range(jobs)]
         episodes = batch.column("scene").field("episode").to_pylist()
-        for i, ep in enumerate(episodes):
-            k = owner.get(ep)
-            if k is None:
-                k = owner[ep] = len(owner) % jobs
-            per[k].append(i)
-        for k, idx in enumerate(per):
+        for k, idx in enumerate(_rows_by_worker(owner, episodes, jobs)):
             if idx:
                 sub = batch.take(pa.array(idx, type=pa.int64()))
                 _put(inboxes[k], ("columns", [first + i for i in idx], sub), workers)

@@ -292,13 +292,7 @@ class Report:
     # -- text ----------------------------------------------------------------------------------
     def _case_line(self, r: RecordResult) -> str:
         cand, ref = _commands(r)
-        what = {
-            "unsafe": f"outside C by {r.violation:.3g}",
-            "bound_mismatch": "; ".join(
-                f"{m.rule} {m.bound} {m.candidate!r} vs {m.reference!r}" for m in r.mismatches
-            ),
-            "conservative": f"{r.distance:.3g} from x*",
-        }[r.cls]
+        what = departure(r, "{rule} {bound} {candidate!r} vs {reference!r}")
         rules = ",".join(r.named_rules) or "-"
         exact = " (exact)" if r.exact else ""
         replay = f"  replay: {self.worst_files[r.line]}" if r.line in self.worst_files else ""
@@ -426,13 +420,7 @@ class Report:
             ]
             for r in cases:
                 cand, ref = _commands(r)
-                dep = {
-                    "unsafe": f"outside C by {r.violation:.3g}",
-                    "bound_mismatch": "; ".join(
-                        f"{m.bound}: {m.candidate!r} vs {m.reference!r}" for m in r.mismatches
-                    ),
-                    "conservative": f"{r.distance:.3g} from x*",
-                }[cls]
+                dep = departure(r, "{bound}: {candidate!r} vs {reference!r}")
                 replay = f"`{self.worst_files[r.line]}`" if r.line in self.worst_files else ""
                 md.append(
                     f"| {r.line} | {r.episode} | {r.step} | ({cand[0]!r}, {cand[1]!r}) | "
@@ -457,6 +445,29 @@ class Report:
                 "list replays the episode stretch in order; the last scene is the case).",
             ]
         return "\n".join(md) + "\n"
+
+
+def departure(r: RecordResult, mismatch: str = "{rule} {bound}: {candidate!r} vs {reference!r}") -> str:
+    """How a worst case departs from the reference, in words: how far outside C (``unsafe``), its
+    bound mismatches (each written by the format ``mismatch`` from a
+    :class:`~nsguard_ref.oracle.classify.Mismatch`'s fields, joined by ``;``), or how far from x*
+    (``conservative``).
+
+    Raises
+    ------
+    KeyError
+        For a record of another class (no departure to describe).
+    """
+    if r.cls == "unsafe":
+        return f"outside C by {r.violation:.3g}"
+    if r.cls == "bound_mismatch":
+        return "; ".join(
+            mismatch.format(rule=m.rule, bound=m.bound, candidate=m.candidate, reference=m.reference)
+            for m in r.mismatches
+        )
+    if r.cls == "conservative":
+        return f"{r.distance:.3g} from x*"
+    raise KeyError(r.cls)
 
 
 def _commands(r: RecordResult) -> tuple[tuple[float, float], tuple[float, float]]:
