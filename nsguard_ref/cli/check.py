@@ -11,6 +11,7 @@ import argparse
 import resource
 import sys
 from pathlib import Path
+from typing import Any
 
 from nsguard_ref.cli.common import add_profile_arguments, at_least, print_json, tolerance
 from nsguard_ref.errors import NsguardError
@@ -106,31 +107,20 @@ def run(args: argparse.Namespace) -> int:
         raise NsguardError(f"trace file not found: {traces[0]}")
     if single and (hint := params_hint(traces[0], args.params)) is not None:
         print(hint, file=sys.stderr)
+    options: dict[str, Any] = {
+        "profile": args.profile,
+        "override": args.params,
+        "tol": args.tol,
+        "engine": args.engine,
+        "top": args.top,
+        "progress": sys.stderr,
+    }
     if single and args.scheduler is None:
-        report = check_trace(
-            traces[0],
-            profile=args.profile,
-            override=args.params,
-            tol=args.tol,
-            jobs=args.jobs,
-            engine=args.engine,
-            top=args.top,
-            progress=sys.stderr,
-        )
+        report = check_trace(traces[0], jobs=args.jobs, **options)
     else:
         from nsguard_ref.archive import check_archive  # dask is imported only for archives
 
-        report = check_archive(
-            traces,
-            scheduler=args.scheduler or "local",
-            workers=args.jobs,
-            profile=args.profile,
-            override=args.params,
-            tol=args.tol,
-            engine=args.engine,
-            top=args.top,
-            progress=sys.stderr,
-        )
+        report = check_archive(traces, scheduler=args.scheduler or "local", workers=args.jobs, **options)
     worst_dir = args.worst_dir
     if worst_dir is None:
         worst_dir = (args.report.parent if args.report is not None else Path.cwd()) / "check-worst"

@@ -53,20 +53,9 @@ class _ReferenceChecker:
         return self.replayer.episodes
 
     def feed(self, line: int, raw: RawRecord) -> list[RecordResult]:
-        """Decode and check one raw record against the reference guard.
-
-        Parameters
-        ----------
-        line
-            The record's 1-based line (or row) number in the trace.
-        raw
-            The record as read from the trace, not yet decoded.
-
-        Returns
-        -------
-        list of RecordResult
-            Its verdict (always exactly one: the reference engine does not buffer).
-        """
+        """Decode and check one raw record (``line``, ``raw`` as in
+        :meth:`~nsguard_ref.oracle.engines.FastReplayer.feed`) against the reference guard: its
+        verdict, always exactly one (the reference engine does not buffer)."""
         self.stats["reference"] += 1
         return [self.replayer.feed(line, decode_raw(line, raw))]
 
