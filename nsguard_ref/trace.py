@@ -44,7 +44,8 @@ from nsguard_ref._resources import spec_path
 from nsguard_ref.constraints import BOUND_NAMES
 from nsguard_ref.errors import NsguardError, SceneError, short_repr
 from nsguard_ref.jsonio import loads
-from nsguard_ref.scene import _MISSING, Command, Scene
+from nsguard_ref.scene import Command, Scene
+from nsguard_ref.scene.checks import MISSING
 from nsguard_ref.scene_fields import arrow_type
 
 __all__ = [
@@ -186,16 +187,16 @@ def parse_record(obj: object, line: int) -> TraceRecord:
             raise TraceError(line, str(key), obj[key], f"unknown key; allowed keys: {allowed}")
     for key in _RECORD_KEYS:
         if key not in obj:
-            raise TraceError(line, key, _MISSING, "required field is missing")
+            raise TraceError(line, key, MISSING, "required field is missing")
     try:
         scene = Scene.from_dict(obj["scene"])
     except SceneError as exc:
         raise TraceError(line, _prefixed(exc, "scene"), exc.value, exc.reason) from None
     if scene.episode is None:
-        raw = obj["scene"].get("episode", _MISSING)
+        raw = obj["scene"].get("episode", MISSING)
         raise TraceError(line, "scene.episode", raw, "required in a trace record (a string)")
     if scene.step is None:
-        raw = obj["scene"].get("step", _MISSING)
+        raw = obj["scene"].get("step", MISSING)
         raise TraceError(line, "scene.step", raw, "required in a trace record (an integer >= 0)")
     try:
         output = Command.from_dict(obj["output"])

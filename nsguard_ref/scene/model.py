@@ -1,261 +1,61 @@
-r"""The typed scene model: what the guard reads at one control step (DESIGN.md §4, paper Eq. 3).
+"""The scene's dataclasses (:class:`Scene`, :class:`Command`, :class:`Ego`, :class:`Detection`,
+:class:`RadarReturn`, :class:`TrafficLight`) and their JSON readers (:func:`parse_scene`).
 
-A :class:`Scene` is the paper's structured scene state
-:math:`\mathcal{S}(o) = (\mathbf{K}, \mathbf{B}, \mathbf{V}, \mathbf{W})` plus the ego state and
-the nominal proposal :math:`x_0` (Eq. 2):
-
-- ``detections`` — :math:`\mathbf{K}`, CenterNet-style objects (:class:`Detection`);
-- ``traffic_light`` — the part of :math:`\mathbf{B}` the rules use (:class:`TrafficLight`);
-- ``radar`` — :math:`\mathbf{V}` (:class:`RadarReturn`);
-- ``waypoints`` — :math:`\mathbf{W}`, the policy's planned path.
-
-Conventions (DESIGN.md §3): ego frame, x forward, y left, metres, origin at the ego's reference
-point; speeds in m/s; every unit is in the field name.
-
-Every value is validated when it is constructed (``__post_init__``) and when it is read from JSON
-(:meth:`Scene.from_dict`): NaN, ±inf, out-of-range values, wrong types, missing required fields and
-unknown keys raise :class:`~nsguard_ref.errors.SceneError`, whose ``field`` is the dotted JSON path
-of the offending value (``detections[2].confidence``, ``proposal.u``, ``waypoints[0][1]``) and whose
-message includes the value. Nothing is defaulted silently.
-
-The JSON layout is the table :mod:`nsguard_ref.scene_fields` (the readers' keys and the ranges come
-from it), from which ``spec/scene.schema.json`` is generated (see :func:`scene_schema`); floats are
-written with ``repr`` so that ``save_scene`` then ``load_scene`` returns an equal :class:`Scene`.
+Each ``from_dict`` is its reader, so the two stay in one module: the readers check the structure
+(objects, keys from :mod:`nsguard_ref.scene_fields`, arrays), the constructors the values
+(:mod:`~nsguard_ref.scene.checks`).
 """
 
 from __future__ import annotations
 
-import functools
 import json
-import math
-import numbers
-import os
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Final, Literal, TypeGuard, TypeVar, get_args
+from typing import Any, Final, Literal, TypeVar, get_args
 
 from nsguard_ref import scene_fields
-from nsguard_ref._resources import spec_path
-from nsguard_ref.domain import MAX_WAYPOINTS, RANGES, Range
+from nsguard_ref.domain import MAX_WAYPOINTS
 from nsguard_ref.errors import SceneError
-from nsguard_ref.jsonio import loads, read_json_file
+from nsguard_ref.jsonio import loads
+from nsguard_ref.scene.checks import (
+    POINT_X,
+    POINT_Y,
+    as_array,
+    at_path,
+    choice,
+    finite_number,
+    in_domain,
+    is_array,
+    non_negative,
+    object_fields,
+    optional_value,
+    positive,
+    probability,
+    ranged,
+    set_field,
+    signed_unit,
+    step_index,
+)
 from nsguard_ref.scene_fields import keys
 
-__all__ = [
-    "DETECTION_CLASSES",
-    "SCHEMA_ID",
-    "TRAFFIC_LIGHT_STATES",
-    "Command",
-    "Detection",
-    "DetectionClass",
-    "Ego",
-    "RadarReturn",
-    "Scene",
-    "TrafficLight",
-    "TrafficLightState",
-    "load_scene",
-    "save_scene",
-    "scene_schema",
-]
+_T = TypeVar("_T")
 
 SCHEMA_ID: Final = scene_fields.SCHEMA_ID
 """Value of the ``schema`` key written on output (optional on input, checked when present)."""
 
+
 DetectionClass = Literal["vehicle", "pedestrian", "bicycle", "static", "unknown"]
+
+
 DETECTION_CLASSES: Final[tuple[DetectionClass, ...]] = get_args(DetectionClass)
 """Detection classes, in this order (``static`` covers obstacles such as cones and barriers)."""
 
+
 TrafficLightState = Literal["red", "yellow", "green", "none"]
+
+
 TRAFFIC_LIGHT_STATES: Final[tuple[TrafficLightState, ...]] = get_args(TrafficLightState)
 """Traffic-light states; ``none`` means a light is present but shows no usable state."""
-
-
-# --------------------------------------------------------------------------------------------
-# Validation helpers. Each returns the normalised value or raises SceneError naming ``field``.
-
-
-class _Missing:
-    """Sentinel for a required JSON key that is absent (shown as ``<missing>`` in messages)."""
-
-    def __repr__(self) -> str:
-        return "<missing>"
-
-
-_MISSING: Final = _Missing()
-
-
-def _number(value: object, field: str) -> float:
-    if type(value) is float:  # the common case first: a parsed JSON number
-        if value - value == 0.0:  # finite (NaN and ±inf give NaN here)
-            return value
-        raise SceneError(field, value, "must be a finite number (NaN and ±inf are not allowed)")
-    # bool is a numbers.Integral in Python, but true/false is not a number in the JSON layout.
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise SceneError(field, value, f"expected a number, not {type(value).__name__}")
-    try:
-        result = float(value)
-    except (OverflowError, ValueError, TypeError) as exc:
-        raise SceneError(field, value, f"not representable as a float ({exc})") from None
-    if not math.isfinite(result):
-        raise SceneError(field, value, "must be a finite number (NaN and ±inf are not allowed)")
-    return result
-
-
-def _signed_unit(value: object, field: str) -> float:
-    x = _number(value, field)
-    if not -1.0 <= x <= 1.0:
-        raise SceneError(field, value, "must lie in [-1, 1]")
-    return x
-
-
-def _probability(value: object, field: str) -> float:
-    x = _number(value, field)
-    if not 0.0 <= x <= 1.0:
-        raise SceneError(field, value, "must lie in [0, 1]")
-    return x
-
-
-def _non_negative(value: object, field: str) -> float:
-    x = _number(value, field)
-    if x < 0.0:
-        raise SceneError(field, value, "must be >= 0")
-    return x
-
-
-def _positive(value: object, field: str) -> float:
-    x = _number(value, field)
-    if x <= 0.0:
-        raise SceneError(field, value, "must be > 0")
-    return x
-
-
-_T = TypeVar("_T")
-
-
-def _unit_of(field: str) -> str:
-    for suffix, unit in (("_mps", " m/s"), ("_m", " m")):
-        if field.endswith(suffix):
-            return unit
-    return ""
-
-
-def _in_domain(x: float, value: object, field: str, key: str) -> float:
-    """``x`` if it lies in the physical range ``RANGES[key]`` (spec/scene.schema.json), else raise."""
-    r: Range = RANGES[key]
-    if r.contains(x):
-        return x
-    raise SceneError(
-        field,
-        value,
-        f"outside the physical domain {r.text}{_unit_of(field)} (spec/scene.schema.json)",
-    )
-
-
-def _ranged(check: Callable[[object, str], float], key: str) -> Callable[[object, str], float]:
-    """``check`` followed by the physical-range check of ``key``."""
-
-    def run(value: object, field: str) -> float:
-        return _in_domain(check(value, field), value, field, key)
-
-    return run
-
-
-_PX: Final = RANGES["point.x_m"]
-_PY: Final = RANGES["point.y_m"]
-
-
-def _optional(check: Callable[[object, str], _T], value: object, field: str) -> _T | None:
-    return None if value is None else check(value, field)
-
-
-def _choice(value: object, field: str, choices: tuple[str, ...]) -> str:
-    if not isinstance(value, str):
-        raise SceneError(field, value, f"expected a string, not {type(value).__name__}")
-    if value not in choices:
-        raise SceneError(field, value, f"unknown value; expected one of: {', '.join(choices)}")
-    return value
-
-
-def _count(value: object, field: str) -> int:
-    # JSON Schema's "integer" admits 3.0, so an integral float is accepted and normalised.
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise SceneError(field, value, f"expected an integer, not {type(value).__name__}")
-    if isinstance(value, numbers.Integral):
-        result = int(value)
-    else:
-        x = _number(value, field)
-        if not x.is_integer():
-            raise SceneError(field, value, "expected an integer")
-        result = int(x)
-    if result < 0:
-        raise SceneError(field, value, "must be >= 0")
-    return result
-
-
-def _step(value: object, field: str) -> int:
-    n = _count(value, field)
-    if not RANGES["scene.step"].contains(n):
-        raise SceneError(field, value, f"outside {RANGES['scene.step'].text} (spec/scene.schema.json)")
-    return n
-
-
-def _is_array(value: object) -> TypeGuard[Sequence[object]]:
-    return isinstance(value, Sequence) and not isinstance(value, (str, bytes, bytearray))
-
-
-def _as_array(value: object, field: str, what: str) -> Sequence[object]:
-    # numpy arrays are not Sequences; accept them through tolist() (which also yields floats).
-    tolist = getattr(value, "tolist", None)
-    if callable(tolist) and not isinstance(value, (str, bytes, bytearray)):
-        value = tolist()
-    if not isinstance(value, Sequence) or isinstance(value, (str, bytes, bytearray)):
-        raise SceneError(field, value, f"expected an array of {what}, not {type(value).__name__}")
-    return value
-
-
-def _set(obj: object, name: str, value: object) -> None:
-    # Normalising a field of a frozen dataclass inside __post_init__.
-    object.__setattr__(obj, name, value)
-
-
-def _join(path: str, key: str) -> str:
-    if not path:
-        return key
-    return path + key if key.startswith("[") else f"{path}.{key}"
-
-
-# Python attribute -> JSON key, where they differ (``class`` is a keyword).
-_JSON_KEY: Final = {"cls": "class"}
-
-
-@contextmanager
-def _at(path: str) -> Iterator[None]:
-    """Re-raise a constructor's SceneError with its field prefixed by the JSON path ``path``."""
-    try:
-        yield
-    except SceneError as exc:
-        head, sep, rest = exc.field.partition(".")
-        field = _JSON_KEY.get(head, head) + sep + rest
-        raise SceneError(_join(path, field), exc.value, exc.reason) from None
-
-
-def _fields(
-    obj: object, path: str, required: tuple[str, ...], optional: tuple[str, ...] = ()
-) -> dict[str, Any]:
-    """Check that ``obj`` is a JSON object with exactly the allowed keys; return its items."""
-    if not isinstance(obj, Mapping):
-        raise SceneError(path or "$", obj, f"expected an object, not {type(obj).__name__}")
-    allowed = required + optional
-    for key in obj:
-        if not isinstance(key, str):
-            raise SceneError(path or "$", key, "object keys must be strings")
-        if key not in allowed:
-            raise SceneError(_join(path, key), obj[key], f"unknown key; allowed keys: {', '.join(allowed)}")
-    for key in required:
-        if key not in obj:
-            raise SceneError(_join(path, key), _MISSING, "required field is missing")
-    return {key: obj[key] for key in allowed if key in obj}
 
 
 # --------------------------------------------------------------------------------------------
@@ -288,8 +88,8 @@ class Command:
     s: float
 
     def __post_init__(self) -> None:
-        _set(self, "u", _signed_unit(self.u, "u"))
-        _set(self, "s", _signed_unit(self.s, "s"))
+        set_field(self, "u", signed_unit(self.u, "u"))
+        set_field(self, "s", signed_unit(self.s, "s"))
 
     def to_dict(self) -> dict[str, Any]:
         """Return the JSON object ``{"u": ..., "s": ...}``."""
@@ -317,17 +117,17 @@ class Ego:
     wheelbase_m: float | None = None
 
     def __post_init__(self) -> None:
-        _set(
+        set_field(
             self,
             "speed_mps",
-            _in_domain(
-                _non_negative(self.speed_mps, "speed_mps"), self.speed_mps, "speed_mps", "ego.speed_mps"
+            in_domain(
+                non_negative(self.speed_mps, "speed_mps"), self.speed_mps, "speed_mps", "ego.speed_mps"
             ),
         )
-        _set(
+        set_field(
             self,
             "wheelbase_m",
-            _optional(_ranged(_positive, "ego.wheelbase_m"), self.wheelbase_m, "wheelbase_m"),
+            optional_value(ranged(positive, "ego.wheelbase_m"), self.wheelbase_m, "wheelbase_m"),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -378,14 +178,18 @@ class Detection:
     vy_mps: float | None = None
 
     def __post_init__(self) -> None:
-        _set(self, "x_m", _ranged(_number, "detection.x_m")(self.x_m, "x_m"))
-        _set(self, "y_m", _ranged(_number, "detection.y_m")(self.y_m, "y_m"))
-        _set(self, "cls", _choice(self.cls, "cls", DETECTION_CLASSES))
-        _set(self, "confidence", _probability(self.confidence, "confidence"))
-        _set(self, "length_m", _ranged(_non_negative, "detection.length_m")(self.length_m, "length_m"))
-        _set(self, "width_m", _ranged(_non_negative, "detection.width_m")(self.width_m, "width_m"))
-        _set(self, "vx_mps", _optional(_ranged(_number, "detection.vx_mps"), self.vx_mps, "vx_mps"))
-        _set(self, "vy_mps", _optional(_ranged(_number, "detection.vy_mps"), self.vy_mps, "vy_mps"))
+        set_field(self, "x_m", ranged(finite_number, "detection.x_m")(self.x_m, "x_m"))
+        set_field(self, "y_m", ranged(finite_number, "detection.y_m")(self.y_m, "y_m"))
+        set_field(self, "cls", choice(self.cls, "cls", DETECTION_CLASSES))
+        set_field(self, "confidence", probability(self.confidence, "confidence"))
+        set_field(self, "length_m", ranged(non_negative, "detection.length_m")(self.length_m, "length_m"))
+        set_field(self, "width_m", ranged(non_negative, "detection.width_m")(self.width_m, "width_m"))
+        set_field(
+            self, "vx_mps", optional_value(ranged(finite_number, "detection.vx_mps"), self.vx_mps, "vx_mps")
+        )
+        set_field(
+            self, "vy_mps", optional_value(ranged(finite_number, "detection.vy_mps"), self.vy_mps, "vy_mps")
+        )
         if (self.vx_mps is None) != (self.vy_mps is None):
             missing = "vx_mps" if self.vx_mps is None else "vy_mps"
             raise SceneError(missing, None, "vx_mps and vy_mps must be given together")
@@ -430,12 +234,12 @@ class RadarReturn:
     radial_velocity_mps: float
 
     def __post_init__(self) -> None:
-        _set(self, "x_m", _ranged(_number, "radar_return.x_m")(self.x_m, "x_m"))
-        _set(self, "y_m", _ranged(_number, "radar_return.y_m")(self.y_m, "y_m"))
-        _set(
+        set_field(self, "x_m", ranged(finite_number, "radar_return.x_m")(self.x_m, "x_m"))
+        set_field(self, "y_m", ranged(finite_number, "radar_return.y_m")(self.y_m, "y_m"))
+        set_field(
             self,
             "radial_velocity_mps",
-            _ranged(_number, "radar_return.radial_velocity_mps")(
+            ranged(finite_number, "radar_return.radial_velocity_mps")(
                 self.radial_velocity_mps, "radial_velocity_mps"
             ),
         )
@@ -474,17 +278,17 @@ class TrafficLight:
     confidence_detector: float | None = None
 
     def __post_init__(self) -> None:
-        _set(self, "state", _choice(self.state, "state", TRAFFIC_LIGHT_STATES))
-        _set(
+        set_field(self, "state", choice(self.state, "state", TRAFFIC_LIGHT_STATES))
+        set_field(
             self,
             "stop_line_m",
-            _ranged(_number, "traffic_light.stop_line_m")(self.stop_line_m, "stop_line_m"),
+            ranged(finite_number, "traffic_light.stop_line_m")(self.stop_line_m, "stop_line_m"),
         )
-        _set(self, "confidence_bev", _optional(_probability, self.confidence_bev, "confidence_bev"))
-        _set(
+        set_field(self, "confidence_bev", optional_value(probability, self.confidence_bev, "confidence_bev"))
+        set_field(
             self,
             "confidence_detector",
-            _optional(_probability, self.confidence_detector, "confidence_detector"),
+            optional_value(probability, self.confidence_detector, "confidence_detector"),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -554,19 +358,21 @@ class Scene:
             raise SceneError("ego", self.ego, "expected an Ego")
         if not isinstance(self.proposal, Command):
             raise SceneError("proposal", self.proposal, "expected a Command")
-        _set(self, "waypoints", _waypoints(self.waypoints))
-        _set(self, "detections", _instances(self.detections, "detections", Detection))
-        _set(self, "radar", _instances(self.radar, "radar", RadarReturn))
+        set_field(self, "waypoints", _waypoints(self.waypoints))
+        set_field(self, "detections", _instances(self.detections, "detections", Detection))
+        set_field(self, "radar", _instances(self.radar, "radar", RadarReturn))
         if self.traffic_light is not None and not isinstance(self.traffic_light, TrafficLight):
             raise SceneError("traffic_light", self.traffic_light, "expected a TrafficLight or None")
-        _set(
+        set_field(
             self,
             "speed_limit_mps",
-            _optional(_ranged(_positive, "scene.speed_limit_mps"), self.speed_limit_mps, "speed_limit_mps"),
+            optional_value(
+                ranged(positive, "scene.speed_limit_mps"), self.speed_limit_mps, "speed_limit_mps"
+            ),
         )
         if self.episode is not None and not isinstance(self.episode, str):
             raise SceneError("episode", self.episode, "expected a string or None")
-        _set(self, "step", _optional(_step, self.step, "step"))
+        set_field(self, "step", optional_value(step_index, self.step, "step"))
 
     # JSON ------------------------------------------------------------------------------------
 
@@ -613,7 +419,7 @@ class Scene:
             The first invalid value in layout order; ``field`` is its dotted JSON path
             (``detections[2].confidence``), the message includes the value.
         """
-        return _parse_scene(d)
+        return parse_scene(d)
 
     def to_json(self, indent: int | None = None) -> str:
         """Return the scene as JSON text (floats by ``repr``, so the text round-trips exactly)."""
@@ -623,7 +429,7 @@ class Scene:
     def from_json(cls, text: str | bytes) -> Scene:
         """Parse JSON text with :func:`nsguard_ref.jsonio.loads` (malformed JSON, duplicate keys,
         NaN/Infinity, huge integers, bad UTF-8 raise :class:`SceneError` with field ``$``)."""
-        return _parse_scene(loads(text))
+        return parse_scene(loads(text))
 
 
 def _is_float_pair(p: object) -> bool:
@@ -632,8 +438,8 @@ def _is_float_pair(p: object) -> bool:
         and len(p) == 2
         and type(p[0]) is float
         and type(p[1]) is float
-        and _PX.lo <= p[0] <= _PX.hi
-        and _PY.lo <= p[1] <= _PY.hi
+        and POINT_X.lo <= p[0] <= POINT_X.hi
+        and POINT_Y.lo <= p[1] <= POINT_Y.hi
     )
 
 
@@ -646,7 +452,7 @@ def _waypoints(value: object) -> tuple[tuple[float, float], ...]:
         and all(_is_float_pair(p) for p in value)
     ):
         return value
-    items = _as_array(value, "waypoints", "[x_m, y_m] pairs")
+    items = as_array(value, "waypoints", "[x_m, y_m] pairs")
     if len(items) == 0:
         raise SceneError("waypoints", value, "must hold at least one waypoint (T >= 1)")
     if len(items) > MAX_WAYPOINTS:
@@ -657,24 +463,29 @@ def _waypoints(value: object) -> tuple[tuple[float, float], ...]:
     for i, point in enumerate(items):
         if type(point) is list and len(point) == 2:
             x, y = point
-            if type(x) is float and type(y) is float and _PX.lo <= x <= _PX.hi and _PY.lo <= y <= _PY.hi:
+            if (
+                type(x) is float
+                and type(y) is float
+                and POINT_X.lo <= x <= POINT_X.hi
+                and POINT_Y.lo <= y <= POINT_Y.hi
+            ):
                 points.append((x, y))
                 continue
         field = f"waypoints[{i}]"
-        if not _is_array(point) or len(point) != 2:
+        if not is_array(point) or len(point) != 2:
             raise SceneError(field, point, "expected an [x_m, y_m] pair")
         x, y = point
         points.append(
             (
-                _in_domain(_number(x, field + "[0]"), x, field + "[0]", "point.x_m"),
-                _in_domain(_number(y, field + "[1]"), y, field + "[1]", "point.y_m"),
+                in_domain(finite_number(x, field + "[0]"), x, field + "[0]", "point.x_m"),
+                in_domain(finite_number(y, field + "[1]"), y, field + "[1]", "point.y_m"),
             )
         )
     return tuple(points)
 
 
 def _instances(value: object, field: str, kind: type[_T]) -> tuple[_T, ...]:
-    items = _as_array(value, field, f"{kind.__name__} values")
+    items = as_array(value, field, f"{kind.__name__} values")
     checked: list[_T] = []
     for i, item in enumerate(items):
         if not isinstance(item, kind):
@@ -688,20 +499,20 @@ def _instances(value: object, field: str, kind: type[_T]) -> tuple[_T, ...]:
 
 
 def _parse_command(obj: object, path: str) -> Command:
-    f = _fields(obj, path, *keys("command"))
-    with _at(path):
+    f = object_fields(obj, path, *keys("command"))
+    with at_path(path):
         return Command(u=f["u"], s=f["s"])
 
 
 def _parse_ego(obj: object, path: str) -> Ego:
-    f = _fields(obj, path, *keys("ego"))
-    with _at(path):
+    f = object_fields(obj, path, *keys("ego"))
+    with at_path(path):
         return Ego(speed_mps=f["speed_mps"], wheelbase_m=f.get("wheelbase_m"))
 
 
 def _parse_detection(obj: object, path: str) -> Detection:
-    f = _fields(obj, path, *keys("detection"))
-    with _at(path):
+    f = object_fields(obj, path, *keys("detection"))
+    with at_path(path):
         return Detection(
             x_m=f["x_m"],
             y_m=f["y_m"],
@@ -715,14 +526,14 @@ def _parse_detection(obj: object, path: str) -> Detection:
 
 
 def _parse_radar(obj: object, path: str) -> RadarReturn:
-    f = _fields(obj, path, *keys("radar_return"))
-    with _at(path):
+    f = object_fields(obj, path, *keys("radar_return"))
+    with at_path(path):
         return RadarReturn(x_m=f["x_m"], y_m=f["y_m"], radial_velocity_mps=f["radial_velocity_mps"])
 
 
 def _parse_traffic_light(obj: object, path: str) -> TrafficLight:
-    f = _fields(obj, path, *keys("traffic_light"))
-    with _at(path):
+    f = object_fields(obj, path, *keys("traffic_light"))
+    with at_path(path):
         return TrafficLight(
             state=f["state"],
             stop_line_m=f["stop_line_m"],
@@ -740,8 +551,9 @@ def _parse_list(value: object, path: str, parse: Callable[[object, str], _P]) ->
     return tuple(parse(item, f"{path}[{i}]") for i, item in enumerate(value))
 
 
-def _parse_scene(obj: object) -> Scene:
-    f = _fields(obj, "", *keys("scene"))
+def parse_scene(obj: object) -> Scene:
+    """Read a scene from its parsed JSON object; :class:`SceneError` names the bad field."""
+    f = object_fields(obj, "", *keys("scene"))
     if "schema" in f and f["schema"] != SCHEMA_ID:
         raise SceneError("schema", f["schema"], f"unsupported scene schema; expected {SCHEMA_ID!r}")
     ego = _parse_ego(f["ego"], "ego")
@@ -765,53 +577,3 @@ def _parse_scene(obj: object) -> Scene:
         episode=f.get("episode"),
         step=f.get("step"),
     )
-
-
-# --------------------------------------------------------------------------------------------
-# Files and schema.
-
-
-def load_scene(path: str | os.PathLike[str]) -> Scene:
-    """Read a scene from a JSON file (UTF-8).
-
-    Raises
-    ------
-    SceneError
-        If the content is invalid; a note names the file.
-    OSError
-        If the file cannot be read.
-    """
-    raw = read_json_file(path)
-    try:
-        return _parse_scene(raw)
-    except SceneError as exc:
-        exc.add_note(f"in scene file {os.fspath(path)}")
-        raise
-
-
-def save_scene(scene: Scene, path: str | os.PathLike[str]) -> None:
-    """Write ``scene`` to ``path`` as indented JSON (UTF-8, trailing newline).
-
-    ``load_scene(path)`` then returns a scene equal to ``scene``.
-    """
-    if not isinstance(scene, Scene):
-        raise TypeError(f"save_scene expects a Scene, got {type(scene).__name__}")
-    with open(path, "w", encoding="utf-8") as fh:
-        fh.write(scene.to_json(indent=2) + "\n")
-
-
-@functools.cache
-def _schema_text() -> str:
-    return spec_path("scene.schema.json").read_text(encoding="utf-8")
-
-
-def scene_schema() -> dict[str, Any]:
-    """Return the JSON Schema (draft 2020-12) of the scene layout, ``spec/scene.schema.json``.
-
-    The file is found through :func:`nsguard_ref._resources.spec_path` (installed package data
-    first, else the checkout's ``spec/``). Each call returns a fresh dict.
-    """
-    schema = json.loads(_schema_text())
-    if not isinstance(schema, dict):
-        raise ValueError("spec/scene.schema.json does not hold a JSON object")
-    return schema
