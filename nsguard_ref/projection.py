@@ -49,7 +49,10 @@ How the answer is obtained, and why it is exact
    :math:`\pm s` (the shipped table), the inputs are scaled to integers by a common power of two
    and the KKT solves and the predicate run on those integers instead (the conditions are linear
    and homogeneous, so the decision is the same; ``Projector._certify_dyadic``).
-3. *Search.* :math:`S` is first read off the solver's point (rows with residual within
+3. *Search.* With ``closed_form=True`` (the guard's projector) and unit rows, the clamp's active
+   set (per coordinate the tightest row :math:`x_0` violates) is tried first, before any solve;
+   it is accepted by the same predicate or the solve runs. Otherwise :math:`S` is first read off
+   the solver's point (rows with residual within
    ``active_tol`` and a positive dual); if that fails, the neighbouring sets (drop one row, add
    one, swap one) are tried; finally every independent subset of size 0, 1 and 2 is enumerated.
    The enumeration is complete: by conic Carathéodory the normal cone at :math:`x^\star` is
@@ -61,6 +64,11 @@ How the answer is obtained, and why it is exact
 A solver exception or a bad status never escapes: it is recorded in
 :attr:`Projection.solver_status` and the enumeration decides. Only the certificate yields a
 command.
+
+Size: one class, :class:`Projector`, whose three certificate paths (the clamp's closed form, the
+dyadic integers, the rationals) share the rows it compiles once per ``D`` and build the same
+:class:`Projection`; the solver-free exact arithmetic lives in :mod:`nsguard_ref.projection_exact`
+and the numerical solve and active-set candidates in :mod:`nsguard_ref.projection_numeric`.
 
 Examples
 --------
@@ -76,22 +84,49 @@ system gives :math:`\lambda = (a^\top x_0 - b)/\lVert a\rVert^2 = (1 - 0)/2 = 1/
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from operator import itemgetter
-from typing import Any, Literal, TypeVar
+from typing import Any, Literal
 
-import clarabel
 import numpy as np
 import numpy.typing as npt
-import scipy.sparse as sparse
 
 from nsguard_ref import certificate
 from nsguard_ref.errors import InfeasibleError, ProjectionError
+from nsguard_ref.projection_exact import (
+    _BOX_ROWS,
+    _ONE,
+    _ZERO,
+    BOX_ROW_LABELS,
+    INWARD_ULPS,
+    _compile_rows,
+    _dyadic,
+    _Exact,
+    _exact_number,
+    _exact_point,
+    _farkas,
+    _feasible,
+    _FloatArray,
+    _getter,
+    _inward,
+    _kkt,
+    _kkt_int,
+    _literal,
+    _Pair,
+    _Row,
+    _rows_exact,
+    _validate_D,
+    _validate_vector,
+    augmented_rhs,
+    augmented_rows,
+    inward_float,
+    inward_radius,
+    is_feasible_exact,
+)
+from nsguard_ref.projection_numeric import Numeric, Solver
 
 __all__ = [
     "BOX_ROW_LABELS",
@@ -113,24 +148,6 @@ Backend = Literal["cvxpy", "clarabel"]
 CertificateMethod = Literal["closed_form", "solver_active_set", "neighbour_search", "enumeration"]
 """Which stage of the active-set search produced the certificate (``closed_form``: the clamp's
 active rows, before any solve; only with ``Projector(..., closed_form=True)`` and unit rows)."""
-
-BOX_ROW_LABELS: tuple[str, str, str, str] = ("u <= 1", "s <= 1", "-u <= 1", "-s <= 1")
-"""Meaning of augmented rows ``m``, ``m+1``, ``m+2``, ``m+3`` (the box :math:`U`)."""
-
-INWARD_ULPS = 8
-"""How far, in ulps of its coarser coordinate (:func:`inward_radius`), per coordinate, the
-executed float command may lie from the exact
-:math:`x^\\star` when its nearest float is outside :math:`C` (see :func:`inward_float`)."""
-
-_FloatArray = npt.NDArray[np.float64]
-_Pair = tuple[Fraction, Fraction]
-
-_ONE = Fraction(1)
-_ZERO = Fraction(0)
-_BOX_ROWS: tuple[_Pair, ...] = ((_ONE, _ZERO), (_ZERO, _ONE), (-_ONE, _ZERO), (_ZERO, -_ONE))
-
-_CLARABEL_OK = ("Solved", "AlmostSolved")
-_CVXPY_OK = ("optimal", "optimal_inaccurate")  # cvxpy.OPTIMAL, cvxpy.OPTIMAL_INACCURATE
 
 
 @dataclass(frozen=True)
@@ -196,445 +213,6 @@ class Projection:
     solver_status: str
     backend: str
     candidates_tried: int
-
-
-@dataclass(frozen=True)
-class _Numeric:
-    """What a numerical backend returned: a primal hint, duals over the augmented rows, status."""
-
-    x: _FloatArray | None
-    z: _FloatArray | None
-    status: str
-
-
-# --------------------------------------------------------------------------- input validation
-
-
-def _real_array(name: str, value: object) -> _FloatArray:
-    """``value`` as a float64 array, or :class:`ProjectionError` naming ``name``."""
-    try:
-        arr = np.asarray(value)
-    except Exception as exc:  # ragged nesting and the like
-        raise ProjectionError(f"{name}: not a numeric array ({exc})") from exc
-    if not (
-        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer) or arr.dtype == np.bool_
-    ):
-        raise ProjectionError(f"{name}: expected real numbers, got dtype {arr.dtype} ({value!r})")
-    out: _FloatArray = arr.astype(np.float64)
-    if not np.isfinite(out).all():
-        bad = np.argwhere(~np.isfinite(out))
-        idx = ", ".join(str(int(i)) for i in bad[0])
-        raise ProjectionError(f"{name}[{idx}]: must be finite (got {float(out[tuple(bad[0])])!r})")
-    return out
-
-
-def _validate_D(D: object) -> _FloatArray:
-    arr = _real_array("D", D)
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ProjectionError(
-            f"D: expected shape (m, 2) with m >= 0 (use np.zeros((0, 2)) for no rows), got shape {arr.shape}"
-        )
-    return arr
-
-
-def _validate_vector(name: str, value: object, length: int) -> _FloatArray:
-    arr = _real_array(name, value)
-    if arr.shape != (length,):
-        raise ProjectionError(f"{name}: expected shape ({length},), got shape {arr.shape}")
-    return arr
-
-
-def _exact_point(x: Sequence[float | Fraction]) -> _Pair:
-    """``x`` (floats or Fractions) as two exact rationals, validated."""
-    try:
-        n = len(x)
-    except TypeError as exc:
-        raise ProjectionError(f"x: expected a sequence of 2 numbers, got {x!r}") from exc
-    if n != 2:
-        raise ProjectionError(f"x: expected 2 entries, got {n} ({x!r})")
-    return _exact_number("x[0]", x[0]), _exact_number("x[1]", x[1])
-
-
-def _exact_number(name: str, v: float | Fraction) -> Fraction:
-    """``v`` (a float, converted exactly, or a Fraction) as an exact rational, validated."""
-    if isinstance(v, Fraction):
-        return v
-    try:
-        f = float(v)
-    except (TypeError, ValueError) as exc:
-        raise ProjectionError(f"{name}: not a real number ({v!r})") from exc
-    if not math.isfinite(f):
-        raise ProjectionError(f"{name}: must be finite (got {f!r})")
-    return Fraction(f)
-
-
-# --------------------------------------------------------------------------- exact arithmetic
-
-
-def _rows_exact(D: _FloatArray) -> tuple[_Pair, ...]:
-    return tuple((Fraction(float(r[0])), Fraction(float(r[1]))) for r in D)
-
-
-_Exact = Fraction | int
-"""An exact rational as the certificate reads it: an ``int`` when it is integral."""
-
-
-def _literal(v: Fraction) -> _Exact:
-    return v.numerator if v.denominator == 1 else v
-
-
-def augmented_rows(D: npt.ArrayLike) -> tuple[tuple[_Exact, _Exact], ...]:
-    """The rows of :math:`A = [D; I_2; -I_2]` exactly as the certificate predicate reads them.
-
-    Parameters
-    ----------
-    D
-        Constraint matrix, shape ``(m, 2)``, finite.
-
-    Returns
-    -------
-    tuple
-        ``m + 4`` pairs: the rows of ``D`` (each float as its exact rational), then
-        :math:`u \\le 1`, :math:`s \\le 1`, :math:`-u \\le 1`, :math:`-s \\le 1`
-        (:data:`BOX_ROW_LABELS`). Integral entries are ``int`` s, which the predicate multiplies
-        without a rational product. The proof obligations read the rules table through this
-        function too, so they are about these very rows.
-    """
-    rows = _rows_exact(_validate_D(D)) + _BOX_ROWS
-    return tuple((_literal(a0), _literal(a1)) for a0, a1 in rows)
-
-
-_T = TypeVar("_T")
-
-
-def augmented_rhs(g: Sequence[_T]) -> tuple[_T | int, ...]:
-    """:math:`b = [g; 1; 1; 1; 1]`, the right-hand sides matching :func:`augmented_rows`.
-
-    Generic: ``g`` holds exact rationals at runtime and z3 terms in the proof obligations.
-    """
-    return (*g, 1, 1, 1, 1)
-
-
-# A row prepared for cheap exact products: (a0, a1, kind0, kind1, ||a||^2), where kind is 0 for
-# a zero coefficient, +1 / -1 for a unit one and 2 otherwise. Axis-aligned rows then cost no
-# rational multiplication at all, which is most of the certificate's time.
-_Row = tuple[Fraction, Fraction, int, int, Fraction]
-
-
-def _kind(c: Fraction) -> int:
-    return 0 if c == 0 else 1 if c == 1 else -1 if c == -1 else 2
-
-
-def _compile_rows(rows: Sequence[_Pair]) -> tuple[_Row, ...]:
-    return tuple((a0, a1, _kind(a0), _kind(a1), a0 * a0 + a1 * a1) for a0, a1 in rows)
-
-
-def _scaled(kind: int, c: Fraction, v: Fraction) -> Fraction:
-    """``c * v`` exactly, without a rational product when ``c`` is 0 or ±1."""
-    if kind == 1:
-        return v
-    if kind == -1:
-        return -v
-    if kind == 0:
-        return _ZERO
-    return c * v
-
-
-def _dot(row: _Row, xu: Fraction, xs: Fraction) -> Fraction:
-    a0, a1, k0, k1, _ = row
-    if k1 == 0:
-        return _scaled(k0, a0, xu)
-    if k0 == 0:
-        return _scaled(k1, a1, xs)
-    return _scaled(k0, a0, xu) + _scaled(k1, a1, xs)
-
-
-def _feasible(rows_D: Sequence[_Row], g: Sequence[Fraction], x: _Pair) -> bool:
-    """Exact check of :math:`x \\in U` and :math:`D x \\le g`."""
-    xu, xs = x
-    if xu > 1 or xu < -1 or xs > 1 or xs < -1:
-        return False
-    return all(_dot(row, xu, xs) <= gi for row, gi in zip(rows_D, g, strict=True))
-
-
-def is_feasible_exact(
-    D: npt.ArrayLike, g: Sequence[float] | npt.ArrayLike, x: Sequence[float | Fraction]
-) -> bool:
-    """Decide :math:`x \\in C = \\{x \\in [-1,1]^2 : D x \\le g\\}` in exact rational arithmetic.
-
-    Parameters
-    ----------
-    D
-        Constraint matrix, shape ``(m, 2)``, finite.
-    g
-        Bound vector :math:`g(o)`, length ``m``, finite.
-    x
-        Command :math:`(u, s)` as floats (converted exactly) or :class:`~fractions.Fraction` s.
-
-    Returns
-    -------
-    bool
-        ``True`` iff every row of :math:`D x \\le g` and of :math:`-1 \\le x \\le 1` holds exactly.
-
-    Raises
-    ------
-    ProjectionError
-        If an argument is malformed or not finite (the message names it).
-
-    Examples
-    --------
-    >>> is_feasible_exact([[1.0, 1.0]], [0.0], [0.5, -0.5])
-    True
-    >>> is_feasible_exact([[1.0, 1.0]], [0.0], [0.5, -0.25])
-    False
-    """
-    Darr = _validate_D(D)
-    garr = _validate_vector("g", g, Darr.shape[0])
-    return _feasible(_compile_rows(_rows_exact(Darr)), [Fraction(float(v)) for v in garr], _exact_point(x))
-
-
-def inward_radius(x: Sequence[float | Fraction], n: int = INWARD_ULPS) -> Fraction:
-    """How far, per coordinate, the float command may lie from the exact point ``x``: ``n`` ulps
-    of its coarser coordinate (the larger ``ulp`` of the two nearest floats).
-
-    One distance for both coordinates: at a vertex of two coupled rows the feasible floats lie in
-    a cone whose width in the finer coordinate is set by a step of the coarser one (with
-    ``u ≈ −1`` and ``s ≈ −0.005`` one ulp of ``u`` is 128 ulps of ``s``)."""
-    return n * max(Fraction(math.ulp(float(c))) for c in x)
-
-
-def _float_in(lo: Fraction, hi: Fraction, target: Fraction) -> float | None:
-    """The float of ``[lo, hi]`` nearest ``target`` (``target`` in the interval); ``None`` if none."""
-    f = float(target)
-    if Fraction(f) > hi:
-        f = math.nextafter(f, -math.inf)
-    elif Fraction(f) < lo:
-        f = math.nextafter(f, math.inf)
-    return f if lo <= Fraction(f) <= hi else None
-
-
-def _inward(rows_D: Sequence[_Row], g: Sequence[Fraction], x: _Pair, n: int) -> tuple[float, float] | None:
-    nearest = (float(x[0]), float(x[1]))
-    if _feasible(rows_D, g, (Fraction(nearest[0]), Fraction(nearest[1]))):
-        return nearest
-    radius = inward_radius(x, n)
-    k = 0 if math.ulp(nearest[0]) >= math.ulp(nearest[1]) else 1  # the coarser coordinate
-    f_lo, f_hi = max(x[1 - k] - radius, -_ONE), min(x[1 - k] + radius, _ONE)
-    best: tuple[tuple[Fraction, float, float], tuple[float, float]] | None = None
-    coarse: list[float] = []
-    for step in (-math.inf, math.inf):  # every float of the coarse coordinate within the radius
-        c = nearest[k] if step < 0 else math.nextafter(nearest[k], step)
-        while abs(Fraction(c) - x[k]) <= radius:
-            coarse.append(c)
-            c = math.nextafter(c, step)
-    for c in coarse:
-        if abs(c) > 1:
-            continue
-        lo, hi, ok = f_lo, f_hi, True
-        for row, gi in zip(rows_D, g, strict=True):  # the fine coordinate's interval, exactly
-            a_c, a_f = row[k], row[1 - k]
-            rest = gi - a_c * Fraction(c)
-            if a_f > 0:
-                hi = min(hi, rest / a_f)
-            elif a_f < 0:
-                lo = max(lo, rest / a_f)
-            elif rest < 0:
-                ok = False
-        if not ok or lo > hi:
-            continue
-        f = _float_in(lo, hi, min(max(x[1 - k], lo), hi))
-        if f is None:
-            continue
-        pair = (c, f) if k == 0 else (f, c)
-        key = ((Fraction(pair[0]) - x[0]) ** 2 + (Fraction(pair[1]) - x[1]) ** 2, pair[0], abs(pair[1]))
-        if best is None or key < best[0]:
-            best = (key, pair)
-    return None if best is None else best[1]
-
-
-def inward_float(
-    D: npt.ArrayLike,
-    g: Sequence[float] | npt.ArrayLike,
-    x: Sequence[float | Fraction],
-    n: int = INWARD_ULPS,
-) -> tuple[float, float] | None:
-    r"""The float command for an exact point of :math:`C`: its nearest float, rounded inward if needed.
-
-    The executed command must be a pair of floats, and the exact projection :math:`x^\star` is a
-    pair of rationals. Rounding each coordinate to the nearest float moves it by at most half an
-    ulp, which can put the point outside a row of :math:`D x \le g` that :math:`x^\star` lies on
-    when the row couples both coordinates (an axis-aligned row ``u <= g_i`` or ``±s <= g_i`` has a
-    float right-hand side, so the nearest float of a point on it is the point itself). The
-    command is therefore *rounded inward*: it is the float point of :math:`C` nearest to ``x``
-    (exact squared distance), among the float pairs within :func:`inward_radius` (``n`` ulps of
-    the coarser coordinate) in each coordinate, ties
-    broken toward the smaller ``u`` (braking) and then the smaller ``|s|``.
-
-    Which way is inward. When the nearest float violates a row :math:`a^\top x \le g_i`, the
-    chosen point lies on the row's feasible side, i.e. it has moved against the row's outward
-    normal :math:`a` from the nearest float: coordinate ``k`` toward :math:`-\operatorname{sign}
-    a_k`. For the shipped rows (``u <= g_coll``, ``g_speed``, ``g_red``, ``g_ped``; ``s <= g_lat``,
-    ``-s <= g_lat``) that is toward braking (:math:`u \to -1`) and toward zero steer; a box row
-    ``±x_k <= 1`` is never violated (``±1`` are floats).
-
-    How far it moves. If only one row :math:`a` of ``D`` passes within an ulp of ``x`` (``x`` on
-    one edge of :math:`C`, the usual case), the *corner* pair — each coordinate rounded to the
-    float on its side :math:`-\operatorname{sign} a_k` of ``x`` — satisfies
-    :math:`a^\top x_c \le a^\top x \le g_i`, every other row and the box; the answer is no
-    farther from ``x`` than that corner, so
-    :math:`\lVert x_{float} - x \rVert_2 \le \sqrt{\mathrm{ulp}(x_u)^2 + \mathrm{ulp}(x_s)^2}`.
-    Near a vertex of two coupled rows the feasible floats lie in a cone with apex ``x`` and may be
-    a few ulps of the coarser coordinate away (many ulps of the finer one); a cone too narrow to
-    hold a float pair within that radius gives
-    ``None`` (the guard then fails safe).
-
-    Parameters
-    ----------
-    D, g
-        As in :func:`is_feasible_exact` (``g`` read as its float values, exactly).
-    x
-        A point of :math:`C` (floats or :class:`~fractions.Fraction` s), normally
-        :attr:`Projection.x_exact`.
-    n
-        The radius in ulps of the coarser coordinate (>= 1; :func:`inward_radius`).
-
-    Returns
-    -------
-    tuple of float or None
-        The command, in :math:`C` exactly; ``None`` if no float point of :math:`C` lies that close.
-
-    Raises
-    ------
-    ProjectionError
-        If an argument is malformed (the message names it).
-
-    Examples
-    --------
-    :math:`x = (1/10, 9/10)` on the row :math:`u + s \le 1`: the nearest floats sum to
-    :math:`1 + 2^{-55}`; two floats less throttle (closer to ``x`` than one ulp less steer) put it
-    inside.
-
-    >>> from fractions import Fraction as F
-    >>> is_feasible_exact([[1.0, 1.0]], [1.0], (0.1, 0.9))
-    False
-    >>> u, s = inward_float([[1.0, 1.0]], [1.0], (F(1, 10), F(9, 10)))
-    >>> (u, s) == (math.nextafter(math.nextafter(0.1, 0.0), 0.0), 0.9)
-    True
-    >>> is_feasible_exact([[1.0, 1.0]], [1.0], (u, s))
-    True
-    """
-    if not (isinstance(n, int) and n >= 1):
-        raise ProjectionError(f"n: expected an int >= 1, got {n!r}")
-    Darr = _validate_D(D)
-    garr = _validate_vector("g", g, Darr.shape[0])
-    rows = _compile_rows(_rows_exact(Darr))
-    return _inward(rows, [Fraction(float(v)) for v in garr], _exact_point(x), n)
-
-
-def _kkt(
-    rows: Sequence[_Row], rhs: Sequence[Fraction], x0: _Pair, active: tuple[int, ...]
-) -> tuple[_Pair, tuple[Fraction, ...]] | None:
-    """Solve :math:`x + A_S^\\top\\lambda = x_0,\\ A_S x = b_S` exactly; ``None`` if dependent."""
-    if not active:
-        return x0, ()
-    u0, s0 = x0
-    if len(active) == 1:
-        (i,) = active
-        row = rows[i]
-        a0, a1, k0, k1, nn = row
-        if nn == 0:
-            return None
-        lam = _dot(row, u0, s0) - rhs[i]
-        if nn != 1:
-            lam /= nn
-        xu = u0 if k0 == 0 else u0 - _scaled(k0, a0, lam)
-        xs = s0 if k1 == 0 else s0 - _scaled(k1, a1, lam)
-        return (xu, xs), (lam,)
-    i, j = active
-    a0, a1 = rows[i][:2]
-    c0, c1 = rows[j][:2]
-    det = a0 * c1 - a1 * c0
-    if det == 0:
-        return None
-    bi, bj = rhs[i], rhs[j]
-    xu = (bi * c1 - a1 * bj) / det
-    xs = (a0 * bj - c0 * bi) / det
-    r0, r1 = u0 - xu, s0 - xs
-    return (xu, xs), ((r0 * c1 - c0 * r1) / det, (a0 * r1 - a1 * r0) / det)
-
-
-_IntRow = tuple[int, int]
-
-
-def _kkt_int(
-    rows: Sequence[_IntRow], rhs: Sequence[int], x0: tuple[int, int], act: tuple[int, ...]
-) -> tuple[tuple[int, int], tuple[int, ...]] | None:
-    """:func:`_kkt` for unit rows (coefficients 0 and ±1) on integers; ``None`` if dependent."""
-    if not act:
-        return x0, ()
-    if len(act) == 1:
-        a0, a1 = rows[act[0]]
-        lam = a0 * x0[0] + a1 * x0[1] - rhs[act[0]]  # ||a|| = 1
-        return (x0[0] - a0 * lam, x0[1] - a1 * lam), (lam,)
-    i, j = act
-    (a0, a1), (c0, c1) = rows[i], rows[j]
-    det = a0 * c1 - a1 * c0  # 0 or +-1, so 1/det = det
-    if det == 0:
-        return None
-    bi, bj = rhs[i], rhs[j]
-    xu, xs = (bi * c1 - a1 * bj) * det, (a0 * bj - c0 * bi) * det
-    r0, r1 = x0[0] - xu, x0[1] - xs
-    return (xu, xs), ((r0 * c1 - c0 * r1) * det, (a0 * r1 - a1 * r0) * det)
-
-
-def _getter(idx: tuple[int, ...]) -> Callable[[Sequence[int]], tuple[int, ...]]:
-    """``seq -> tuple(seq[i] for i in idx)``, fast (``idx`` non-empty)."""
-    if len(idx) == 1:
-        (i,) = idx
-        return lambda seq: (seq[i],)
-    get: Callable[[Sequence[int]], tuple[int, ...]] = itemgetter(*idx)
-    return get
-
-
-def _dyadic(values: Sequence[float]) -> tuple[list[int], int]:
-    """Finite floats as integers over one power of two: ``(n_i, 2^K)`` with ``v_i = n_i / 2^K``
-    and ``2^K`` the largest denominator among them and the box's 1."""
-    ratios = [v.as_integer_ratio() for v in values]
-    k = max(d.bit_length() for _, d in ratios) - 1
-    return [n << (k - d.bit_length() + 1) for n, d in ratios], 1 << k
-
-
-def _det(p: _Pair, q: _Pair) -> Fraction:
-    return p[0] * q[1] - p[1] * q[0]
-
-
-def _farkas(
-    rows: Sequence[_Pair], rhs: Sequence[Fraction]
-) -> tuple[tuple[int, ...], tuple[Fraction, ...]] | None:
-    """A minimal exact Farkas certificate of emptiness: ``y > 0`` with ``y A_T = 0``, ``y b_T < 0``.
-
-    In the plane a minimal certificate has at most three rows, so subsets of size 1, 2, 3 suffice.
-    """
-    n = len(rows)
-    for i in range(n):
-        if rows[i] == (_ZERO, _ZERO) and rhs[i] < 0:
-            return (i,), (_ONE,)
-    for i, j in itertools.combinations(range(n), 2):
-        a, c = rows[i], rows[j]
-        aa = a[0] * a[0] + a[1] * a[1]
-        ac = a[0] * c[0] + a[1] * c[1]
-        if aa == 0 or ac >= 0 or _det(a, c) != 0:
-            continue
-        scale = -ac / aa  # c = -scale * a with scale > 0
-        if scale * rhs[i] + rhs[j] < 0:
-            return (i, j), (scale, _ONE)
-    for i, j, k in itertools.combinations(range(n), 3):
-        y = (_det(rows[j], rows[k]), _det(rows[k], rows[i]), _det(rows[i], rows[j]))
-        if all(v < 0 for v in y):
-            y = (-y[0], -y[1], -y[2])
-        if all(v > 0 for v in y) and y[0] * rhs[i] + y[1] * rhs[j] + y[2] * rhs[k] < 0:
-            return (i, j, k), y
-    return None
 
 
 # --------------------------------------------------------------------------- the projector
@@ -708,15 +286,6 @@ class Projector:
         self._D: _FloatArray = Darr
         self._m: int = int(Darr.shape[0])
         self._backend: Backend = backend
-        self._active_tol = float(active_tol)
-        self._clarabel_opts: dict[str, Any] = {
-            "tol_gap_abs": float(solver_tol),
-            "tol_gap_rel": float(solver_tol),
-            "tol_feas": float(solver_tol),
-        }
-        eye = np.eye(2)
-        self._A: _FloatArray = np.vstack([Darr, eye, -eye])
-        self._row_scale: _FloatArray = np.maximum(1.0, np.abs(self._A).max(axis=1))
         self._ones4: _FloatArray = np.ones(4)
         self._rows: tuple[_Pair, ...] = _rows_exact(Darr) + _BOX_ROWS
         self._compiled: tuple[_Row, ...] = _compile_rows(self._rows)
@@ -741,40 +310,9 @@ class Projector:
         )
         self._clamp = tuple((up, lo, _getter(up), _getter(lo)) for up, lo in self._clamp_rows)
         self._closed_form = bool(closed_form) and self._unit_rows
-        self._problem: Any = None
-        if backend == "cvxpy":
-            self._build_cvxpy()
-        self._cl_solver: Any = None
-
-    # ------------------------------------------------------------------ construction
-
-    def _build_cvxpy(self) -> None:
-        import cvxpy
-
-        # cvxpy's partial annotations do not cover its operator overloads: hold its objects as Any.
-        cvx: Any = cvxpy
-        self._x_var: Any = cvx.Variable(2, name="x")
-        self._x0_par: Any = cvx.Parameter(2, name="x0")
-        self._g_par: Any = cvx.Parameter(self._m, name="g") if self._m else None
-        constraints: list[Any] = []
-        if self._g_par is not None:
-            constraints.append(self._D @ self._x_var <= self._g_par)
-        constraints += [self._x_var <= 1, self._x_var >= -1]
-        self._constraints = constraints
-        objective = cvx.Minimize(0.5 * cvx.sum_squares(self._x_var - self._x0_par))
-        self._problem = cvx.Problem(objective, constraints)
-        if not self._problem.is_dcp(dpp=True):
-            raise ProjectionError("projection QP is not DPP; cannot be re-solved parametrically")
-
-    def _new_clarabel(self, q: _FloatArray, b: _FloatArray) -> Any:
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        settings.presolve_enable = False  # keeps the data updatable in place
-        for key, val in self._clarabel_opts.items():
-            setattr(settings, key, val)
-        P = sparse.csc_matrix(np.eye(2))
-        A = sparse.csc_matrix(self._A)
-        return clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(self._m + 4)], settings)
+        # ints for unit rows
+        search_rows: Sequence[tuple[Any, Any]] = self._int_rows or self._rows
+        self._solver = Solver(Darr, backend, solver_tol, active_tol, search_rows)
 
     # ------------------------------------------------------------------ properties
 
@@ -796,9 +334,7 @@ class Projector:
     @property
     def problem(self) -> Any:
         """The parametrised cvxpy problem (paper Eq. 11), DPP (built on first use; imports cvxpy)."""
-        if self._problem is None:
-            self._build_cvxpy()
-        return self._problem
+        return self._solver.problem
 
     def row_label(self, index: int, g: Sequence[float] | _FloatArray | None = None) -> str:
         """Human-readable form of augmented row ``index`` (see :attr:`Projection.active`).
@@ -817,54 +353,6 @@ class Projector:
         if self._m <= index < self._m + 4:
             return f"box {BOX_ROW_LABELS[index - self._m]}"
         raise ProjectionError(f"index: expected 0 <= index < {self._m + 4}, got {index}")
-
-    # ------------------------------------------------------------------ numerical backends
-
-    def _solve_clarabel(self, x0: _FloatArray, g: _FloatArray) -> _Numeric:
-        q = -x0
-        b = np.concatenate([g, self._ones4])
-        if self._cl_solver is None:
-            self._cl_solver = self._new_clarabel(q, b)
-        else:
-            try:
-                self._cl_solver.update(q=q, b=b)
-            except Exception:  # data update refused: rebuild (never reached with presolve off)
-                self._cl_solver = self._new_clarabel(q, b)
-        sol = self._cl_solver.solve()
-        status = str(sol.status)
-        if status not in _CLARABEL_OK:
-            return _Numeric(None, None, status)
-        return _Numeric(np.asarray(sol.x, dtype=np.float64), np.asarray(sol.z, dtype=np.float64), status)
-
-    def _solve_cvxpy(self, x0: _FloatArray, g: _FloatArray) -> _Numeric:
-        self._x0_par.value = x0
-        if self._g_par is not None:
-            self._g_par.value = g
-        self._problem.solve(solver="CLARABEL", **self._clarabel_opts)
-        status = str(self._problem.status)
-        xv = self._x_var.value
-        if status not in _CVXPY_OK or xv is None:
-            return _Numeric(None, None, status)
-        duals = [c.dual_value for c in self._constraints]
-        z = None
-        if all(d is not None for d in duals):
-            z = np.concatenate([np.atleast_1d(np.asarray(d, dtype=np.float64)) for d in duals])
-        return _Numeric(np.asarray(xv, dtype=np.float64), z, status)
-
-    def _solve(self, x0: _FloatArray, g: _FloatArray) -> _Numeric:
-        try:
-            solve = self._solve_clarabel if self._backend == "clarabel" else self._solve_cvxpy
-            num = solve(x0, g)
-        except (KeyboardInterrupt, SystemExit):
-            raise
-        except BaseException as exc:  # Rust panics derive from BaseException
-            self._cl_solver = None
-            return _Numeric(None, None, f"error: {type(exc).__name__}: {exc}")
-        if num.x is not None and (num.x.shape != (2,) or not np.all(np.isfinite(num.x))):
-            return _Numeric(None, None, f"{num.status} (non-finite or malformed primal)")
-        if num.z is not None and (num.z.shape != (self._m + 4,) or not np.all(np.isfinite(num.z))):
-            num = _Numeric(num.x, None, num.status)
-        return num
 
     # ------------------------------------------------------------------ public API
 
@@ -906,7 +394,7 @@ class Projector:
         x0_arr = _validate_vector("x0", x0, 2)
         g_arr = _validate_vector("g", g, self._m)
         t0 = time.perf_counter()
-        num = self._solve(x0_arr, g_arr)
+        num = self._solver.solve(x0_arr, g_arr)
         solve_time_s = time.perf_counter() - t0
         return self._certify(x0_arr, g_arr, num, solve_time_s, self._backend)
 
@@ -940,57 +428,9 @@ class Projector:
         g_arr = _validate_vector("g", g, self._m)
         hint = None if x_hint is None else _validate_vector("x_hint", x_hint, 2)
         z = None if duals is None else _validate_vector("duals", duals, self._m + 4)
-        return self._certify(x0_arr, g_arr, _Numeric(hint, z, "hint supplied"), 0.0, "none")
+        return self._certify(x0_arr, g_arr, Numeric(hint, z, "hint supplied"), 0.0, "none")
 
     # ------------------------------------------------------------------ the certificate
-
-    def _initial_active(
-        self, b: _FloatArray, x: _FloatArray, z: _FloatArray | None
-    ) -> tuple[tuple[int, ...], list[int]]:
-        """Starting active set from a numerical point, and all rows ranked by residual."""
-        resid = b - self._A @ x
-        order = np.lexsort((np.arange(resid.size), resid)).tolist()
-        bound = (self._active_tol * self._row_scale).tolist()
-        res = resid.tolist()
-        near = [i for i in order if res[i] <= bound[i]]
-        if z is not None:
-            duals = z.tolist()
-            near = [i for i in near if duals[i] > self._active_tol]
-            near.sort(key=lambda i: -duals[i])
-        rows: Sequence[tuple[Any, Any]] = self._int_rows or self._rows  # ints for unit rows
-        chosen: list[int] = []
-        for i in near:
-            r = rows[i]
-            if r == (0, 0):
-                continue
-            if chosen and rows[chosen[0]][0] * r[1] - rows[chosen[0]][1] * r[0] == 0:
-                continue
-            chosen.append(i)
-            if len(chosen) == 2:
-                break
-        return tuple(sorted(chosen)), order
-
-    @staticmethod
-    def _neighbours(s: tuple[int, ...], order: list[int]) -> Iterator[tuple[int, ...]]:
-        """Drop one row, add one row (if fewer than two), swap one row; nearest rows first."""
-        for i in s:
-            yield tuple(k for k in s if k != i)
-        if len(s) < 2:
-            for j in order:
-                if j not in s:
-                    yield tuple(sorted((*s, j)))
-        for i in s:
-            rest = tuple(k for k in s if k != i)
-            for j in order:
-                if j not in s:
-                    yield tuple(sorted((*rest, j)))
-
-    def _all_subsets(self) -> Iterator[tuple[int, ...]]:
-        n = self._m + 4
-        yield ()
-        for i in range(n):
-            yield (i,)
-        yield from itertools.combinations(range(n), 2)
 
     def _multipliers(self, active: Sequence[int], lam: Sequence[_Exact]) -> list[_Exact]:
         """One multiplier per augmented row: ``lam`` on ``active``, 0 elsewhere."""
@@ -1092,17 +532,6 @@ class Projector:
             certificate.failed(self._certificate_rows, b_exact, x0_exact, xs, self._multipliers(idx, lam))
         )
 
-    def _candidates(
-        self, num: _Numeric, b_float: _FloatArray
-    ) -> list[tuple[CertificateMethod, Iterator[tuple[int, ...]]]]:
-        stages: list[tuple[CertificateMethod, Iterator[tuple[int, ...]]]] = []
-        if num.x is not None:
-            s0, order = self._initial_active(b_float, num.x, num.z)
-            stages.append(("solver_active_set", iter((s0,))))
-            stages.append(("neighbour_search", self._neighbours(s0, order)))
-        stages.append(("enumeration", self._all_subsets()))
-        return stages
-
     def _certify_closed_form(self, x0: Sequence[float], g: Sequence[float]) -> Projection | None:
         r"""The clamp's certificate for unit rows, before any solve (``closed_form=True``).
 
@@ -1167,7 +596,7 @@ class Projector:
         self,
         x0_arr: _FloatArray,
         g_arr: _FloatArray,
-        num: _Numeric,
+        num: Numeric,
         solve_time_s: float,
         backend: str,
         t0: float,
@@ -1191,7 +620,7 @@ class Projector:
         tried: set[tuple[int, ...]] = set()
 
         b_float = np.concatenate([g_arr, self._ones4])
-        for method, candidates in self._candidates(num, b_float):
+        for method, candidates in self._solver.candidates(num, b_float):
             for act in candidates:
                 if act in tried:
                     continue
@@ -1210,7 +639,7 @@ class Projector:
                 resid = math.nan
                 if num.x is not None:
                     x_solver = (float(num.x[0]), float(num.x[1]))
-                    resid = max(0.0, float(np.max(self._A @ num.x - b_float)))
+                    resid = self._solver.residual(num.x, b_float)
                 return Projection(
                     status="optimal",
                     x=x_float,
@@ -1232,7 +661,7 @@ class Projector:
         self,
         x0_arr: _FloatArray,
         g_arr: _FloatArray,
-        num: _Numeric,
+        num: Numeric,
         solve_time_s: float,
         backend: str,
     ) -> Projection:
@@ -1265,14 +694,7 @@ class Projector:
                 return None
             return sol
 
-        stages: list[tuple[CertificateMethod, Iterator[tuple[int, ...]]]] = []
-        if num.x is not None:
-            s0, order = self._initial_active(b_float, num.x, num.z)
-            stages.append(("solver_active_set", iter((s0,))))
-            stages.append(("neighbour_search", self._neighbours(s0, order)))
-        stages.append(("enumeration", self._all_subsets()))
-
-        for method, candidates in stages:
+        for method, candidates in self._solver.candidates(num, b_float):
             for s in candidates:
                 sol = attempt(s)
                 if sol is None:
@@ -1282,7 +704,7 @@ class Projector:
                 resid = math.nan
                 if num.x is not None:
                     x_solver = (float(num.x[0]), float(num.x[1]))
-                    resid = max(0.0, float(np.max(self._A @ num.x - b_float)))
+                    resid = self._solver.residual(num.x, b_float)
                 x_float = _inward(self._compiled[: self._m], gf, (xu, xs_), INWARD_ULPS)
                 if x_float is None:
                     raise ProjectionError(
