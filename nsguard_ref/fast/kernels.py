@@ -302,7 +302,9 @@ class RuleKernels:
             half[det_i] = bt.det_length_m[lane[det_i], slot[det_i]] / 2.0
             half_w[det_i] = bt.det_width_m[lane[det_i], slot[det_i]] / 2.0
         # Path projection (Eq. 6): the closest segment, ties to the earlier one. Arrays are (T, M).
-        x0, y0, dx, dy, seg2 = c.x0[:, lane], c.y0[:, lane], c.dx[:, lane], c.dy[:, lane], c.seg2[:, lane]
+        # np.take along axis 1: the same columns as c.x0[:, lane], gathered faster
+        cols: list[FloatArray] = [np.take(a, lane, axis=1) for a in (c.x0, c.y0, c.dx, c.dy, c.seg2)]
+        x0, y0, dx, dy, seg2 = cols
         t = ox - x0
         t *= dx
         tmp = oy - y0
@@ -378,10 +380,11 @@ class RuleKernels:
             la, sa = lane[det_i], slot[det_i]
             tx, ty = self._tangent(c, la, seg[det_i])
             if bt.radar_mask.shape[1]:
-                ex_r, ey_r = c.radar_x[:, la] - ox[det_i], c.radar_y[:, la] - oy[det_i]
+                ex_r = np.take(c.radar_x, la, axis=1) - ox[det_i]
+                ey_r = np.take(c.radar_y, la, axis=1) - oy[det_i]
                 along_r, across_r = self._box_offsets(ex_r, ey_r, tx, ty, half[det_i], half_w[det_i])
                 d2r = along_r * along_r + across_r * across_r
-                within = c.radar_m[:, la] & hypot_le(along_r, across_r, d2r, p.r_assoc_m)
+                within = np.take(c.radar_m, la, axis=1) & hypot_le(along_r, across_r, d2r, p.r_assoc_m)
                 best = first_min_hypot(along_r, across_r, within)
                 radar_idx[det_i] = np.where(within.any(axis=0), best, -1)
             vx, vy = bt.det_vx_mps[la, sa], bt.det_vy_mps[la, sa]
@@ -481,7 +484,9 @@ class RuleKernels:
         reference's ``_bypass``.
         """
         p = self.params
-        wx, wy, wm = c.wx[:, lane], c.wy[:, lane], c.wm[:, lane]
+        wx: FloatArray = np.take(c.wx, lane, axis=1)
+        wy: FloatArray = np.take(c.wy, lane, axis=1)
+        wm: BoolArray = np.take(c.wm, lane, axis=1)
         limit = x_m + half_m
         inc = wm & (wx > 0.0) & ~(wx > limit)
         side_t = np.where(wy >= p.y_bypass_m, 1, np.where(wy <= -p.y_bypass_m, -1, 0))
