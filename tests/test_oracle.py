@@ -378,3 +378,18 @@ def test_the_bundled_example_traces_are_up_to_date(tmp_path: Path) -> None:
         assert (tmp_path / name).read_bytes() == (EXAMPLES / name).read_bytes(), (
             f"examples/traces/{name} is stale: run python examples/traces/generate.py"
         )
+
+
+def test_a_worst_case_departure_is_worded_by_its_class() -> None:
+    from nsguard_ref.oracle.classify import Mismatch, RecordResult
+    from nsguard_ref.oracle.report import departure
+
+    mismatched = RecordResult(
+        1, "bound_mismatch", mismatches=(Mismatch("R2", "speed", 0.5, 0.25), Mismatch("R1", "coll", 1.0, 0.0))
+    )
+    assert departure(mismatched) == "R2 speed: 0.5 vs 0.25; R1 coll: 1.0 vs 0.0"
+    assert departure(mismatched, "{bound} {candidate!r}") == "speed 0.5; coll 1.0"
+    assert departure(RecordResult(2, "unsafe", violation=0.012345)) == "outside C by 0.0123"
+    assert departure(RecordResult(3, "conservative", distance=2.5)) == "2.5 from x*"
+    with pytest.raises(KeyError):
+        departure(RecordResult(4, "agree"))
