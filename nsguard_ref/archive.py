@@ -135,7 +135,7 @@ class _Part:
 
 def _check_part(
     config: CheckConfig, part: _Part
-) -> tuple[Summary, dict[str, int], tuple[str, int, int] | None]:
+) -> tuple[Summary, dict[str, int], tuple[str, int | None, int] | None]:
     checker = make_checker(config)
     summary = Summary(top=config.top)
     broken = None
@@ -237,7 +237,7 @@ def check_archive(
         futures = [client.submit(_check_part, config, part, pure=False) for part in parts]
         summary = Summary(top=top)
         stats: dict[str, int] = {}
-        broken: list[tuple[str, int, int]] = []
+        broken: list[tuple[str, int | None, int]] = []
         distributed = importlib.import_module("dask.distributed")
         for done, future in enumerate(distributed.as_completed(futures), start=1):
             part_summary, part_stats, part_broken = future.result()

@@ -250,6 +250,29 @@ def test_check_reports_a_damaged_gzip_stream_and_keeps_every_verdict(tmp_path: P
     assert code == STREAM_ERROR_EXIT and json.loads(out)["stream_error"]["offset"] >= 0
 
 
+@pytest.mark.parametrize("damage", ["not_parquet", "truncated"])
+def test_check_reports_a_damaged_parquet_file_as_a_broken_stream(tmp_path: Path, damage: str) -> None:
+    """A file pyarrow cannot read is a broken stream naming the file, never a pyarrow traceback."""
+    pytest.importorskip("pyarrow")
+    from nsguard_ref.scene import Command, Scene
+    from nsguard_ref.trace import TraceWriter
+
+    path = tmp_path / "t.parquet"
+    with TraceWriter(path, row_group_rows=10) as w:
+        for i in range(40):
+            w.write(Scene.from_dict({**base(), "episode": "e", "step": i}), Command(-1.0, 0.0))
+    data = path.read_bytes()
+    path.write_bytes(b"not a parquet file at all" if damage == "not_parquet" else data[: len(data) // 2])
+    for engine, jobs in (("reference", 1), ("fast", 1), ("fast", 2)):
+        rep = check_trace(path, engine=engine, jobs=jobs)
+        assert rep.stream_error is not None and rep.exit_code == STREAM_ERROR_EXIT
+        assert rep.stream_error.path == str(path) and str(path) in str(rep.stream_error)
+        assert rep.to_dict()["stream_error"]["offset"] is None
+    code, out, err = run_cli(["check", str(path), "--json", "--worst-dir", str(tmp_path / "w")])
+    assert code == STREAM_ERROR_EXIT and "Traceback" not in err
+    assert json.loads(out)["stream_error"]["path"] == str(path)
+
+
 def test_every_invalid_line_is_available_as_ranges(tmp_path: Path) -> None:
     """1,500 bad lines then one good, then 3 bad: all listed as [first, last] ranges."""
     good = _trace(1).decode().strip()

@@ -106,5 +106,10 @@ def parquet_by_columns(path: str | os.PathLike[str]) -> bool:
     if trace_format(path) != "parquet":
         return False
     columnar = importlib.import_module("nsguard_ref.columnar")
+    pa = importlib.import_module("pyarrow")
     pq = importlib.import_module("pyarrow.parquet")
-    return bool(columnar.is_trace_layout(pq.read_schema(os.fspath(path))))
+    try:
+        schema = pq.read_schema(os.fspath(path))
+    except pa.ArrowException:
+        return False  # not readable as Parquet: the row reader reports it as a broken stream
+    return bool(columnar.is_trace_layout(schema))

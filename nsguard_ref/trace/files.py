@@ -140,14 +140,10 @@ def iter_raw(path: str | os.PathLike[str], *, batch_rows: int = 4096) -> Iterato
     if fmt == "jsonl":
         yield from _iter_lines(path)
         return
-    _, pq = _pyarrow()
-    number = 0
-    # pre_buffer would keep every column chunk read so far: memory would grow with the file.
-    with pq.ParquetFile(os.fspath(path), pre_buffer=False) as pf:
-        for batch in pf.iter_batches(batch_size=batch_rows):
-            for row in batch.to_pylist():
-                number += 1
-                yield number, row
+    for first, batch in iter_parquet_batches(path, batch_rows=batch_rows):
+        if first == 0:
+            continue
+        yield from enumerate(batch.to_pylist(), start=first)
 
 
 def iter_files(paths: Iterable[str | os.PathLike[str]]) -> Iterator[tuple[int, RawRecord]]:
@@ -177,13 +173,27 @@ def iter_parquet_batches(
     """Yield ``(first_row, record_batch)`` of a Parquet trace, rows numbered from 1.
 
     The first item is ``(0, schema)``: the file's Arrow schema, before any row is read.
+    A file pyarrow cannot read (not Parquet, a damaged footer or column chunk) raises
+    :class:`TraceStreamError` after every batch before the damage has been yielded.
     """
-    _, pq = _pyarrow()
+    pa, pq = _pyarrow()
     number = 1
-    # pre_buffer would keep every column chunk read so far: memory would grow with the file.
-    with pq.ParquetFile(os.fspath(path), pre_buffer=False) as pf:
+    name = os.fspath(path)
+    try:
+        # pre_buffer would keep every column chunk read so far: memory would grow with the file.
+        pf = pq.ParquetFile(name, pre_buffer=False)
+    except pa.ArrowException as exc:
+        raise TraceStreamError(name, None, 0, exc) from None
+    with pf:
         yield 0, pf.schema_arrow
-        for batch in pf.iter_batches(batch_size=batch_rows):
+        batches = pf.iter_batches(batch_size=batch_rows)
+        while True:
+            try:
+                batch = next(batches)
+            except StopIteration:
+                return
+            except pa.ArrowException as exc:
+                raise TraceStreamError(name, None, number - 1, exc) from None
             yield number, batch
             number += batch.num_rows
 
@@ -196,19 +206,19 @@ class TraceStreamError(NsguardError):
     path
         The trace file.
     offset
-        Uncompressed bytes read successfully before the break.
+        Uncompressed bytes read successfully before the break; ``None`` for a Parquet file
+        (read by row groups, not bytes).
     lines
-        Lines read completely before it (every one was yielded).
+        Lines (Parquet: rows) read completely before it (every one was yielded).
     """
 
-    def __init__(self, path: str, offset: int, lines: int, cause: BaseException) -> None:
+    def __init__(self, path: str, offset: int | None, lines: int, cause: BaseException) -> None:
         self.path = path
         self.offset = offset
         self.lines = lines
-        super().__init__(
-            f"{path}: the stream is damaged after byte {offset} (line {lines + 1}): "
-            f"{type(cause).__name__}: {cause}"
-        )
+        in_bytes = f"after byte {offset} (line {lines + 1})"
+        where = f"at row {lines + 1}" if offset is None else in_bytes
+        super().__init__(f"{path}: the stream is damaged {where}: {type(cause).__name__}: {cause}")
 
 
 def _iter_lines(path: str | os.PathLike[str]) -> Iterator[tuple[int, bytes]]:
