@@ -188,12 +188,19 @@ def _assemble(
     idx = np.nonzero(keep)[0]
     lanes = {k: arrays[k][idx] for k in _BATCH_KEYS if k != "episode"}
     ep = np.empty(len(idx), dtype=object)
-    ep[:] = [builder.episode[i] for i in idx.tolist()]
+    lines: list[int]
+    raws: list[RawRecord | TraceRecord]
+    if len(idx) == len(keep):  # every record kept (the usual chunk): the lists as they are
+        ep[:] = builder.episode
+        lines, raws, step = list(builder.lines), list(builder.raws), list(builder.step)
+    else:
+        il = idx.tolist()
+        ep[:] = [builder.episode[i] for i in il]
+        lines = [builder.lines[i] for i in il]
+        raws = [builder.raws[i] for i in il]
+        step = [builder.step[i] for i in il]
     fast_part = SceneBatch(**lanes, episode=ep) if len(idx) else None
-    lines = [builder.lines[i] for i in idx.tolist()]
-    raws: list[RawRecord | TraceRecord] = [builder.raws[i] for i in idx.tolist()]
     episode = ep.tolist()
-    step = [builder.step[i] for i in idx.tolist()]
     out_u, out_s, bounds = arrays["_out_u"][idx], arrays["_out_s"][idx], arrays["_bounds"][idx]
     parts = [] if fast_part is None else [fast_part]
     if fallback_records:

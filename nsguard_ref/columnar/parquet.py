@@ -10,9 +10,10 @@ import numpy as np
 import numpy.typing as npt
 
 from nsguard_ref.columnar.columns import Columns, _assemble, _fallback_into, _reference_record, _valid_lanes
-from nsguard_ref.columnar.records import _CLASS_CODE, _LIGHT_CODE, _NAN, BoolArray, FloatArray, _Builder
+from nsguard_ref.columnar.records import _NAN, BoolArray, FloatArray, _Builder
 from nsguard_ref.constraints import BOUND_NAMES
 from nsguard_ref.fast import LIGHT_ABSENT
+from nsguard_ref.scene import DETECTION_CLASSES, TRAFFIC_LIGHT_STATES
 from nsguard_ref.trace import TraceError, TraceRecord, arrow_schema
 
 # ---------------------------------------------------------------------------------- Parquet
@@ -99,11 +100,17 @@ def decode_parquet_batch(batch: Any, lines: Sequence[int]) -> Columns:
     ok &= ~bad_rows(rad_ok, cr)
     ok &= ~light_on | (valid(light.field("state")) & valid(light.field("stop_line_m")))
 
-    classes = col(det_flat.field("class").fill_null("")) if len(det_flat) else np.zeros(0, dtype=object)
-    dcls = np.array([_CLASS_CODE.get(c, -1) for c in classes.tolist()], dtype=np.int64)
+    def codes(arr: Any, names: Sequence[str], missing: int) -> npt.NDArray[np.int64]:
+        """Each string's index in ``names`` (``missing`` for any other string), in Arrow."""
+        index = pc.index_in(arr, value_set=pa.array(list(names), arr.type))
+        out: npt.NDArray[np.int64] = col(index.fill_null(missing)).astype(np.int64)
+        return out
+
+    dcls = np.zeros(0, np.int64)
+    if len(det_flat):
+        dcls = codes(det_flat.field("class").fill_null(""), DETECTION_CLASSES, -1)
     ok &= ~bad_rows(dcls >= 0, cd)
-    states = col(light.field("state").fill_null("none")).tolist()
-    lstate = np.array([_LIGHT_CODE.get(s, -2) for s in states], dtype=np.int64)
+    lstate = codes(light.field("state").fill_null("none"), TRAFFIC_LIGHT_STATES, -2)
     lstate = np.where(light_on, lstate, LIGHT_ABSENT)
     ok &= lstate != -2
 
