@@ -23,6 +23,7 @@ from typing import Any
 
 from nsguard_ref.guard import Guard
 from nsguard_ref.oracle import CLASSES, RecordResult, Report
+from nsguard_ref.oracle.report import departure
 from nsguard_ref.plot.drawing import draw_step, draw_timeline
 from nsguard_ref.plot.model import decide, load_scenes, picture
 from nsguard_ref.plot.scene import scene_picture
@@ -105,13 +106,7 @@ def _episode_windows(report: Report, cases: list[RecordResult]) -> dict[int, lis
 
 
 def _case(report: Report, r: RecordResult, steps: list[EpisodeStep], guard: Guard) -> list[str]:
-    what = {
-        "unsafe": f"outside C by {r.violation:.3g}",
-        "bound_mismatch": "; ".join(
-            f"{m.rule} {m.bound}: {m.candidate!r} vs {m.reference!r}" for m in r.mismatches
-        ),
-        "conservative": f"{r.distance:.3g} from x*",
-    }[r.cls]
+    what = departure(r)
     attrs = {
         "data-line": str(r.line),
         "data-class": r.cls,
