@@ -810,3 +810,19 @@ def test_binding_columns_follow_the_rule_order() -> None:
     assert d.binding[0].tolist() == [False, True, False, False, True]  # speed limit and steering
     assert json.loads(json.dumps(d.lane(0)))["binding"] == ["R2", "R5"]
     assert Command(float(d.u[0]), float(d.s[0])) == REF["paper"].step(scene(20.0, u=1.0, s=1.0))[0].command
+
+
+def test_the_segment_lengths_r1_path_hands_on_are_the_chunks_own() -> None:
+    """``Chunk.seg_len`` (the planned segments' lengths r1_path measured, read back by the arc
+    length) equals math_hypot of the chunk's own segments, bit for bit, wherever it is known, and
+    covers the planned segments of the lanes whose path is not replaced by the heading."""
+    fg = FAST["paper"]
+    for batch in (synthetic_batch(11, 3000), _edge_batch(12, 3000)):
+        c = fg.kernels.prepare(batch)
+        known = ~np.isnan(c.seg_len)
+        assert known.any()
+        measured = math_hypot(c.dx[known], c.dy[known])
+        assert np.array_equal(c.seg_len[known], measured, equal_nan=True)
+        # and each known length is math.hypot's (the reference's) on the same extents
+        for v, dx, dy in list(zip(c.seg_len[known], c.dx[known], c.dy[known], strict=True))[:500]:
+            assert v == math.hypot(dx, dy)

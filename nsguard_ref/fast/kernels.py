@@ -91,6 +91,7 @@ class Chunk:
     radar_x: FloatArray  # (R, B) radar returns, return-major
     radar_y: FloatArray
     radar_m: BoolArray
+    seg_len: FloatArray  # (T, B) math_hypot of the planned segments r1_path measured; NaN elsewhere
 
 
 class RuleKernels:
@@ -114,7 +115,7 @@ class RuleKernels:
         bx = np.ascontiguousarray(batch.waypoints_x_m.T)
         by = np.ascontiguousarray(batch.waypoints_y_m.T)
         bm = np.ascontiguousarray(batch.waypoints_mask.T)
-        wx, wy, wm = self.r1_path(batch.ego_speed_mps, bx, by, bm)
+        wx, wy, wm, seg_len = self._r1_path(batch.ego_speed_mps, bx, by, bm)
         t, b = wx.shape
         x0 = np.empty((t, b))
         y0 = np.empty((t, b))
@@ -163,6 +164,7 @@ class RuleKernels:
             np.ascontiguousarray(batch.radar_x_m.T),
             np.ascontiguousarray(batch.radar_y_m.T),
             np.ascontiguousarray(batch.radar_mask.T),
+            seg_len,
         )
 
     def r1_path(
@@ -177,6 +179,15 @@ class RuleKernels:
         scalar (``math``) twin of the formula wherever it is used, so the vertices are bit-identical
         to the reference's.
         """
+        out_x, out_y, out_m, _ = self._r1_path(v_ego, wx, wy, wm)
+        return out_x, out_y, out_m
+
+    def _r1_path(
+        self, v_ego: FloatArray, wx: FloatArray, wy: FloatArray, wm: BoolArray
+    ) -> tuple[FloatArray, FloatArray, BoolArray, FloatArray]:
+        """:meth:`r1_path`, and the lengths of the output's segments it measured (``(T + 1, B)``:
+        the planned segments of the lanes whose waypoints stay the path's, NaN elsewhere), which
+        :meth:`_arc` reads instead of measuring them again."""
         p = self.params
         t, b = wx.shape
         x0 = np.zeros((t, b))
@@ -231,7 +242,11 @@ class RuleKernels:
             out_m[:, hi] = False
             out_x[0, hi] = reach[hi]
             out_m[0, hi] = True
-        return out_x, out_y, out_m
+        seg_len = np.full((t + 1, b), np.nan)
+        seg_len[:t] = np.where(wm, length, np.nan)
+        if np.any(heading):
+            seg_len[:, heading] = np.nan  # the heading replaced the planned segments
+        return out_x, out_y, out_m, seg_len
 
     def obstacle_bound(self, gap: FloatArray, v_obs: FloatArray, v_ego: FloatArray) -> FloatArray:
         """R1's bound for obstacles at ``gap`` moving at ``v_obs``: R1's composition, vector twin.
@@ -416,7 +431,8 @@ class RuleKernels:
     def _arc(c: Chunk, lanes_u: IntArray, reach_u: IntArray, lane: IntArray, seg: IntArray) -> FloatArray:
         """Arc length at the start of segment ``seg`` of ``lane``: the sum of the earlier lengths.
 
-        Lengths are :func:`math_hypot` of the segment extents, summed in path order as the
+        Lengths are :func:`math_hypot` of the segment extents (read from ``c.seg_len`` where
+        :meth:`r1_path` measured them, else measured here), summed in path order as the
         reference's ``Path.cumulative_m`` does; only the segments before ``reach_u`` (the
         farthest segment needed in each lane ``lanes_u``) are evaluated.
         """
@@ -426,7 +442,10 @@ class RuleKernels:
         need = np.arange(t)[:, None] < reach[None, :]
         lengths = np.zeros((t, b))
         if np.any(need):
-            lengths[need] = math_hypot(c.dx[need], c.dy[need])
+            lengths[need] = c.seg_len[need]  # measured by r1_path where the segment is a planned one
+            miss = need & np.isnan(lengths)
+            if np.any(miss):
+                lengths[miss] = math_hypot(c.dx[miss], c.dy[miss])
         cum = np.zeros((t, b))  # cum[i] = cum[i-1] + length[i-1], in path order
         for i in range(1, int(reach_u.max(initial=0)) + 1):
             np.add(cum[i - 1], lengths[i - 1], out=cum[i])
