@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
 from pathlib import Path
 
 import pytest
@@ -21,7 +22,7 @@ import z3
 from nsguard_ref.obligations import CATALOGUE, Result, run, second_solver, select, smt2
 from nsguard_ref.obligations import report as rep
 from nsguard_ref.obligations.discharge import discharge
-from nsguard_ref.obligations.second_solver import Cvc5
+from nsguard_ref.obligations.second_solver import Cvc5, SecondSolverError
 from nsguard_ref.obligations.smt2 import file_name
 
 PROOFS = Path(__file__).resolve().parents[1] / "proofs"
@@ -195,3 +196,25 @@ def test_a_pinned_finding_is_confirmed_and_a_wrong_pin_is_not() -> None:
         assert bad is not None
         assert second_solver.z3_verdict(ob, bad.exports[0].assertions) == "unsat"
         assert cvc5.check(bad.exports[0].text, second_solver.RLIMIT_DERIVED).verdict == "unsat"
+
+
+TRIVIAL = "(set-logic ALL)\n(declare-const x Real)\n(assert (> x 0))\n(check-sat)\n"
+
+
+def test_a_worker_that_dies_is_reported_at_once_not_after_the_start_up_wait(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A worker that exits before it is ready (an import that fails in the child, say) is an error
+    naming its exit code as soon as it has gone (the start-up wait is 300 s); a worker that dies
+    during a query is a ``stopped`` answer, and the next query gets a fresh worker."""
+    pytest.importorskip("cvc5", reason="the second solver is the optional PyPI package cvc5")
+    monkeypatch.setattr(Cvc5, "worker", staticmethod(sys.exit))  # exits 1 on its pipe argument
+    with Cvc5() as cvc5, pytest.raises(SecondSolverError, match="exited with code 1 before it was ready"):
+        cvc5.check(TRIVIAL)
+    monkeypatch.undo()
+    with Cvc5() as cvc5:
+        assert cvc5.check(TRIVIAL, {"QF_LRA": 1000}).verdict == "sat"
+        assert cvc5._proc is not None
+        cvc5._proc.kill()  # dies between queries: the next query starts a fresh worker
+        cvc5._proc.join()
+        assert cvc5.check(TRIVIAL, {"QF_LRA": 1000}).verdict == "sat"

@@ -11,7 +11,7 @@ from __future__ import annotations
 import multiprocessing
 import re
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
@@ -157,15 +157,33 @@ class Cvc5:
         self._proc: BaseProcess | None = None
         self._conn: Connection | None = None
 
+    worker: Callable[[Connection], None] = staticmethod(_cvc5_worker)
+    """The child process's function (given its end of the pipe)."""
+
     def _start(self) -> Connection:
         parent, child = self._ctx.Pipe()
-        self._proc = self._ctx.Process(target=_cvc5_worker, args=(child,), daemon=True)
+        self._proc = self._ctx.Process(target=self.worker, args=(child,), daemon=True)
         self._proc.start()
+        child.close()  # the child's end lives in the child only: its exit is seen as end of file
         self._conn = parent
-        if not parent.poll(_START_S) or parent.recv() != ("ready", ""):
+        try:
+            ready = parent.poll(_START_S) and parent.recv() == ("ready", "")
+        except (EOFError, OSError):
+            ready = False
+        if not ready:
+            code = self._exit_code()
             self.close(force=True)
+            if code is not None:
+                raise SecondSolverError(f"the cvc5 worker exited with code {code} before it was ready")
             raise SecondSolverError(f"the cvc5 worker did not start within {_START_S:g} s")
         return parent
+
+    def _exit_code(self) -> int | None:
+        """The worker's exit code once it has ended (waiting briefly for it), else ``None``."""
+        if self._proc is None:
+            return None
+        self._proc.join(2.0)
+        return self._proc.exitcode
 
     def check(
         self, text: str, rlimit: Mapping[str, int] | None = None, safety_net_s: float | None = None
@@ -182,9 +200,20 @@ class Cvc5:
         units, answered = 0, False
         for logic, n in budgets:
             conn = self._conn if self._conn is not None else self._start()
-            conn.send((text, ((logic, n),)))
+            try:
+                conn.send((text, ((logic, n),)))
+            except OSError:  # the worker ended since the last query: a fresh one takes it
+                self.close(force=True)
+                conn = self._start()
+                conn.send((text, ((logic, n),)))
             if conn.poll(net):
-                answer: Answer = conn.recv()
+                try:
+                    answer: Answer = conn.recv()
+                except (EOFError, OSError):
+                    code = self._exit_code()
+                    self.close(force=True)
+                    notes.append(f"{logic}: the cvc5 worker died (exit code {code}) (stopped)")
+                    continue
                 if answer.verdict in ("sat", "unsat", "error"):
                     return answer
                 units, answered = answer.units, True
