@@ -19,8 +19,8 @@ Ego frame as in the scene: x forward, y left, metres, origin at the ego's refere
 axle). :func:`scene_picture` builds the data (:class:`ScenePicture`, comparable with
 :meth:`ScenePicture.to_dict`); :mod:`nsguard_ref.plot.drawing.scene` draws it.
 
-Over 600 lines: the panel's data model (six dataclasses) and its one builder, which fills every
-field; split apart, the dataclasses would sit in a module with a single user.
+Size: the panel's data model (six dataclasses) and its one builder, which fills every field;
+split apart, the dataclasses would sit in a module with a single user.
 """
 
 from __future__ import annotations
