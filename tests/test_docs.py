@@ -30,8 +30,8 @@ from nsguard_ref.docs_gen import (
     DocsError,
     DocSources,
     FidelityRow,
+    ObligationIndex,
     check,
-    cover_tokens,
     default_docs_dir,
     fidelity_problems,
     generate,
@@ -46,6 +46,7 @@ from nsguard_ref.docs_gen import (
 )
 from nsguard_ref.guard import Guard
 from nsguard_ref.lower.latex import step_latex
+from nsguard_ref.paper_refs import refs
 from nsguard_ref.params import PROFILES, load_params, parameter_info, parameter_names
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -302,21 +303,17 @@ def test_a_fidelity_row_pointing_at_removed_code_or_tests_fails() -> None:
 
 
 def test_obligations_column_appears_with_a_catalogue_and_not_without() -> None:
-    """``covers`` texts are matched by token: "Eq. 7" → Eq. 7's row; "R1 emergency cap" → the R1
-    sub-step; "Algorithm 1 line 7" → line 7 (which also lists Eq. 11's); "Eqs. 10–11" → both
-    equations."""
-    assert cover_tokens("Eqs. 10–11") >= {"eq10", "eq11"}
-    assert cover_tokens("Algorithm 1 line 7") >= {"alg1", "alg1line7"}
-    assert "eq1" not in cover_tokens("Eq. 10")
-    index: dict[str, tuple[str, ...]] = {}
-    for name, covers in (
-        ("r1.v_allow_sound", "Eq. 7"),
-        ("r1.emergency", "R1 emergency cap"),
-        ("qp.feasible", "Eqs. 10–11"),
-        ("qp.solve", "Algorithm 1 line 7"),
-    ):
-        for tok in cover_tokens(covers):
-            index[tok] = (*index.get(tok, ()), name)
+    """An obligation is listed where its declared items are: "Eq. 7" → Eq. 7's row; "R1 emergency
+    cap" → the R1 sub-step and (a part of R1) R1's rows; "Alg. 1 line 7" → line 7 (which also
+    lists Eq. 11's); Eqs. 10 and 11 → both equations. No text is parsed."""
+    index = ObligationIndex(
+        {
+            "r1.v_allow_sound": refs("Eq. 7"),
+            "r1.emergency": refs("R1 emergency cap"),
+            "qp.feasible": refs("Eq. 10", "Eq. 11"),
+            "qp.solve": refs("Alg. 1 line 7"),
+        }
+    )
     with_col = render_fidelity(DocSources(obligations=index))
     row = {line.split(" | ")[0]: line for line in with_col.splitlines() if line.startswith("| ")}
     assert "| item | paper | code | tests | obligations |" in with_col
@@ -324,6 +321,7 @@ def test_obligations_column_appears_with_a_catalogue_and_not_without() -> None:
     assert row["| Eq. 10"].endswith("| `qp.feasible` |") and row["| Eq. 11"].endswith("| `qp.feasible` |")
     assert row["| Eq. 1"].endswith("| — |")
     assert row["| emergency cap"].endswith("| `r1.emergency` |")
+    assert row["| R1"].endswith("| `r1.emergency` |") and row["| R2"].endswith("| — |")
     assert row["| line 7"].endswith("| `qp.feasible`<br>`qp.solve` |")  # line 7 solves Eq. 11 too
     without = render_fidelity(DocSources(obligations=None))
     assert "obligations |" not in without
@@ -333,7 +331,7 @@ def test_obligations_column_appears_with_a_catalogue_and_not_without() -> None:
 
 
 def test_every_catalogued_obligation_about_a_paper_equation_is_listed_with_it() -> None:
-    """With the shipped catalogue: an obligation whose ``covers`` names Eq. n is in Eq. n's
+    """With the shipped catalogue: an obligation whose ``covers`` declares Eq. n is in Eq. n's
     fidelity row and in Eq. n's section of the derivations page."""
     from nsguard_ref.obligations import CATALOGUE
 
@@ -344,11 +342,10 @@ def test_every_catalogued_obligation_about_a_paper_equation_is_listed_with_it() 
     rows = {line.split(" | ")[0]: line for line in fidelity.splitlines() if line.startswith("| Eq. ")}
     checked = 0
     for ob in CATALOGUE:
-        for tok in cover_tokens(ob.covers):
-            m = re.fullmatch(r"eq(\d+)", tok)
-            if m is None or not 1 <= int(m.group(1)) <= 11:
+        for ref in ob.covers.items:
+            if ref.kind != "eq" or ref.number is None:
                 continue
-            n = int(m.group(1))
+            n = ref.number
             assert f"`{ob.name}`" in rows[f"| Eq. {n}"].rsplit(" | ", 1)[1], (ob.name, n)
             nxt = (
                 derivations.index(f"### Eq. {n + 1} — ")

@@ -26,10 +26,14 @@ from nsguard_ref.obligations import CATALOGUE, Obligation, Sources, discharge, o
 from nsguard_ref.obligations import report as rep
 from nsguard_ref.obligations.builder import Builder, ObligationError, exact
 from nsguard_ref.obligations.replay import scene_for
+from nsguard_ref.paper_refs import covers
 from nsguard_ref.params import PROFILES, load_params
 
 # ---------------------------------------------------------------------------------------------
 # discharge semantics on obligations with hand-known verdicts
+
+_COVERS = covers("Eq. 11", note="a test obligation")
+"""What the test obligations below cover (an obligation must name its paper items)."""
 
 
 def _x(b: Builder, low: float | None = None) -> z3.ArithRef:
@@ -38,7 +42,7 @@ def _x(b: Builder, low: float | None = None) -> z3.ArithRef:
 
 def test_an_implication_that_holds_is_proved() -> None:
     """x >= 0 implies x + 1 > 0: no x >= 0 has x + 1 <= 0, so assumptions ∧ ¬goal is unsat."""
-    ob = Obligation("t.proved", "test", "x + 1 > 0", "x >= 0", lambda b: _x(b, 0.0) + 1 > 0)
+    ob = Obligation("t.proved", _COVERS, "x + 1 > 0", "x >= 0", lambda b: _x(b, 0.0) + 1 > 0)
     res = discharge(ob, "paper")
     assert (res.status, res.query, res.expected) == ("proved", "full", "unsat")
     assert res.smt2.rstrip().endswith("(check-sat)") and "(set-logic ALL)" in res.smt2
@@ -51,7 +55,7 @@ def test_a_false_goal_gives_its_counterexample_as_numbers() -> None:
         x = _x(b)
         return x * x > 0
 
-    res = discharge(Obligation("t.cex", "test", "x^2 > 0", "-", build), "paper")
+    res = discharge(Obligation("t.cex", _COVERS, "x^2 > 0", "-", build), "paper")
     assert res.status == "counterexample" and res.ok is False
     assert res.model == {"x": "0"}
 
@@ -64,7 +68,7 @@ def test_unsatisfiable_assumptions_are_vacuous_not_proved() -> None:
         b.assume(x <= 0)
         return x > 5
 
-    res = discharge(Obligation("t.vac", "test", "-", "-", build), "paper")
+    res = discharge(Obligation("t.vac", _COVERS, "-", "-", build), "paper")
     assert (res.status, res.query) == ("vacuous", "vacuity")
 
 
@@ -75,7 +79,7 @@ def test_a_square_root_of_a_possibly_negative_radicand_is_undefined() -> None:
         x = b.scene("x")
         return b.lower(sp.sqrt(x)) >= 0
 
-    res = discharge(Obligation("t.dom", "test", "-", "-", build), "paper")
+    res = discharge(Obligation("t.dom", _COVERS, "-", "-", build), "paper")
     assert (res.status, res.query) == ("undefined", "domain")
     assert res.model is not None and Fraction(res.model["x"]) < 0
 
@@ -87,7 +91,7 @@ def test_the_same_root_with_a_nonnegative_radicand_is_proved() -> None:
         x = b.scene("x", 0.0)
         return b.lower(sp.sqrt(x)) >= 0
 
-    assert discharge(Obligation("t.dom_ok", "test", "-", "-", build), "paper").status == "proved"
+    assert discharge(Obligation("t.dom_ok", _COVERS, "-", "-", build), "paper").status == "proved"
 
 
 def test_no_verdict_is_unknown_with_z3s_reason_never_proved() -> None:
@@ -97,7 +101,7 @@ def test_no_verdict_is_unknown_with_z3s_reason_never_proved() -> None:
         x, y = _x(b, 1.0), b.var(b.scene("y", 1.0))
         return x**y != 3
 
-    res = discharge(Obligation("t.unk", "test", "-", "-", build, timeout_s=2.0), "paper")
+    res = discharge(Obligation("t.unk", _COVERS, "-", "-", build, timeout_s=2.0), "paper")
     assert res.status == "unknown" and not res.ok
     assert res.reason and "default" in res.reason and "preprocess" in res.reason
 
@@ -109,10 +113,10 @@ def test_a_documented_finding_is_reported_as_such_and_a_stale_one_is_not_ok() ->
         return _x(b, 0.0) > 1
 
     doc = MappingProxyType({"paper": "x may be small"})
-    found = discharge(Obligation("t.f", "test", "-", "-", false_goal, findings=doc), "paper")
+    found = discharge(Obligation("t.f", _COVERS, "-", "-", false_goal, findings=doc), "paper")
     assert (found.status, found.ok, found.reason) == ("finding", True, "x may be small")
     assert found.model is not None and Fraction(found.model["x"]) <= 1
-    stale = discharge(Obligation("t.s", "test", "-", "-", lambda b: _x(b, 2.0) > 1, findings=doc), "paper")
+    stale = discharge(Obligation("t.s", _COVERS, "-", "-", lambda b: _x(b, 2.0) > 1, findings=doc), "paper")
     assert stale.status == "finding_not_reproduced" and not stale.ok
 
 
@@ -128,22 +132,22 @@ def test_an_abstract_proof_needs_no_definition_and_otherwise_the_full_query_deci
         y = b.define("y", b.scene("x") ** 2, abstractable=True)
         return b.var(y) >= 0
 
-    assert discharge(Obligation("t.a", "test", "-", "-", capped), "paper").query == "abstract"
-    full = discharge(Obligation("t.b", "test", "-", "-", square), "paper")
+    assert discharge(Obligation("t.a", _COVERS, "-", "-", capped), "paper").query == "abstract"
+    full = discharge(Obligation("t.b", _COVERS, "-", "-", square), "paper")
     assert (full.status, full.query) == ("proved", "full")
 
 
 def test_a_proof_resting_on_an_unproved_lemma_is_not_counted() -> None:
     """The dependent assumes an instance of a false lemma (x > 1 for every x >= 0); its own query
     is then unsat, but the run must report it unknown, naming the lemma."""
-    lemma = Obligation("t.lemma", "test", "-", "-", lambda b: _x(b, 0.0) > 1)
+    lemma = Obligation("t.lemma", _COVERS, "-", "-", lambda b: _x(b, 0.0) > 1)
 
     def dependent(b: Builder) -> z3.BoolRef:
         x = _x(b, 0.0)
         b.lemma("t.lemma", x > 1)
         return x > 1
 
-    dep = Obligation("t.dep", "test", "-", "-", dependent, lemmas=("t.lemma",))
+    dep = Obligation("t.dep", _COVERS, "-", "-", dependent, lemmas=("t.lemma",))
     results = run([(dep, "paper")], catalogue=[lemma, dep])
     assert [r.name for r in results] == ["t.lemma", "t.dep"]  # the lemma runs first
     assert results[0].status == "counterexample"
@@ -336,7 +340,7 @@ def test_the_z3_lowering_of_r5_gives_the_guards_steering_cap(v_mps: float) -> No
 
 def _results() -> list:
     pairs = [(obligation("template.slack"), "paper"), (obligation("step.invariant.r3"), "paper")]
-    bad = Obligation("t.bad", "test", "-", "-", lambda b: _x(b, 0.0) > 1)
+    bad = Obligation("t.bad", _COVERS, "-", "-", lambda b: _x(b, 0.0) > 1)
     return [*run(pairs), discharge(bad, "paper")]
 
 
@@ -436,7 +440,7 @@ def test_a_free_obligation_is_not_proved_on_a_lemma_proved_only_at_fixed_values(
     was proved: the result is downgraded to unknown, naming the lemma."""
     lemma = Obligation(
         "test.fixed_lemma",
-        "test",
+        _COVERS,
         "a_brk > 0",
         "none",
         lambda b: b.var(S.a_brake_max.symbol) > 0,
@@ -451,7 +455,7 @@ def test_a_free_obligation_is_not_proved_on_a_lemma_proved_only_at_fixed_values(
 
     top = Obligation(
         "test.free_top",
-        "test",
+        _COVERS,
         "a_brk > 0",
         "none",
         uses_it,
@@ -464,7 +468,7 @@ def test_a_free_obligation_is_not_proved_on_a_lemma_proved_only_at_fixed_values(
     assert results[1].status == "unknown" and "test.fixed_lemma" in (results[1].reason or "")
     free_lemma = Obligation(
         "test.fixed_lemma",
-        "test",
+        _COVERS,
         "a_brk > 0",
         "none",
         lambda b: b.var(S.a_brake_max.symbol) > 0,

@@ -46,13 +46,18 @@ are about which paper item), ``sources`` (what one run reads), one module per pa
 from __future__ import annotations
 
 from nsguard_ref.docs_gen.architecture import ARCH_EDGES, ARCHITECTURE, ArchNode, module_present
-from nsguard_ref.docs_gen.build import DocsCheck, check, generate, write
+from nsguard_ref.docs_gen.build import DocsCheck, check, declared_link_problems, generate, write
 from nsguard_ref.docs_gen.common import HEADER, PARTS, REGENERATE, DocsError, default_docs_dir, resolve
 from nsguard_ref.docs_gen.derivations_page import DERIVATION_COVERS, render_derivations
 from nsguard_ref.docs_gen.examples_page import TIMELINES, ExampleEntry, read_examples_index, read_figure_meta
 from nsguard_ref.docs_gen.fidelity import FidelityRow, fidelity_problems, has_test, render_fidelity
-from nsguard_ref.docs_gen.fidelity_data import FIDELITY
-from nsguard_ref.docs_gen.obligation_links import cover_tokens, obligation_index
+from nsguard_ref.docs_gen.fidelity_data import FIDELITY, RULE_TESTS
+from nsguard_ref.docs_gen.obligation_links import (
+    ObligationIndex,
+    composition_derivations,
+    link_problems,
+    obligation_index,
+)
 from nsguard_ref.docs_gen.paper_equations import PAPER_EQUATIONS, PaperEquation
 from nsguard_ref.docs_gen.parameters_page import render_parameters
 from nsguard_ref.docs_gen.proofs_page import render_proofs
@@ -67,6 +72,7 @@ __all__ = [
     "PAPER_EQUATIONS",
     "PARTS",
     "REGENERATE",
+    "RULE_TESTS",
     "TIMELINES",
     "ArchNode",
     "DocSources",
@@ -74,13 +80,16 @@ __all__ = [
     "DocsError",
     "ExampleEntry",
     "FidelityRow",
+    "ObligationIndex",
     "PaperEquation",
     "check",
-    "cover_tokens",
+    "composition_derivations",
+    "declared_link_problems",
     "default_docs_dir",
     "fidelity_problems",
     "generate",
     "has_test",
+    "link_problems",
     "module_present",
     "obligation_index",
     "read_examples_index",

@@ -14,7 +14,7 @@ from typing import Any
 
 from nsguard_ref.docs_gen.architecture import render_architecture
 from nsguard_ref.docs_gen.common import FIGURES, HEADER, PARTS, REGENERATE, DocsError
-from nsguard_ref.docs_gen.derivations_page import render_derivations
+from nsguard_ref.docs_gen.derivations_page import DERIVATION_COVERS, render_derivations
 from nsguard_ref.docs_gen.examples_page import (
     TIMELINES,
     read_examples_index,
@@ -23,11 +23,15 @@ from nsguard_ref.docs_gen.examples_page import (
     timeline_figure,
 )
 from nsguard_ref.docs_gen.fidelity import fidelity_problems, render_fidelity
+from nsguard_ref.docs_gen.obligation_links import composition_derivations, link_problems
+from nsguard_ref.docs_gen.paper_equations import PAPER_EQUATIONS
 from nsguard_ref.docs_gen.parameters_page import render_parameters
 from nsguard_ref.docs_gen.proofs_page import render_proofs
 from nsguard_ref.docs_gen.sources import DocSources
+from nsguard_ref.paper_refs import PaperRef
+from nsguard_ref.rules import RULES, Rule
 
-__all__ = ["DocsCheck", "check", "generate", "write"]
+__all__ = ["DocsCheck", "check", "declared_link_problems", "generate", "write"]
 
 
 def generate(out: str | Path, sources: DocSources | None = None, parts: Sequence[str] = PARTS) -> list[Path]:
@@ -114,6 +118,22 @@ class DocsCheck:
     notes: tuple[str, ...] = ()
 
 
+def declared_link_problems(src: DocSources, rules: Sequence[Rule] = RULES) -> list[str]:
+    """:func:`~nsguard_ref.docs_gen.obligation_links.link_problems` for the shipped rules, the
+    catalogue (when importable), ``src``'s fidelity rows and derivations; the items a rule need
+    not declare are the paper's equations and the derivations' items (:data:`DERIVATION_COVERS`)."""
+    known = [PaperRef(f"Eq. {eq.number}") for eq in PAPER_EQUATIONS]
+    known += [r for items in DERIVATION_COVERS.values() for r in items]
+    return link_problems(
+        rules,
+        src.obligation_index(),
+        src.fidelity,
+        src.derivations,
+        known,
+        composition_derivations,
+    )
+
+
 def _float_close(a: Any, b: Any, rel: float = 1e-12) -> bool:
     if isinstance(a, float) and isinstance(b, float):
         return a == b or math.isclose(a, b, rel_tol=rel, abs_tol=rel)
@@ -196,6 +216,14 @@ def check(docs_dir: str | Path, sources: DocSources | None = None, parts: Sequen
         if stale_refs:
             chunks.append("The fidelity table points at code or tests that do not exist (fix FIDELITY):\n")
             chunks += [f"  {s}\n" for s in stale_refs]
+        broken = declared_link_problems(src)
+        problems += broken
+        if broken:
+            chunks.append(
+                "The declared links do not hold (fix the rule's links, the obligation's covers or "
+                "the fidelity row):\n"
+            )
+            chunks += [f"  {s}\n" for s in broken]
     if problems:
         chunks.append(f"\nThe docs are out of date: run `{REGENERATE}` to regenerate them.\n")
     return DocsCheck(not problems, tuple(problems), "".join(chunks), tuple(notes))

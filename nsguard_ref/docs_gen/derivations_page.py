@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import inspect
 import re
-from collections.abc import Mapping
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from nsguard_ref.docs_gen.common import HEADER, REGENERATE, cell, display
-from nsguard_ref.docs_gen.obligation_links import obligations_for
+from nsguard_ref.docs_gen.obligation_links import ObligationIndex
 from nsguard_ref.docs_gen.paper_equations import PAPER_EQUATIONS, rows_latex
 from nsguard_ref.lower.latex import step_latex, to_latex
+from nsguard_ref.paper_refs import PaperRef, refs
+from nsguard_ref.rules import RULES, Rule
 
 if TYPE_CHECKING:
     from nsguard_ref.docs_gen.sources import DocSources
@@ -48,20 +50,31 @@ def _lowered_by(derivation: str) -> list[tuple[str, str, list[str]]]:
     return out
 
 
-DERIVATION_COVERS: dict[str, tuple[str, ...]] = {
-    "rss": ("R1 step 4",),
-    "bicycle": ("R5",),
-    "sampled": ("DESIGN §5", "discrete time"),
+DERIVATION_COVERS: dict[str, tuple[PaperRef, ...]] = {
+    "rss": refs("R1 step 4"),
+    "bicycle": refs("R5"),
+    "sampled": refs("DESIGN §5", "DESIGN §7"),
 }
-"""Besides its paper-equation tags, the items an obligation may name for each derivation."""
+"""Besides its paper-equation tags, the items whose obligations a derivation's section lists
+(R5's bicycle model; the sampled cap of DESIGN §5 and the discrete-time invariants of §7)."""
+
+
+def _eq_link(ref: PaperRef) -> str:
+    """An equation as a link to its section of this page; any other item as text."""
+    return f"[{ref}](#{_eq_anchor(ref.number)})" if ref.kind == "eq" and ref.number else str(ref)
+
+
+def _obligations_line(names: Sequence[str]) -> list[str]:
+    return [f"Obligations: {', '.join(f'`{o}`' for o in names) if names else 'none'}", ""]
 
 
 def _eq_anchor(n: int) -> str:
     return f"eq-{n}"
 
 
-def render_derivations(src: DocSources) -> str:
-    """The text of ``docs/derivations.md``."""
+def render_derivations(src: DocSources, rules: Sequence[Rule] = RULES) -> str:
+    """The text of ``docs/derivations.md``; the cross links to the rules come from ``rules``'
+    declared links."""
     index = src.obligation_index()
     lines = [
         HEADER,
@@ -102,8 +115,7 @@ def render_derivations(src: DocSources) -> str:
             lines += ["Notation: a definition of symbols, nothing to derive (restated from the paper).", ""]
         lines += [f"Implemented in: {', '.join(f'`{c}`' for c in eq.code)}", ""]
         if index is not None:
-            obs = obligations_for(index, (f"Eq. {eq.number}",))
-            lines += [f"Obligations: {', '.join(f'`{o}`' for o in obs) if obs else 'none'}", ""]
+            lines += _obligations_line(index.about(refs(f"Eq. {eq.number}")))
 
     lines += ["## The derivations", ""]
     for d in src.derivations.values():
@@ -126,12 +138,14 @@ def render_derivations(src: DocSources) -> str:
                 used = f" — used by {', '.join(f'`{u}`' for u in users)}" if users else ""
                 lines.append(f"- result `{result}` → `{const}`{used}")
             lines.append("")
+        users = [r.name for r in rules if d.name in r.links.derivations]
+        if users:
+            used_by = ", ".join(f"[{u}](#composition-{u.lower()})" for u in users)
+            lines += [f"Used by the compositions of {used_by}.", ""]
         if index is not None:
-            keys = [f"Eq. {s.paper_eq}" for s in d.steps if s.paper_eq]
-            keys += [f"derivation {d.name}", *DERIVATION_COVERS.get(d.name, ())]
-            obs = obligations_for(index, keys)
-            lines += [f"Obligations: {', '.join(f'`{o}`' for o in obs) if obs else 'none'}", ""]
-    lines += _render_compositions(index)
+            keys = [PaperRef(f"Eq. {s.paper_eq}") for s in d.steps if s.paper_eq]
+            lines += _obligations_line(index.about((*keys, *DERIVATION_COVERS.get(d.name, ()))))
+    lines += _render_compositions(index, rules)
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -145,8 +159,9 @@ _RULE_CODE: dict[str, tuple[str, str]] = {
 """Where each rule's composition is evaluated: the reference rule and the fast guard."""
 
 
-def _render_compositions(index: Mapping[str, tuple[str, ...]] | None) -> list[str]:
-    """The rules' compositions, stage by stage, with every option switched on."""
+def _render_compositions(index: ObligationIndex | None, rules: Sequence[Rule]) -> list[str]:
+    """The rules' compositions, stage by stage, with every option switched on, each with the
+    links its rule declares (paper items, derivations) and its obligations."""
     from nsguard_ref.derivations.compositions import BUILDERS, Choices, composition
 
     every = Choices(
@@ -166,11 +181,17 @@ def _render_compositions(index: Mapping[str, tuple[str, ...]] | None) -> list[st
         "under that option.",
         "",
     ]
+    links = {r.name: r.links for r in rules}
     for rule in BUILDERS:
         comp, base = composition(rule, every), composition(rule, plain)
         names = {st.name for st in base.stages}
         inputs = ", ".join(f"${to_latex(q.symbol)}$ ({cell(q.description)}, {q.unit})" for q in comp.inputs)
+        lines += [f'<a id="composition-{rule.lower()}"></a>', ""]
         lines += [f"### {rule} — $g_\\mathrm{{{comp.bound}}}$", "", f"Inputs: {inputs}.", ""]
+        if rule in links:
+            paper = ", ".join(_eq_link(r) for r in links[rule].paper if r.kind in ("eq", "alg", "paper"))
+            derived = ", ".join(f"[{d}](#derivation-{d})" for d in links[rule].derivations)
+            lines += [f"Implements {paper}; built from the derivations {derived}.", ""]
         for k, st in enumerate(comp.stages, start=1):
             option = ""
             if st.name not in names:
@@ -182,6 +203,5 @@ def _render_compositions(index: Mapping[str, tuple[str, ...]] | None) -> list[st
         ref, fast = _RULE_CODE[rule]
         lines += [f"Evaluated by `{ref}` (reference) and `{fast}` (fast guard).", ""]
         if index is not None:
-            obs = obligations_for(index, (rule,))
-            lines += [f"Obligations: {', '.join(f'`{o}`' for o in obs) if obs else 'none'}", ""]
+            lines += _obligations_line(index.about(refs(rule)))
     return lines

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from nsguard_ref.docs_gen.common import HEADER, DocsError, cell, code_cell, repo_root, resolve
-from nsguard_ref.docs_gen.obligation_links import obligations_for
+from nsguard_ref.paper_refs import PaperRef
 
 if TYPE_CHECKING:
     from nsguard_ref.docs_gen.sources import DocSources
@@ -36,9 +36,10 @@ class FidelityRow:
     tests
         ``tests/<file>.py::<function>`` (or ``::<Class>::<method>``) ids (each must exist).
     keys
-        The names an obligation's ``covers`` may use for this item (``"Eq. 7"``, ``"R1"``,
-        ``"R1 step 4"``, ...): an equation, rule or algorithm-line key matches that token of the
-        ``covers`` text; any other phrase matches when it occurs in it (see :func:`cover_tokens`).
+        The paper items this row is about (``Eq. 7``, ``R1``, ``R1 step 4``, ...): its obligations
+        column lists the obligations about any of them
+        (:meth:`~nsguard_ref.docs_gen.obligation_links.ObligationIndex.about`); a rule or rule
+        part must be one its rule declares in its links.
     """
 
     group: str
@@ -46,7 +47,7 @@ class FidelityRow:
     paper: str
     code: tuple[str, ...]
     tests: tuple[str, ...]
-    keys: tuple[str, ...] = ()
+    keys: tuple[PaperRef, ...] = ()
 
 
 def has_test(test_id: str, root: Path) -> bool:
@@ -138,7 +139,7 @@ def render_fidelity(src: DocSources) -> str:
         for r in (r for r in src.fidelity if r.group == grp):
             row = f"| {cell(r.item)} | {cell(r.paper)} | {code_cell(r.code)} | {code_cell(r.tests)} |"
             if index is not None:
-                obs = obligations_for(index, r.keys)
+                obs = index.about(r.keys)
                 row += f" {code_cell(obs) if obs else '—'} |"
             lines.append(row)
         lines.append("")

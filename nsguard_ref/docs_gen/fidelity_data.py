@@ -6,13 +6,58 @@ from __future__ import annotations
 
 from nsguard_ref.docs_gen.fidelity import FidelityRow
 from nsguard_ref.docs_gen.paper_equations import PAPER_EQUATIONS
+from nsguard_ref.paper_refs import refs, render_refs
+from nsguard_ref.rules import RULES, Rule
 
-__all__ = ["FIDELITY"]
+__all__ = ["FIDELITY", "RULE_TESTS"]
 
 
 def _eq(n: int, tests: tuple[str, ...]) -> FidelityRow:
     eq = PAPER_EQUATIONS[n - 1]
-    return FidelityRow("§3 equations", f"Eq. {n}", eq.title, eq.code, tests, (f"Eq. {n}",))
+    return FidelityRow("§3 equations", f"Eq. {n}", eq.title, eq.code, tests, refs(f"Eq. {n}"))
+
+
+RULE_TESTS: dict[str, tuple[str, ...]] = {
+    "R1": (
+        "tests/test_rules.py::test_r1_v_allow_boundary_with_a_leader_pulling_away",
+        "tests/test_examples.py::test_each_example_has_its_documented_outcome",
+    ),
+    "R2": (
+        "tests/test_rules.py::test_r2_speed_limit_bound",
+        "tests/test_rules.py::test_r2_uses_the_urban_ceiling_without_a_limit",
+    ),
+    "R3": (
+        "tests/test_rules.py::test_r3_stop_boundary",
+        "tests/test_rules.py::test_r3_confidence_grades_the_bound_and_falls_back_to_the_detector",
+    ),
+    "R4": (
+        "tests/test_rules.py::test_r4_corridor_boundary",
+        "tests/test_rules.py::test_r4_worst_case_closing_speed",
+    ),
+    "R5": (
+        "tests/test_rules.py::test_r5_cap_boundary",
+        "tests/test_derivations.py::test_lateral_acceleration_at_the_cap_is_the_limit",
+    ),
+}
+"""The tests that hold each rule of Table 1 (the rest of its row comes from the rule's links)."""
+
+
+def _rule_row(rule: Rule) -> FidelityRow:
+    """The Table 1 row of ``rule``, from its declared links: the rule's class and the derivations
+    its composition uses, the equations and lines of Algorithm 1 it implements."""
+    cls = type(rule)
+    where = render_refs(r for r in rule.links.paper if r.kind in ("eq", "alg"))
+    return FidelityRow(
+        "Table 1",
+        rule.name,
+        f"{rule.title.lower()} (g_{rule.bound}); {where}",
+        (
+            f"{cls.__module__}:{cls.__qualname__}",
+            *(f"nsguard_ref.derivations.{d}:DERIVATION" for d in rule.links.derivations),
+        ),
+        RULE_TESTS.get(rule.name, ()),
+        (rule.links.rule,),
+    )
 
 
 _TD = "tests/test_derivations.py::"
@@ -99,7 +144,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "observation, proposal x0 and ego speed in; x* out",
         ("nsguard_ref.guard:Guard.step", "nsguard_ref.guard:Decision"),
         (_TG + "test_decision_json_has_the_documented_keys",),
-        ("Alg. 1",),
+        refs("Alg. 1"),
     ),
     FidelityRow(
         "Algorithm 1",
@@ -110,7 +155,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
             _TS + "test_from_dict_reads_every_field_of_the_hand_written_scene",
             _TG + "test_bad_input_raises_in_the_api_and_fails_safe_at_runtime",
         ),
-        ("Alg. 1 line 1",),
+        refs("Alg. 1 line 1"),
     ),
     FidelityRow(
         "Algorithm 1",
@@ -118,7 +163,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "build the path polyline; test for bypass intent",
         ("nsguard_ref.geometry:Path.from_waypoints", _R1 + "_bypass"),
         (_TR + "test_r1_bypass_intent_tightens_the_corridor", _TE + "test_bypass_defers_to_the_evasive_plan"),
-        ("Alg. 1 line 2",),
+        refs("Alg. 1 line 2"),
     ),
     FidelityRow(
         "Algorithm 1",
@@ -129,7 +174,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
             _TR + "test_r1_channel_b_alone_brakes_on_path_and_not_off_path",
             _TR + "test_r1_coast_holds_a_confirmed_obstacle_then_releases",
         ),
-        ("Alg. 1 line 3", "R1"),
+        refs("Alg. 1 line 3", "R1"),
     ),
     FidelityRow(
         "Algorithm 1",
@@ -141,7 +186,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
             "nsguard_ref.rules.r4_pedestrian:R4Pedestrian.evaluate",
         ),
         (_TR + "test_r2_speed_limit_bound", _TR + "test_r3_stop_boundary", _TR + "test_r4_corridor_boundary"),
-        ("Alg. 1 line 4", "R2", "R3", "R4"),
+        refs("Alg. 1 line 4", "R2", "R3", "R4"),
     ),
     FidelityRow(
         "Algorithm 1",
@@ -149,7 +194,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "g_lat = s_max(v_ego)",
         ("nsguard_ref.rules.r5_steering:R5Steering.evaluate", "nsguard_ref.formulas:Formulas.s_max"),
         (_TR + "test_r5_cap_boundary", _TD + "test_s_max_known_answers_and_singular_limit"),
-        ("Alg. 1 line 5", "R5"),
+        refs("Alg. 1 line 5", "R5"),
     ),
     FidelityRow(
         "Algorithm 1",
@@ -157,7 +202,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "assemble g(o) from the rule outputs and the actuator limits",
         ("nsguard_ref.guard:Guard.bounds", "nsguard_ref.constraints:RulesTable.g"),
         (_TG + "test_every_bound_is_in_range_and_full_brake_is_admissible",),
-        ("Alg. 1 line 6", "Eq. 10"),
+        refs("Alg. 1 line 6", "Eq. 10"),
     ),
     FidelityRow(
         "Algorithm 1",
@@ -168,7 +213,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
             _TP + "test_random_coupled_projection_equals_brute_force",
             _TG + "test_guarding_the_executed_command_again_changes_nothing",
         ),
-        ("Alg. 1 line 7", "Eq. 11"),
+        refs("Alg. 1 line 7", "Eq. 11"),
     ),
     FidelityRow(
         "Algorithm 1",
@@ -179,61 +224,16 @@ FIDELITY: tuple[FidelityRow, ...] = (
             _TG + "test_the_binding_rules_bound_equals_the_executed_command",
             _TE + "test_cli_guard_prints_the_documented_keys_for_every_example",
         ),
-        ("Alg. 1 line 8",),
+        refs("Alg. 1 line 8"),
     ),
-    FidelityRow(
-        "Table 1",
-        "R1",
-        "planned-path collision safeguard (g_coll)",
-        (_R1 + "R1Collision",),
-        (
-            _TR + "test_r1_v_allow_boundary_with_a_leader_pulling_away",
-            _TE + "test_each_example_has_its_documented_outcome",
-        ),
-        ("R1",),
-    ),
-    FidelityRow(
-        "Table 1",
-        "R2",
-        "speed-limit compliance (g_speed)",
-        ("nsguard_ref.rules.r2_speed:R2SpeedLimit",),
-        (_TR + "test_r2_speed_limit_bound", _TR + "test_r2_uses_the_urban_ceiling_without_a_limit"),
-        ("R2",),
-    ),
-    FidelityRow(
-        "Table 1",
-        "R3",
-        "red-light stop compliance (g_red), confidence-graded",
-        ("nsguard_ref.rules.r3_red_light:R3RedLight",),
-        (
-            _TR + "test_r3_stop_boundary",
-            _TR + "test_r3_confidence_grades_the_bound_and_falls_back_to_the_detector",
-        ),
-        ("R3",),
-    ),
-    FidelityRow(
-        "Table 1",
-        "R4",
-        "pedestrian right-of-way protection (g_ped)",
-        ("nsguard_ref.rules.r4_pedestrian:R4Pedestrian",),
-        (_TR + "test_r4_corridor_boundary", _TR + "test_r4_worst_case_closing_speed"),
-        ("R4",),
-    ),
-    FidelityRow(
-        "Table 1",
-        "R5",
-        "speed-conditioned steering stability (g_lat)",
-        ("nsguard_ref.rules.r5_steering:R5Steering", "nsguard_ref.derivations.bicycle:DERIVATION"),
-        (_TR + "test_r5_cap_boundary", _TD + "test_lateral_acceleration_at_the_cap_is_the_limit"),
-        ("R5",),
-    ),
+    *(_rule_row(rule) for rule in RULES),
     FidelityRow(
         "R1 steps",
         "path (step 1)",
         "polyline from the waypoints (Eq. 5)",
         ("nsguard_ref.geometry:Path.from_waypoints", "nsguard_ref.guard:Guard.reason"),
         (_TR + "test_r1_gate_boundary_at_corridor_half_width",),
-        ("R1 path", "R1 step 1", "Eq. 5"),
+        refs("R1 path", "R1 step 1", "Eq. 5"),
     ),
     FidelityRow(
         "R1 steps",
@@ -241,7 +241,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "point-to-polyline distance within ω (Eq. 6)",
         ("nsguard_ref.geometry:Path.project", _R1 + "R1Collision._assess"),
         (_TR + "test_r1_gate_boundary_at_corridor_half_width",),
-        ("R1 gate", "R1 step 2", "Eq. 6"),
+        refs("R1 gate", "R1 step 2", "Eq. 6"),
     ),
     FidelityRow(
         "R1 steps",
@@ -249,7 +249,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "sustained lateral excursion tightens the corridor",
         (_R1 + "_bypass", _R1 + "R1Collision._assess"),
         (_TR + "test_r1_bypass_intent_tightens_the_corridor", _TE + "test_bypass_defers_to_the_evasive_plan"),
-        ("R1 bypass",),
+        refs("R1 bypass"),
     ),
     FidelityRow(
         "R1 steps",
@@ -273,7 +273,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
             _TR + "test_r1_radar_at_the_rear_bumper_fuses_and_far_from_the_box_does_not",
             _TR + "test_r1_ignores_pedestrians_low_confidence_and_objects_behind",
         ),
-        ("R1 channel A", "R1 step 3"),
+        refs("R1 channel A", "R1 step 3"),
     ),
     FidelityRow(
         "R1 steps",
@@ -284,7 +284,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
             _TR + "test_r1_channel_b_alone_brakes_on_path_and_not_off_path",
             _TE + "test_radar_only_debris_is_caught_by_channel_b",
         ),
-        ("R1 channel B", "R1 step 3"),
+        refs("R1 channel B", "R1 step 3"),
     ),
     FidelityRow(
         "R1 steps",
@@ -299,7 +299,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
             _TR + "test_r1_v_allow_boundary_with_a_leader_pulling_away",
             _TD + "test_v_allow_is_the_exact_inverse_of_d_safe_symbolically",
         ),
-        ("R1 v_allow", "R1 step 4"),
+        refs("R1 v_allow", "R1 step 4"),
     ),
     FidelityRow(
         "R1 steps",
@@ -307,7 +307,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "a critical gap forces full brake",
         (_R1 + "R1Collision._bound",),
         (_TR + "test_r1_emergency_cap_boundary",),
-        ("R1 emergency cap", "R1 bound"),
+        refs("R1 emergency cap", "R1 bound"),
     ),
     FidelityRow(
         "R1 steps",
@@ -318,7 +318,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
             _TR + "test_r1_throttle_block_boundary_at_pull_away_speed",
             _TE + "test_radar_only_debris_is_caught_by_channel_b",
         ),
-        ("R1 throttle block", "R1 bound"),
+        refs("R1 throttle block", "R1 bound"),
     ),
     FidelityRow(
         "R1 steps",
@@ -329,7 +329,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
             _TR + "test_r1_coast_holds_a_confirmed_obstacle_then_releases",
             _TE + "test_coast_sequence_keeps_the_bound_while_the_car_is_hidden",
         ),
-        ("R1 coast",),
+        refs("R1 coast"),
     ),
     FidelityRow(
         "R1 steps",
@@ -343,7 +343,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
             "tests/test_r1_never_blind.py::test_objects_clear_of_the_ego_footprint_are_not_near_it",
             "tests/test_r1_never_blind.py::test_near_ego_and_degenerate_paths_agree_between_fast_and_reference",
         ),
-        ("R1 near ego",),
+        refs("R1 near ego"),
     ),
     FidelityRow(
         "R1 steps",
@@ -360,7 +360,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
             "tests/test_r1_never_blind.py::test_known_answer_path_is_extended_to_the_stopping_distance",
             "tests/test_r1_never_blind.py::test_stopping_reach_of_the_fast_guard_is_the_scalar_twin",
         ),
-        ("R1 path reach",),
+        refs("R1 path reach"),
     ),
 )
 """The paper-fidelity table (``docs/fidelity.md``); ``tests/test_docs.py`` checks every reference."""

@@ -57,7 +57,7 @@ def render_proofs(src: DocSources) -> str:
         "",
         "# Proof obligations",
         "",
-        "Each obligation (DESIGN §7) is data in `nsguard_ref/obligations/catalogue.py`, built from the",
+        "Each obligation (DESIGN §7) is data in `nsguard_ref/obligations/catalogue/`, built from the",
         "sympy derivations through the z3 lowering, and discharged in its own solver with its own",
         "timeout: *assumptions ∧ ¬goal* unsat is **proved**, sat is a **counterexample**, unknown is",
         "**not proved**; the assumptions alone must be satisfiable (else **vacuous**). A **finding** is",

@@ -13,7 +13,7 @@ from nsguard_ref.derivations import DERIVATIONS, Derivation
 from nsguard_ref.docs_gen.common import DocsError, repo_root
 from nsguard_ref.docs_gen.fidelity import FidelityRow
 from nsguard_ref.docs_gen.fidelity_data import FIDELITY
-from nsguard_ref.docs_gen.obligation_links import obligation_index
+from nsguard_ref.docs_gen.obligation_links import ObligationIndex, obligation_index
 
 __all__ = ["DocSources"]
 
@@ -36,7 +36,7 @@ class DocSources:
         The fidelity rows.
     obligations
         ``"auto"``: read :mod:`nsguard_ref.obligations` if importable; ``None``: leave the column
-        out; or an explicit index (:func:`obligation_index`'s form).
+        out; or an explicit :class:`~nsguard_ref.docs_gen.obligation_links.ObligationIndex`.
     evaluation_record
         The recorded closed-loop runs ``evaluation.md`` is generated from
         (``docs/evaluation-record.json``, written by ``nsguard-ref docs --runs F ...``).
@@ -47,10 +47,11 @@ class DocSources:
     scenes_dir: Path = field(default_factory=lambda: repo_root() / "examples" / "scenes")
     table: RulesTable = TABLE
     fidelity: tuple[FidelityRow, ...] = FIDELITY
-    obligations: Mapping[str, tuple[str, ...]] | str | None = "auto"
+    obligations: ObligationIndex | str | None = "auto"
     evaluation_record: Path = field(default_factory=lambda: repo_root() / "docs" / "evaluation-record.json")
 
-    def obligation_index(self) -> Mapping[str, tuple[str, ...]] | None:
+    def obligation_index(self) -> ObligationIndex | None:
+        """The obligations index this run uses (see ``obligations``)."""
         if self.obligations == "auto":
             return obligation_index()
         if isinstance(self.obligations, str):

@@ -10,6 +10,7 @@ from typing import Any, Literal
 import z3
 
 from nsguard_ref.obligations.builder import Builder, ParameterMode
+from nsguard_ref.paper_refs import Covers, PaperRefError
 from nsguard_ref.params import PROFILES
 
 Status = Literal[
@@ -49,7 +50,9 @@ class Obligation:
     name
         Stable dotted name, e.g. ``"qp.never_widens"``.
     covers
-        The paper equation or rule it is about.
+        The paper items it is about (equations, rules, parts of a rule, DESIGN sections) and a
+        few words of what it says of them (:class:`~nsguard_ref.paper_refs.Covers`; its ``str``
+        is the text the docs print). The docs' indexes read the items, never the text.
     statement
         The goal in words.
     assumptions
@@ -91,7 +94,7 @@ class Obligation:
     """
 
     name: str
-    covers: str
+    covers: Covers
     statement: str
     assumptions: str
     build: Callable[[Builder], z3.BoolRef]
@@ -106,6 +109,12 @@ class Obligation:
     lemmas: tuple[str, ...] = ()
     fixed_for_findings: bool = False
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.covers, Covers):
+            raise PaperRefError(
+                f"obligation {self.name}: covers must be a Covers (paper_refs.covers), got {self.covers!r}"
+            )
+
     def mode(self, profile: str) -> ParameterMode:
         """The parameter mode under ``profile`` (see ``parameters`` and ``fixed_for_findings``)."""
         if self.fixed_for_findings and profile in self.findings:
@@ -116,7 +125,7 @@ class Obligation:
         """The obligation's data (without the builder), for reports and docs."""
         return {
             "name": self.name,
-            "covers": self.covers,
+            "covers": str(self.covers),
             "statement": self.statement,
             "assumptions": self.assumptions,
             "parameters": self.parameters,

@@ -1,7 +1,8 @@
 """The five safety rules (paper §3.2, Table 1), in a registry.
 
-Adding a rule is one module with a class satisfying :class:`~nsguard_ref.rules.base.Rule` plus one
-line in :data:`RULES` (and its row in ``spec/rules.toml``).
+Adding a rule is one module with a class satisfying :class:`~nsguard_ref.rules.base.Rule` (its
+``links`` declare the paper items it implements, the derivations it uses and its obligations) plus
+one line in :data:`RULES` (and its row in ``spec/rules.toml``).
 """
 
 from __future__ import annotations

@@ -15,6 +15,7 @@ from typing import Any, Protocol, TypeAlias
 
 from nsguard_ref.formulas import Formulas
 from nsguard_ref.geometry import Path
+from nsguard_ref.paper_refs import PaperRef, PaperRefError
 from nsguard_ref.params import Params
 from nsguard_ref.rules.track import Track
 from nsguard_ref.scene import Scene
@@ -93,12 +94,56 @@ class RuleOutput:
     trace: Any = None
 
 
+@dataclass(frozen=True)
+class RuleLinks:
+    """What a rule is linked to, as data: the fidelity table, the docs' cross links and the
+    obligations' index are generated from it (nothing is found by searching prose).
+
+    Attributes
+    ----------
+    paper
+        The paper (and DESIGN.md) items the rule implements; the first is the rule itself
+        (``R1``), then its equations, its lines of Algorithm 1 and the parts it names
+        (``R1 emergency cap``), which obligations and fidelity rows may refer to.
+    derivations
+        The derivations its composition uses (names in
+        :data:`~nsguard_ref.derivations.DERIVATIONS`), with every option on.
+    obligations
+        Name prefixes of its obligations in the proof catalogue (``"r1."``, ``"range.coll"``).
+
+    Raises
+    ------
+    PaperRefError
+        If ``paper`` does not start with a rule reference, or an entry is not a :class:`PaperRef`.
+    """
+
+    paper: tuple[PaperRef, ...]
+    derivations: tuple[str, ...]
+    obligations: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        if not self.paper or not all(isinstance(r, PaperRef) for r in self.paper):
+            raise PaperRefError(f"rule links paper: expected PaperRef items, got {self.paper!r}")
+        if self.paper[0].kind != "rule":
+            raise PaperRefError(f"rule links paper: the first item must be the rule, got {self.paper[0]}")
+
+    @property
+    def rule(self) -> PaperRef:
+        """The rule itself (``R1`` …)."""
+        return self.paper[0]
+
+    def owns(self, obligation: str) -> bool:
+        """Whether the obligation ``obligation`` (a catalogue name) is one of the rule's."""
+        return any(obligation.startswith(p) for p in self.obligations)
+
+
 class Rule(Protocol):
-    """A safety rule: ``name`` (R1…), the ``bound`` it fills, and ``evaluate``."""
+    """A safety rule: ``name`` (R1…), the ``bound`` it fills, ``links`` and ``evaluate``."""
 
     name: str
     bound: str
     title: str
+    links: RuleLinks
 
     def evaluate(self, ctx: RuleContext) -> RuleOutput:
         r"""The rule's entry of the bound vector for one step (paper Eq. 4).

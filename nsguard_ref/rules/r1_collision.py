@@ -45,7 +45,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from nsguard_ref.geometry import Path, PathProjection
-from nsguard_ref.rules.base import Hazard, RuleContext, RuleOutput
+from nsguard_ref.paper_refs import refs
+from nsguard_ref.rules.base import Hazard, RuleContext, RuleLinks, RuleOutput
 from nsguard_ref.rules.track import Track
 from nsguard_ref.scene import Detection, RadarReturn
 
@@ -294,6 +295,21 @@ class R1Collision:
     name = "R1"
     bound = "coll"
     title = "Planned-path collision safeguard"
+    links = RuleLinks(
+        paper=refs(
+            *("R1", "Table 1", "§3.2", "Alg. 1 line 2", "Alg. 1 line 3", "DESIGN §11"),
+            *("Eq. 5", "Eq. 6", "Eq. 7", "Eq. 8"),
+            *("R1 path", "R1 gate", "R1 bypass", "R1 channel A", "R1 channel B", "R1 v_allow"),
+            *("R1 step 1", "R1 step 2", "R1 step 3", "R1 step 4", "R1 bound", "R1 emergency cap"),
+            *("R1 throttle block", "R1 coast", "R1 near ego", "R1 path reach"),
+        ),
+        derivations=("rss", "template", "sampled"),
+        obligations=(
+            *("r1.", "range.coll", "step.emergency", "step.throttle_block"),
+            *("step.invariant.r1", "tight.no_needless_braking.r1"),
+        ),
+    )
+    """The paper items it implements, the derivations its composition uses, its obligations."""
 
     def _assess(
         self,

@@ -7,7 +7,8 @@ only.
 
 from __future__ import annotations
 
-from nsguard_ref.rules.base import RuleContext, RuleOutput
+from nsguard_ref.paper_refs import refs
+from nsguard_ref.rules.base import RuleContext, RuleLinks, RuleOutput
 
 
 class R2SpeedLimit:
@@ -16,6 +17,12 @@ class R2SpeedLimit:
     name = "R2"
     bound = "speed"
     title = "Speed-limit compliance"
+    links = RuleLinks(
+        paper=refs("R2", "Table 1", "Alg. 1 line 4", "Eq. 8"),
+        derivations=("template",),
+        obligations=("range.speed", "step.speed_limit", "tight.no_needless_braking.r2"),
+    )
+    """The paper items it implements, the derivations its composition uses, its obligations."""
 
     def evaluate(self, ctx: RuleContext) -> RuleOutput:
         r"""g_speed: the template with the limit as the safe speed (paper Eq. 8, Table 1).

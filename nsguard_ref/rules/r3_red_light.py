@@ -12,7 +12,8 @@ line is not forced inside the junction.
 
 from __future__ import annotations
 
-from nsguard_ref.rules.base import Hazard, RuleContext, RuleOutput, inactive
+from nsguard_ref.paper_refs import refs
+from nsguard_ref.rules.base import Hazard, RuleContext, RuleLinks, RuleOutput, inactive
 
 
 class R3RedLight:
@@ -21,6 +22,12 @@ class R3RedLight:
     name = "R3"
     bound = "red"
     title = "Red-light stop compliance"
+    links = RuleLinks(
+        paper=refs("R3", "Table 1", "§3.2", "Alg. 1 line 4", "Eq. 8", "DESIGN §11"),
+        derivations=("template", "sampled"),
+        obligations=("range.red", "step.red_", "step.invariant.r3", "tight.no_needless_braking.r3"),
+    )
+    """The paper items it implements, the derivations its composition uses, its obligations."""
 
     def evaluate(self, ctx: RuleContext) -> RuleOutput:
         r"""g_red = 1 − P·(1 − g(v_stop(d, a_red), v_ego)) (paper Eq. 8, §3.2), capped under ``sampled``.

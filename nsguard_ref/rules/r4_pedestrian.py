@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from nsguard_ref.rules.base import Hazard, RuleContext, RuleOutput, inactive
+from nsguard_ref.paper_refs import refs
+from nsguard_ref.rules.base import Hazard, RuleContext, RuleLinks, RuleOutput, inactive
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,6 +47,12 @@ class R4Pedestrian:
     name = "R4"
     bound = "ped"
     title = "Pedestrian right-of-way protection"
+    links = RuleLinks(
+        paper=refs("R4", "Table 1", "Alg. 1 line 4", "Eq. 8", "DESIGN §11"),
+        derivations=("template", "sampled"),
+        obligations=("range.ped", "step.ped_", "step.invariant.r4", "tight.no_needless_braking.r4"),
+    )
+    """The paper items it implements, the derivations its composition uses, its obligations."""
 
     def evaluate(self, ctx: RuleContext) -> RuleOutput:
         r"""g_ped: the smallest bound over the pedestrians ahead inside the corridor (paper Eq. 8, Table 1).

@@ -7,7 +7,8 @@ replaces the profile's L.
 
 from __future__ import annotations
 
-from nsguard_ref.rules.base import RuleContext, RuleOutput
+from nsguard_ref.paper_refs import refs
+from nsguard_ref.rules.base import RuleContext, RuleLinks, RuleOutput
 
 
 class R5Steering:
@@ -16,6 +17,12 @@ class R5Steering:
     name = "R5"
     bound = "lat"
     title = "Speed-conditioned steering stability"
+    links = RuleLinks(
+        paper=refs("R5", "Table 1", "Alg. 1 line 5"),
+        derivations=("bicycle",),
+        obligations=("r5.", "step.lateral"),
+    )
+    """The paper items it implements, the derivations its composition uses, its obligations."""
 
     def evaluate(self, ctx: RuleContext) -> RuleOutput:
         r"""g_lat = s_max(v_ego): the bicycle-model steering cap (paper §3.2, after Eq. 8).

@@ -17,6 +17,7 @@ from nsguard_ref.derivations import symbols as S
 from nsguard_ref.obligations.builder import Builder, exact
 from nsguard_ref.obligations.catalogue.stages import cap_stage, d_safe_of, r1_stages
 from nsguard_ref.obligations.model import Obligation
+from nsguard_ref.paper_refs import covers
 
 
 def _template(b: Builder, v_stop: sp.Expr, v_ref: sp.Expr) -> sp.Expr:
@@ -258,7 +259,7 @@ def _lateral_at_cap(b: Builder) -> z3.BoolRef:
 OBLIGATIONS: tuple[Obligation, ...] = (
     Obligation(
         "range.coll",
-        "R1 (Eqs. 7-8, §3.2)",
+        covers("R1", "Eq. 7", "Eq. 8", "§3.2"),
         "-1 <= g_coll <= 1",
         "any ego speed >= 0, obstacle speed and gap (negative gaps included); R1's composition as "
         "the rule runs it (v_allow, template, sampled cap, throttle block, emergency cap)",
@@ -267,14 +268,14 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "range.speed",
-        "R2 (Eq. 8, Table 1)",
+        covers("R2", "Eq. 8", "Table 1"),
         "-1 <= g_speed <= 1",
         "any ego speed >= 0 and speed limit > 0",
         _range_speed,
     ),
     Obligation(
         "range.red",
-        "R3 (Eq. 8, Table 1)",
+        covers("R3", "Eq. 8", "Table 1"),
         "-1 <= g_red <= 1",
         "any ego speed >= 0, stop-line distance and confidence P in [0, 1]; R3's composition as the "
         "rule runs it (grading, stop line passed, dilemma option)",
@@ -282,7 +283,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "range.ped",
-        "R4 (Eq. 8, Table 1)",
+        covers("R4", "Eq. 8", "Table 1"),
         "-1 <= g_ped <= 1",
         "any ego speed >= 0, pedestrian position and speed toward the ego; R4's composition as the "
         "rule runs it (corridor, closing speed, sampled cap)",
@@ -290,7 +291,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "brake.admissible",
-        "Eq. 10 (C nonempty: full brake is always allowed)",
+        covers("Eq. 10", note="C nonempty: full brake is always allowed"),
         "x = (-1, 0) satisfies every row of D x <= g and the box",
         "each rule's bound in the range its range obligation proves for its composition",
         _brake_admissible,
@@ -298,63 +299,63 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "template.range",
-        "Eq. 8",
+        covers("Eq. 8"),
         "-1 <= g(v_stop, v_ref) <= 1 for R1's template stage",
         "any safe speed, v_ref >= 0 (the stage as R1's composition writes it, v_stop := v_allow)",
         _template_range,
     ),
     Obligation(
         "template.monotone_v_stop",
-        "Eq. 8",
+        covers("Eq. 8"),
         "v_stop_1 <= v_stop_2 implies g(v_stop_1) <= g(v_stop_2) (a larger safe speed never tightens)",
         "any safe speeds, v_ref >= 0 (R1's template stage as its composition writes it)",
         _template_monotone,
     ),
     Obligation(
         "template.slack",
-        "Eq. 8",
+        covers("Eq. 8"),
         "v_ref <= v_stop implies g >= 0 (no needless braking)",
         "v_stop >= 0, v_ref >= 0",
         _template_slack,
     ),
     Obligation(
         "template.brake",
-        "Eq. 8",
+        covers("Eq. 8"),
         "v_ref > v_stop implies g < 0 (too fast means braking)",
         "v_stop >= 0, v_ref >= 0",
         _template_brake,
     ),
     Obligation(
         "template.full_brake",
-        "Eq. 8",
+        covers("Eq. 8"),
         "v_ref - v_stop >= v_comfort implies g = -1 (a speed error of v_comfort is full brake)",
         "v_stop >= 0, v_ref >= 0",
         _template_full_brake,
     ),
     Obligation(
         "r1.d_safe_continuous",
-        "Eq. 7 (both cases)",
+        covers("Eq. 7", note="both cases"),
         "the two pieces of d_safe agree at v_obs = 0 (each is a polynomial, so d_safe is continuous)",
         "any ego speed >= 0",
         _d_safe_continuous,
     ),
     Obligation(
         "r1.v_allow_sound",
-        "Eq. 7 inverted (R1 step 4)",
+        covers("Eq. 7", "R1 step 4", note="d_safe inverted"),
         "d_safe(v_allow(gap, v_obs), v_obs) <= gap, for R1's v_allow stage against the derived d_safe",
         "gap >= 0, any v_obs, and some speed is safe at all: d_safe(0, v_obs) <= gap",
         _v_allow_sound,
     ),
     Obligation(
         "r1.v_allow_tight",
-        "Eq. 7 inverted (R1 step 4)",
+        covers("Eq. 7", "R1 step 4", note="d_safe inverted"),
         "every speed v > v_allow (R1's stage) has d_safe(v) > gap (the derived distance)",
         "gap >= 0, any v_obs, v >= 0",
         _v_allow_tight,
     ),
     Obligation(
         "r1.v_allow_monotone_gap",
-        "Eq. 7 inverted (R1 step 4)",
+        covers("Eq. 7", "R1 step 4", note="d_safe inverted"),
         "gap_1 <= gap_2 implies v_allow(gap_1) <= v_allow(gap_2) (R1's stage)",
         "any gaps (negative included), one v_obs",
         _v_allow_monotone,
@@ -362,7 +363,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     *[
         Obligation(
             f"r1.v_allow_monotone_v_obs.{side}_0",
-            "Eq. 7 inverted (R1 step 4; a lemma of r1.v_allow_monotone_v_obs)",
+            covers("Eq. 7", "R1 step 4", note="d_safe inverted; a lemma of r1.v_allow_monotone_v_obs"),
             f"v_obs_1 <= v_obs_2 {'<= 0' if side == 'below' else 'with 0 <= v_obs_1'} implies "
             "v_allow(v_obs_1) <= v_allow(v_obs_2) (R1's stage)",
             f"any gap, obstacle speeds {side} 0",
@@ -373,7 +374,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ],
     Obligation(
         "r1.v_allow_monotone_v_obs",
-        "Eq. 7 inverted (R1 step 4)",
+        covers("Eq. 7", "R1 step 4", note="d_safe inverted"),
         "v_obs_1 <= v_obs_2 implies v_allow(v_obs_1) <= v_allow(v_obs_2) (R1's stage)",
         "any gap and obstacle speeds; r1.v_allow_monotone_v_obs.below_0 and .above_0 enter as "
         "lemmas (through v_obs = 0 when the speeds straddle it)",
@@ -383,7 +384,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "sampled.cap_range",
-        "DESIGN §5 (the sampled cap u_cap)",
+        covers("DESIGN §5", note="the sampled cap u_cap"),
         "-1 <= u_cap(v, d) <= 1 for R1's cap stage",
         "any speed >= 0 and distance",
         _u_cap_range,
@@ -391,7 +392,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "sampled.cap_monotone_d",
-        "DESIGN §5 (the sampled cap u_cap)",
+        covers("DESIGN §5", note="the sampled cap u_cap"),
         "d_1 <= d_2 implies u_cap(v, d_1) <= u_cap(v, d_2) for R1's cap stage: a farther hazard never "
         "lowers the cap",
         "any speed >= 0 and distances (negative included)",
@@ -400,7 +401,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "r1.g_monotone_gap",
-        "R1 bound (Eqs. 7-8, caps)",
+        covers("R1 bound", "Eq. 7", "Eq. 8", note="caps"),
         "gap_1 <= gap_2 implies g_coll(gap_1) <= g_coll(gap_2): more gap never tightens",
         "one ego speed >= 0 and v_obs, any gaps; R1's composition as the rule runs it; v_allow, the "
         "template and (sampled) the cap enter through their lemmas",
@@ -416,7 +417,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "r1.g_monotone_v_obs",
-        "R1 bound (Eqs. 7-8, caps), DESIGN §11 R1 velocity",
+        covers("R1 bound", "Eq. 7", "Eq. 8", "DESIGN §11", note="caps; R1 velocity"),
         "v_obs_1 <= v_obs_2 implies g_coll(v_obs_1) <= g_coll(v_obs_2): a faster-closing obstacle "
         "never loosens R1, so using a reported closing speed is never less conservative than "
         "taking the obstacle as static",
@@ -433,14 +434,14 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "r5.cap_range",
-        "R5 (bicycle model)",
+        covers("R5", note="bicycle model"),
         "s_floor <= s_max(v) <= 1 (R5's composition)",
         "any speed >= 0, any wheelbase in its range",
         _cap_range,
     ),
     Obligation(
         "r5.lateral_accel_at_cap",
-        "R5 (bicycle model)",
+        covers("R5", note="bicycle model"),
         "|a_lat(v, ±s_max)| <= A_lat_max",
         "any speed >= 0 where the cap is above its floor (s_max > s_floor)",
         _lateral_at_cap,

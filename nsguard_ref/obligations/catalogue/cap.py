@@ -30,6 +30,7 @@ from nsguard_ref.obligations.catalogue.stages import (
     worst_state,
 )
 from nsguard_ref.obligations.model import Obligation
+from nsguard_ref.paper_refs import covers
 
 
 def _cap_stages_agree(b: Builder) -> z3.BoolRef:
@@ -251,22 +252,27 @@ _CAP_FIXED_WHY = (
 )
 
 
-_OUT_OF_REACH_CASES: tuple[tuple[str, str, str], ...] = (
+_OUT_OF_REACH_CASES: tuple[tuple[str, tuple[str, ...], str], ...] = (
     (
         "r1",
-        "R1 (Eqs. 7-8)",
+        ("R1", "Eq. 7", "Eq. 8"),
         "an obstacle pulling away clearly (v_obs - v_ego > v_pull), beyond the emergency gap, with "
         "d_safe(v_ego + v_comfort, v_obs) <= gap" + _OUT_OF_REACH,
     ),
-    ("r2", "R2 (Table 1)", "v_ego + v_comfort <= v_limit; the rule's composition as it runs"),
-    ("r3", "R3 (Eq. 8)", "a certain red light with v_ego + v_comfort <= v_stop(d, a_red)" + _OUT_OF_REACH),
+    ("r2", ("R2", "Table 1"), "v_ego + v_comfort <= v_limit; the rule's composition as it runs"),
+    (
+        "r3",
+        ("R3", "Eq. 8"),
+        "a certain red light with v_ego + v_comfort <= v_stop(d, a_red)" + _OUT_OF_REACH,
+    ),
     (
         "r4",
-        "R4 (Table 1)",
+        ("R4", "Table 1"),
         "a standing pedestrian straight ahead with v_ego + v_comfort <= v_stop(d, a_ped)" + _OUT_OF_REACH,
     ),
 )
-"""Each rule's hazard out of reach: (rule, covers, assumptions) of tight.no_needless_braking.*."""
+"""Each rule's hazard out of reach: (rule, the paper items it covers, assumptions) of
+tight.no_needless_braking.*."""
 
 
 _ACTUATION = "any actuation state: speed v >= 0, hazard distance d (negative included)"
@@ -275,7 +281,7 @@ _ACTUATION = "any actuation state: speed v >= 0, hazard distance d (negative inc
 _CAP_LEMMAS: tuple[Obligation, ...] = tuple(
     Obligation(
         name,
-        "DESIGN §5, §11 (the sampled cap: a lemma of sampled.cap_sound / tight.cap)",
+        covers("DESIGN §5", "DESIGN §11", note="the sampled cap: a lemma of sampled.cap_sound / tight.cap"),
         statement,
         assumptions + "; every numeric parameter over its range",
         build,
@@ -339,7 +345,7 @@ def _needless_braking_obligations() -> tuple[Obligation, ...]:
     return tuple(
         Obligation(
             f"tight.no_needless_braking.{rule}",
-            f"{covers}, DESIGN §11 (tightness)",
+            covers(*items, "DESIGN §11", note="tightness"),
             "a hazard out of reach imposes nothing: the bound is exactly 1 (an always-brake rule fails here)",
             assumptions,
             _no_needless_braking(rule),
@@ -348,14 +354,14 @@ def _needless_braking_obligations() -> tuple[Obligation, ...]:
             strategies=("preprocess", "default"),
             timeout_s=20.0,
         )
-        for rule, covers, assumptions in _OUT_OF_REACH_CASES
+        for rule, items, assumptions in _OUT_OF_REACH_CASES
     )
 
 
 OBLIGATIONS: tuple[Obligation, ...] = (
     Obligation(
         "sampled.full_brake_invariant",
-        "DESIGN §5 (the brake-safe set at actuation)",
+        covers("DESIGN §5", note="the brake-safe set at actuation"),
         "full brake (u = -1) for one period keeps h_act >= 0: S_act is invariant under full braking",
         "any state with h_act >= 0; every numeric parameter over its range; a car that stops inside "
         "the period stays stopped",
@@ -364,7 +370,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     *_CAP_LEMMAS,
     Obligation(
         "sampled.cap_sound",
-        "DESIGN §5, §11 (the sampled cap with actuation delay)",
+        covers("DESIGN §5", "DESIGN §11", note="the sampled cap with actuation delay"),
         "any command u <= u_cap(v, d) keeps the invariant: h_act >= 0 after the period and the "
         "hazard is not passed within it",
         IN_FLIGHT + "; R1's cap stage as the rule runs it; any command u in [-1, 1]; every numeric "
@@ -384,7 +390,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "sampled.cap_stages_agree",
-        "DESIGN §11 (one cap for R1, R3, R4)",
+        covers("DESIGN §11", "R1", "R3", "R4", note="one cap for the three rules"),
         "R3's and R4's cap stages equal R1's cap stage at the same speed and hazard distance",
         "any speed >= 0 and distance; every numeric parameter over its range",
         _cap_stages_agree,
@@ -392,7 +398,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "tight.cap",
-        "DESIGN §11 (tightness of the sampled cap)",
+        covers("DESIGN §11", note="tightness of the sampled cap"),
         "every command that keeps h_act >= 0 from the worst case of the delay is at most u_cap(v, d): "
         "the cap is the largest safe command (an always-brake cap fails here)",
         "a decision state whose worst case is brake-safe (h(v, d) >= 0); R1's cap stage; every "

@@ -14,6 +14,7 @@ import nsguard_ref.obligations.qp_terms as qp
 from nsguard_ref.obligations.builder import Builder
 from nsguard_ref.obligations.catalogue.stages import proposal
 from nsguard_ref.obligations.model import Obligation
+from nsguard_ref.paper_refs import covers
 
 
 def _qp_feasible(b: Builder) -> z3.BoolRef:
@@ -198,14 +199,14 @@ def _qp_kkt_row_signs(b: Builder) -> z3.BoolRef:
 OBLIGATIONS: tuple[Obligation, ...] = (
     Obligation(
         "qp.feasible",
-        "Eq. 10",
+        covers("Eq. 10"),
         "the clamp of x0 lies in C (so C is nonempty and the executed command is feasible)",
         "x0 in [-1, 1]^2; u-bounds in [-1, 1] and the steering cap in (0, 1] (range.*, r5.cap_range)",
         _qp_feasible,
     ),
     Obligation(
         "qp.optimal",
-        "Eq. 11, the shipped rules table (the certificate of nsguard_ref/projection.py)",
+        covers("Eq. 11", note="the shipped rules table; the certificate of nsguard_ref/projection.py"),
         "a point x the certificate accepts is optimal: |x - x0|^2 <= |y - x0|^2 for all y in C",
         "x0 in [-1, 1]^2, bounds as for qp.feasible; (x, lambda) satisfies the runtime's certificate "
         "predicate (nsguard_ref.certificate.holds, lowered to z3) over the shipped rows; "
@@ -215,14 +216,14 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "qp.identity",
-        "Eq. 11",
+        covers("Eq. 11"),
         "x0 in C implies the projection is x0 (the guard does not touch a safe proposal)",
         "as for qp.optimal",
         _qp_identity,
     ),
     Obligation(
         "qp.never_widens",
-        "Eqs. 10-11 (rules table right-hand sides, the executed command)",
+        covers("Eq. 10", "Eq. 11", note="rules table right-hand sides, the executed command"),
         "bounds' <= bounds (each rule's entry) implies the command certified under bounds' satisfies "
         "every relation of spec/rules.toml under bounds' and under bounds, and lies in U",
         "any proposal x0 (any real pair, inside U or not); two bound vectors in the ranges of "
@@ -231,14 +232,14 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "qp.only_slows",
-        "Eq. 11 with the rules table",
+        covers("Eq. 11", note="with the rules table"),
         "the projection has u* <= u0 and |s*| <= |s0| (only slows, only straightens)",
         "as for qp.optimal",
         _qp_only_slows,
     ),
     Obligation(
         "qp.firm_identity",
-        "Eq. 11 (a lemma of qp.non_expansive)",
+        covers("Eq. 11", note="a lemma of qp.non_expansive"),
         "|a - c|^2 - |p - q|^2 = |(a - c) - (p - q)|^2 + (|q - a|^2 - |p - a|^2 + |p - c|^2 - "
         "|q - c|^2) - 2 |p - q|^2, |q - p|^2 = |p - q|^2 and |(a - c) - (p - q)|^2 >= 0",
         "any points a, c, p, q (every one free; an algebraic identity)",
@@ -246,7 +247,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "qp.non_expansive",
-        "Eq. 11",
+        covers("Eq. 11"),
         "|x*(a) - x*(b)|^2 <= |a - b|^2 for two proposals under the same bounds",
         "as for qp.optimal, for two proposals a, b; qp.projection_identity.m"
         f"{qp.GENERAL_ROWS[0]}, qp.kkt_row_signs and qp.firm_identity enter as lemmas",
@@ -255,14 +256,14 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "qp.clamp_axis",
-        "Eq. 11, axis-aligned D (a lemma of qp.clamp_optimal, one axis)",
+        covers("Eq. 11", note="axis-aligned D; a lemma of qp.clamp_optimal, one axis"),
         "lo <= y <= hi implies (clamp(x, lo, hi) - x)^2 <= (y - x)^2",
         "any reals x, lo, hi, y (every one free)",
         _qp_clamp_axis,
     ),
     Obligation(
         "qp.clamp_optimal",
-        "Eq. 11, axis-aligned D (a lemma of qp.clamp_equals_projection)",
+        covers("Eq. 11", note="axis-aligned D; a lemma of qp.clamp_equals_projection"),
         "the clamp lies in C and is optimal over C: |clamp(x0) - x0|^2 <= |y - x0|^2 for all y in C",
         "x0 in [-1, 1]^2, bounds as for qp.feasible; no certificate; qp.feasible and qp.clamp_axis "
         "enter as lemmas",
@@ -271,7 +272,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "qp.clamp_equals_projection",
-        "Eq. 11, axis-aligned D (licenses the fast clamp)",
+        covers("Eq. 11", note="axis-aligned D; licenses the fast clamp"),
         "the clamp lies in C, is optimal over C, and equals every point the certificate accepts",
         "as for qp.optimal; qp.clamp_optimal, qp.projection_identity.m"
         f"{qp.GENERAL_ROWS[0]} and qp.kkt_row_signs enter as lemmas",
@@ -280,7 +281,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "qp.kkt_row_signs",
-        "Eq. 11 (a lemma of the certificate's proof, one row)",
+        covers("Eq. 11", note="a lemma of the certificate's proof, one row"),
         "lambda >= 0 and a.y <= b imply lambda (b - a.y) >= 0; lambda = 0 or a.x = b implies "
         "lambda (b - a.x) = 0",
         "any row a, right-hand side b, multiplier lambda and points x, y (every one free)",
@@ -289,7 +290,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     *[
         Obligation(
             f"qp.projection_identity.m{m}",
-            "Eq. 11 (a lemma of the certificate's proof, general D)",
+            covers("Eq. 11", note="a lemma of the certificate's proof, general D"),
             "x0 - x - A^T lambda = 0 implies |y - x0|^2 - |x - x0|^2 = |y - x|^2 + "
             "2 sum_i lambda_i (b_i - A_i y) - 2 sum_i lambda_i (b_i - A_i x); |y - x|^2 >= 0, and > 0 "
             "when y != x",
@@ -302,7 +303,7 @@ OBLIGATIONS: tuple[Obligation, ...] = (
     *[
         Obligation(
             f"qp.certificate_is_projection.m{m}",
-            "Eq. 11, general D (the certificate of nsguard_ref/projection.py)",
+            covers("Eq. 11", note="general D; the certificate of nsguard_ref/projection.py"),
             "a point x the certificate accepts is the Euclidean projection of x0 onto "
             "C = {x : D x <= g} ∩ U: D x <= g, x in U, |x - x0|^2 <= |y - x0|^2 for every y in C, "
             "and < for every other y in C (the projection is unique)",

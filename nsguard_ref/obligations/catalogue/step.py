@@ -29,6 +29,7 @@ from nsguard_ref.obligations.catalogue.stages import (
     v_stop_of,
 )
 from nsguard_ref.obligations.model import Obligation
+from nsguard_ref.paper_refs import covers
 
 
 # ---------------------------------------------------------------------------------------------
@@ -223,7 +224,7 @@ _EXECUTED = (
 WHOLE_STEP: tuple[Obligation, ...] = (
     Obligation(
         "step.respects_every_rule",
-        "Eqs. 10-11 (the executed command)",
+        covers("Eq. 10", "Eq. 11", note="the executed command"),
         "the executed x* satisfies every rule: u* <= g_coll, g_speed, g_red, g_ped and |s*| <= g_lat, "
         "and x* lies in U",
         "any proposal x0 in U; x* satisfies the projection's certificate under the shipped rules "
@@ -232,14 +233,14 @@ WHOLE_STEP: tuple[Obligation, ...] = (
     ),
     Obligation(
         "step.emergency",
-        "R1 emergency cap (§3.2), the executed command",
+        covers("R1 emergency cap", "§3.2", note="the executed command"),
         "gap <= d_emergency implies u* = -1",
         "any proposal; R1's composition as the rule runs it; every other bound free in its range",
         _step_emergency,
     ),
     Obligation(
         "step.throttle_block",
-        "R1 throttle block (§3.2), the executed command",
+        covers("R1 throttle block", "§3.2", note="the executed command"),
         "an obstacle not pulling away (v_obs - v_ego <= v_pull) implies u* <= 0 (under "
         "r1_throttle_block = stopping_distance: one within d_block)",
         "any proposal, gap and speeds; R1's composition; every other bound free in its range",
@@ -247,7 +248,7 @@ WHOLE_STEP: tuple[Obligation, ...] = (
     ),
     Obligation(
         "step.speed_limit",
-        "R2 (Table 1), the executed command",
+        covers("R2", "Table 1", note="the executed command"),
         "v_ego > v_limit implies u* <= 0, and u* < 0 when g_speed_min < 0 (over the limit the car "
         "never accelerates, and brakes when R2 may ask for braking)",
         "any proposal; R2's composition; every other bound free in its range",
@@ -255,7 +256,7 @@ WHOLE_STEP: tuple[Obligation, ...] = (
     ),
     Obligation(
         "step.red_brakes",
-        "R3 (Eq. 8, §3.2), the executed command",
+        covers("R3", "Eq. 8", "§3.2", note="the executed command"),
         "a certain red light (P = 1) ahead with v_ego > v_stop(d, a_red) implies u* < 0",
         "any proposal; the stop line not passed and (dilemma option) stoppable before it; R3's "
         "composition; every other bound free in its range",
@@ -264,7 +265,7 @@ WHOLE_STEP: tuple[Obligation, ...] = (
     ),
     Obligation(
         "step.red_full_brake",
-        "R3 (Eq. 8), the executed command",
+        covers("R3", "Eq. 8", note="the executed command"),
         "a certain red light with v_ego - v_stop(d, a_red) >= v_comfort implies u* = -1",
         "as step.red_brakes",
         _step_red_full_brake,
@@ -272,7 +273,7 @@ WHOLE_STEP: tuple[Obligation, ...] = (
     ),
     Obligation(
         "step.ped_brakes",
-        "R4 (Table 1), the executed command",
+        covers("R4", "Table 1", note="the executed command"),
         "a pedestrian straight ahead with closing speed v_ego + max(0, v_toward) > v_stop(d, a_ped) "
         "implies u* < 0",
         "any proposal and pedestrian speed; the pedestrian ahead of the reference point (x > 0, a "
@@ -281,7 +282,7 @@ WHOLE_STEP: tuple[Obligation, ...] = (
     ),
     Obligation(
         "step.lateral",
-        "R5 (bicycle model), the executed command",
+        covers("R5", note="bicycle model; the executed command"),
         "|a_lat(v, s*)| <= A_lat_max",
         "any proposal; any speed >= 0 where the cap is above its floor (s_max > s_floor); R5's "
         "composition; every other bound free in its range",
@@ -294,7 +295,7 @@ WHOLE_STEP: tuple[Obligation, ...] = (
 INVARIANTS: tuple[Obligation, ...] = (
     Obligation(
         "step.invariant.r1",
-        "R1 in discrete time with actuation delay (DESIGN §7, §11)",
+        covers("R1", "DESIGN §7", "DESIGN §11", note="in discrete time with actuation delay"),
         "J holds after the step: h_act >= 0 for the obstacle's stopping point after the period, "
         "and it is not passed within the period",
         IN_FLIGHT + "; a lead obstacle at gap d moving away or braking at up to a_obs (its stopping "
@@ -318,7 +319,7 @@ INVARIANTS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "step.invariant.r3",
-        "R3 in discrete time with actuation delay (DESIGN §7, §11)",
+        covers("R3", "DESIGN §7", "DESIGN §11", note="in discrete time with actuation delay"),
         "J holds after the step for the stop point (stop line - front overhang - buffer)",
         IN_FLIGHT + "; a red light with confidence P in [P_cap, 1] (the light at least that sure); "
         "R3's composition as the rule runs it; " + _EXECUTED,
@@ -340,7 +341,7 @@ INVARIANTS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "step.invariant.r3_uncertain",
-        "R3 with P < P_cap under sampled: the class limit for uncertain lights (DESIGN §11)",
+        covers("R3", "DESIGN §11", note="P < P_cap under sampled: the class limit for uncertain lights"),
         "J holds after the step for a light below the cap's confidence P_cap",
         IN_FLIGHT + "; a red light with confidence P < P_cap (the graded template alone, no cap); "
         "R3's composition; " + _EXECUTED,
@@ -360,7 +361,7 @@ INVARIANTS: tuple[Obligation, ...] = (
     ),
     Obligation(
         "step.invariant.r4",
-        "R4 in discrete time with actuation delay (DESIGN §7, §11)",
+        covers("R4", "DESIGN §7", "DESIGN §11", note="in discrete time with actuation delay"),
         "J holds after the step for the stop point before the pedestrian (x - front overhang - buffer)",
         IN_FLIGHT + "; a pedestrian straight ahead, standing or walking away (v_toward <= 0; one "
         "walking toward the car is outside the class, docs/proofs.md); R4's composition; " + _EXECUTED,
