@@ -27,7 +27,6 @@ ALLOWED_FOR_NOW: dict[str, str] = {
     # Modules being split while this check landed; remove an entry once its module is under the
     # limit or states its reason. Each key is a module path under nsguard_ref/ without ".py" (a
     # package's modules match by their folder).
-    "docs_gen": "docs generation and its data being split apart",
     "projection": "the projection being split",
     "bench": "the benchmarks being split",
     "columnar": "the columnar reader being split",
