@@ -27,7 +27,10 @@ MODULES = sorted(
         *(PACKAGE / "rules").glob("*.py"),
     ]
 )
-RULE_MODULES = sorted((PACKAGE / "rules").glob("r[0-9]_*.py"))
+RULE_MODULES = sorted(
+    p for p in (PACKAGE / "rules").glob("r[0-9]_*.py") if "    def evaluate(" in p.read_text(encoding="utf-8")
+)
+"""The modules that define a rule (a class with ``evaluate``; r1_objects holds R1's measurements)."""
 
 Def = ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef
 

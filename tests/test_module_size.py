@@ -34,7 +34,6 @@ ALLOWED_FOR_NOW: dict[str, str] = {
     # Over the limit when this check landed and not part of the split that added it: each needs a
     # split or a 'Size:' reason, then its entry goes.
     "evaluation_doc": "not yet split",
-    "rules/r1_collision": "not yet split (its docstrings are being written)",
 }
 
 

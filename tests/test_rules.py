@@ -13,7 +13,7 @@ import math
 import pytest
 
 from nsguard_ref.guard import Guard
-from nsguard_ref.rules.r1_collision import _box_distance_m
+from nsguard_ref.rules.r1_objects import box_distance_m
 from nsguard_ref.scene import Detection
 from nsguard_ref.testing.builders import light as red
 from nsguard_ref.testing.builders import pedestrian as ped
@@ -144,11 +144,11 @@ def test_r1_box_distance_follows_the_path_direction() -> None:
     """
     det = Detection(0.0, 20.0, "vehicle", 0.9, 4.0, 1.8)
     up = (0.0, 1.0)
-    assert _box_distance_m(det, up, 0.0, 16.5) == 1.5
-    assert _box_distance_m(det, up, 1.5, 20.0) == pytest.approx(0.6, abs=1e-15)
-    assert _box_distance_m(det, up, 2.0, 23.0) == pytest.approx(math.sqrt(2.21), abs=1e-15)
-    assert _box_distance_m(det, up, 0.5, 21.0) == 0.0
-    assert _box_distance_m(det, (1.0, 0.0), 0.0, 16.5) == pytest.approx(2.6, abs=1e-15)
+    assert box_distance_m(det, up, 0.0, 16.5) == 1.5
+    assert box_distance_m(det, up, 1.5, 20.0) == pytest.approx(0.6, abs=1e-15)
+    assert box_distance_m(det, up, 2.0, 23.0) == pytest.approx(math.sqrt(2.21), abs=1e-15)
+    assert box_distance_m(det, up, 0.5, 21.0) == 0.0
+    assert box_distance_m(det, (1.0, 0.0), 0.0, 16.5) == pytest.approx(2.6, abs=1e-15)
 
 
 def test_r1_channel_b_alone_brakes_on_path_and_not_off_path(guard: Guard) -> None:

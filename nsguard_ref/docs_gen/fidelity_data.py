@@ -67,6 +67,7 @@ _TP = "tests/test_projection.py::"
 _TS = "tests/test_scene.py::"
 _TE = "tests/test_examples.py::"
 _R1 = "nsguard_ref.rules.r1_collision:"
+_R1O = "nsguard_ref.rules.r1_objects:"
 _FK = "nsguard_ref.fast.kernels:RuleKernels."
 
 FIDELITY: tuple[FidelityRow, ...] = (
@@ -161,7 +162,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "Algorithm 1",
         "line 2",
         "build the path polyline; test for bypass intent",
-        ("nsguard_ref.geometry:Path.from_waypoints", _R1 + "_bypass"),
+        ("nsguard_ref.geometry:Path.from_waypoints", _R1O + "bypass_intent"),
         (_TR + "test_r1_bypass_intent_tightens_the_corridor", _TE + "test_bypass_defers_to_the_evasive_plan"),
         refs("Alg. 1 line 2"),
     ),
@@ -247,7 +248,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "R1 steps",
         "bypass",
         "sustained lateral excursion tightens the corridor",
-        (_R1 + "_bypass", _R1 + "R1Collision._assess"),
+        (_R1O + "bypass_intent", _R1 + "R1Collision._assess"),
         (_TR + "test_r1_bypass_intent_tightens_the_corridor", _TE + "test_bypass_defers_to_the_evasive_plan"),
         refs("R1 bypass"),
     ),
@@ -260,11 +261,11 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "an oncoming car seen without radar or velocity)",
         (
             _R1 + "R1Collision.obstacles",
-            _R1 + "_detection_speed",
-            _R1 + "_box_distance_m",
-            _R1 + "_path_tangent",
-            _R1 + "_obstacle_speed",
-            _R1 + "SOLID_CLASSES",
+            _R1O + "detection_speed",
+            _R1O + "box_distance_m",
+            _R1O + "path_tangent",
+            _R1O + "obstacle_speed",
+            _R1O + "SOLID_CLASSES",
         ),
         (
             _TR + "test_r1_detection_without_radar_is_static_and_radar_supplies_velocity",
@@ -279,7 +280,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "R1 steps",
         "channel B (step 3)",
         "class-agnostic radar, path-gated",
-        (_R1 + "R1Collision.obstacles", _R1 + "_obstacle_speed"),
+        (_R1 + "R1Collision.obstacles", _R1O + "obstacle_speed"),
         (
             _TR + "test_r1_channel_b_alone_brakes_on_path_and_not_off_path",
             _TE + "test_radar_only_debris_is_caught_by_channel_b",
@@ -337,7 +338,7 @@ FIDELITY: tuple[FidelityRow, ...] = (
         "not in the paper: the gate of Eq. 6 only sees objects projecting ahead on the path; here "
         "an object touching the ego's footprint or its first d_emergency (gap along the heading "
         "<= d_emergency) gets the emergency cap whatever the path (DESIGN §11, R1 never blind)",
-        (_R1 + "near_ego_gap_m", _R1 + "R1Collision._assess", _FK + "r1_obstacles"),
+        (_R1O + "near_ego_gap_m", _R1 + "R1Collision._assess", _FK + "r1_obstacles"),
         (
             "tests/test_r1_never_blind.py::test_each_reproducer_brakes_in_the_reference_and_the_fast_guard",
             "tests/test_r1_never_blind.py::test_objects_clear_of_the_ego_footprint_are_not_near_it",

@@ -9,7 +9,7 @@ buffer, R4's crossing corridor at each pedestrian's :math:`t_\text{reach}`, and 
 each labelled with the rule it feeds.
 
 Every rule quantity comes from the rules' own evaluation: R1's
-:class:`~nsguard_ref.rules.r1_collision.R1Trace` (its path, gate tests, obstacles, d_safe), R4's
+:class:`~nsguard_ref.rules.r1_objects.R1Trace` (its path, gate tests, obstacles, d_safe), R4's
 :class:`~nsguard_ref.rules.r4_pedestrian.PedestrianCheck` tuple, and the ``details`` of R2 and R3.
 This module only places those numbers in the ego frame (interpolation along the path); it
 evaluates no formula. The footprint is the profile's (``rear_overhang_m``, ``front_overhang_m``,
@@ -35,7 +35,7 @@ from nsguard_ref.errors import SceneError
 from nsguard_ref.geometry import Path as PlannedPath
 from nsguard_ref.guard import Decision
 from nsguard_ref.params import Params
-from nsguard_ref.rules.r1_collision import R1Trace
+from nsguard_ref.rules.r1_objects import R1Trace
 from nsguard_ref.rules.r4_pedestrian import PedestrianCheck
 from nsguard_ref.scene import Scene
 
@@ -153,7 +153,7 @@ class SceneObject:
     gated
         Whether R1 gated it in (channel A for a detection, B for a return).
     why
-        Why R1 left it out (see :class:`~nsguard_ref.rules.r1_collision.GateCheck`), or ``""``.
+        Why R1 left it out (see :class:`~nsguard_ref.rules.r1_objects.GateCheck`), or ``""``.
     fused_with
         A detection: the radar return fused onto it; a return: the detection it was fused onto.
     chosen
