@@ -207,6 +207,30 @@ _RUNTIME = textwrap.dedent(
 )
 
 
+_ORACLE = textwrap.dedent(
+    """
+    import json, sys
+    import nsguard_ref.oracle
+    from nsguard_ref.oracle.certify import certify_fast
+    from nsguard_ref.params import load_params
+
+    assert certify_fast(load_params("paper")).ok
+    print(json.dumps(sorted(m for m in sys.modules if m.split(".")[0] in ("sympy", "cvxpy", "z3"))))
+    """
+)
+
+
+def test_the_oracle_and_its_fast_engine_certificate_import_no_sympy_cvxpy_or_z3() -> None:
+    """``check`` imports the oracle and certifies the fast engine (every conformance vector, the
+    scripted episodes) before it reads a record: none of it loads sympy, cvxpy or z3 (the vectors'
+    generator, which evaluates the derivations, is imported only by the commands that write them)."""
+    import json
+
+    out = subprocess.run([sys.executable, "-c", _ORACLE], capture_output=True, text=True, check=False)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == []
+
+
 def test_runtime_imports_no_sympy_cvxpy_or_z3() -> None:
     """Importing the guard and stepping it (reference under every profile, and the fast guard)
     loads none of sympy, cvxpy, z3 (counted in a fresh interpreter's sys.modules)."""

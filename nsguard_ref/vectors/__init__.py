@@ -31,11 +31,35 @@ names; code inside it imports each name from the module that defines it.
 
 from __future__ import annotations
 
-from nsguard_ref.vectors.cases_rules import r5_boundary_speed_mps
-from nsguard_ref.vectors.generate import generate
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from nsguard_ref.vectors.io import CONFORMANCE_TOL, FORMAT, apply_nonfinite, default_dir, load_vectors, render
 from nsguard_ref.vectors.run import CandidateFactory, ConformanceFailure, ConformanceReport, run_vectors
-from nsguard_ref.vectors.write import check_drift, write_vectors
+
+if TYPE_CHECKING:
+    from nsguard_ref.vectors.cases_rules import r5_boundary_speed_mps
+    from nsguard_ref.vectors.generate import generate
+    from nsguard_ref.vectors.write import check_drift, write_vectors
+
+_GENERATOR: dict[str, str] = {
+    "r5_boundary_speed_mps": "nsguard_ref.vectors.cases_rules",
+    "generate": "nsguard_ref.vectors.generate",
+    "check_drift": "nsguard_ref.vectors.write",
+    "write_vectors": "nsguard_ref.vectors.write",
+}
+"""Names of the generator side, imported on first use: building the cases evaluates the
+derivations (sympy), which reading and running the vectors — the oracle's certification of the
+fast engine on every ``check`` — never needs."""
+
+
+def __getattr__(name: str) -> Any:
+    module = _GENERATOR.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
 
 __all__ = [
     "CONFORMANCE_TOL",
