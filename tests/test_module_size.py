@@ -27,9 +27,6 @@ ALLOWED_FOR_NOW: dict[str, str] = {
     # Modules being split while this check landed; remove an entry once its module is under the
     # limit or states its reason. Each key is a module path under nsguard_ref/ without ".py" (a
     # package's modules match by their folder).
-    "projection": "the projection being split",
-    "bench": "the benchmarks being split",
-    "columnar": "the columnar reader being split",
     "external/sumo": "the SUMO driver being split",
     # Over the limit when this check landed and not part of the split that added it: each needs a
     # split or a 'Size:' reason, then its entry goes.
