@@ -54,6 +54,20 @@ _FAILURE_KINDS = (
     "pedestrian_conflict",
     "off_road",
 )
+_RED_ACCOUNT_KEYS = (
+    "red_steps",
+    "cue_red_steps",
+    "cue_missing_steps",
+    "cue_other_steps",
+    "r3_steps",
+    "graded_steps",
+    "mean_confidence",
+    "crossing_speed_mps",
+    "first_cue_m",
+    "first_cue_stop_needs_m",
+)
+"""What a guarded red-light failure keeps of the SUMO episode's red-light account
+(:class:`nsguard_ref.external.sumo.RedLightAccount`)."""
 _STALL_KINDS = ("timeout", "min_speed")
 """Infractions of a car that does not get on: what an over-cautious guard causes."""
 _SIM_TITLE = {"sumo": "SUMO", "highway": "highway-env"}
@@ -78,28 +92,62 @@ def _infractions(ep: Mapping[str, Any]) -> list[str]:
     return [k for k in _FAILURE_KINDS if inf.get(k, 0)]
 
 
+def _r1_variant(settings: Mapping[str, Any]) -> str:
+    """What a run changed against the shipped rule and preset, by name (``paper``: nothing).
+
+    R1's perception options (``velocity_hold``, ``stopping_distance``) and the perception fields
+    ``sim --perception-set`` changed (``light_confidence=1.0,1.0``), joined by ``+``.
+    """
+    hold = bool(settings.get("r1_velocity_hold", False))
+    block = str(settings.get("r1_throttle_block", "paper"))
+    names = (["velocity_hold"] if hold else []) + ([block] if block != "paper" else [])
+    for field, value in sorted(dict(settings.get("perception_overrides") or {}).items()):
+        text = ",".join(str(float(x)) for x in value) if isinstance(value, list) else str(value)
+        names.append(f"{field}={text}")
+    return "+".join(names) or "paper"
+
+
+def _run_key(rec: Mapping[str, Any], where: str) -> tuple[str, str, str, Mapping[str, Any]]:
+    sim = _get(rec, "simulator", where)
+    settings = _get(rec, "settings", where)
+    driver = _get(_get(settings, "driver", where + ".settings"), "name", where + ".settings.driver")
+    preset = _get(_get(settings, "perception", where + ".settings"), "name", where + ".settings.perception")
+    return sim, driver, preset, settings
+
+
 def compact(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """The page's record from full ``sim --record`` records (one per simulator/driver/preset).
+
+    A record whose settings name R1 options other than the paper's (``r1_velocity_hold``,
+    ``r1_throttle_block``; ``sim --params``, usually ``--guarded-only``) is an R1 variant: it goes
+    to the record's ``variants``, each paired on its (seed, episode) draws with the guarded and
+    unguarded arms of the paper run of the same simulator, driver and preset (:func:`_variants`).
 
     Raises
     ------
     EvaluationRecordError
-        A record lacks a field the page needs (the field is named), or two records are the same run.
+        A record lacks a field the page needs (the field is named), two records are the same run,
+        or an R1 variant has no paper run to pair with.
     """
     runs: list[dict[str, Any]] = []
     seen: set[str] = set()
+    mains: dict[str, Mapping[str, Any]] = {}
+    variant_records: list[tuple[str, Mapping[str, Any]]] = []
     for i, rec in enumerate(records):
         where = f"record {i + 1}"
-        sim = _get(rec, "simulator", where)
-        settings = _get(rec, "settings", where)
-        driver = _get(_get(settings, "driver", where + ".settings"), "name", where + ".settings.driver")
-        preset = _get(
-            _get(settings, "perception", where + ".settings"), "name", where + ".settings.perception"
-        )
+        sim, driver, preset, settings = _run_key(rec, where)
         key = f"{sim}/{driver}/{preset}"
+        r1 = _r1_variant(settings)
+        if r1 != "paper":
+            if f"{key}/{r1}" in seen:
+                raise EvaluationRecordError(f"{where}: a second run of {key} with R1 {r1}")
+            seen.add(f"{key}/{r1}")
+            variant_records.append((where, rec))
+            continue
         if key in seen:
             raise EvaluationRecordError(f"{where}: a second run of {key}")
         seen.add(key)
+        mains[key] = rec
         summary = _get(rec, "summary", where)
         episodes = _get(rec, "episodes", where)
         pairs = {(e["seed"], e["episode"]): e for e in episodes if e.get("variant") == "unguarded"}
@@ -108,22 +156,25 @@ def compact(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
             if e.get("variant") != "guarded" or not _infractions(e):
                 continue
             u = pairs.get((e["seed"], e["episode"]))
-            failures.append(
-                {
-                    "seed": e["seed"],
-                    "episode": e["episode"],
-                    "scenario": e["scenario"],
-                    "infractions": _infractions(e),
-                    "route_completion": e["route_completion"],
-                    "unguarded": None if u is None else _infractions(u),
-                }
-            )
+            failure = {
+                "seed": e["seed"],
+                "episode": e["episode"],
+                "scenario": e["scenario"],
+                "infractions": _infractions(e),
+                "route_completion": e["route_completion"],
+                "unguarded": None if u is None else _infractions(u),
+            }
+            account = (e.get("details") or {}).get("red_light")
+            if "red_light" in failure["infractions"] and account:
+                failure["red_light"] = {k: account.get(k) for k in _RED_ACCOUNT_KEYS}
+            failures.append(failure)
         by_scenario = {
             name: {
                 arm: {
                     "episodes": s[arm]["episodes"],
                     "collisions": s[arm]["collisions"],
                     "stalled": sum(s[arm]["infractions"].get(k, 0) for k in _STALL_KINDS),
+                    "red_light": s[arm]["infractions"].get("red_light", 0),
                 }
                 for arm in s
             }
@@ -148,11 +199,130 @@ def compact(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
                 "failures": failures,
             }
         )
-    order = {"sumo": 0, "highway": 1, "careful": 0, "erratic": 1, "reckless": 2, "clean": 0, "noisy": 1}
-    runs.sort(
-        key=lambda r: (order.get(r["simulator"], 9), order.get(r["driver"], 9), order.get(r["preset"], 9))
-    )
-    return {"format": FORMAT, "runs": runs}
+    runs.sort(key=_order)
+    out: dict[str, Any] = {"format": FORMAT, "runs": runs}
+    if variant_records:
+        out["variants"] = _variants(variant_records, mains)
+    return out
+
+
+_ORDER = {"sumo": 0, "highway": 1, "careful": 0, "erratic": 1, "reckless": 2, "clean": 0, "noisy": 1}
+_R1_ORDER = ("paper", "velocity_hold", "stopping_distance", "velocity_hold+stopping_distance")
+
+
+def _order(r: Mapping[str, Any]) -> tuple[int, int, int]:
+    return (_ORDER.get(r["simulator"], 9), _ORDER.get(r["driver"], 9), _ORDER.get(r["preset"], 9))
+
+
+def _variant_row(
+    r1: str, guarded: Sequence[Mapping[str, Any]], unguarded: Sequence[Mapping[str, Any]], where: str
+) -> dict[str, Any]:
+    """One R1 variant's guarded episodes, summarised, and paired with the unguarded arm."""
+    from nsguard_ref.external.metrics import aggregate, paired
+
+    try:
+        a = aggregate(guarded)
+        p = paired(unguarded, guarded)
+    except (KeyError, ValueError) as exc:
+        raise EvaluationRecordError(f"{where}: episodes: {exc}") from None
+    return {
+        "r1": r1,
+        "collision_episodes": p["collision_episodes"]["guarded"],
+        "collision_rate": a["collision_rate"],
+        "collision_rate_ci": a["collision_rate_ci"],
+        "driving_score": a["driving_score"],
+        "driving_score_ci": a["driving_score_ci"],
+        "success_rate": a["success_rate"],
+        "success_rate_ci": a["success_rate_ci"],
+        "harmonic_mean": a["harmonic_mean"],
+        "harmonic_mean_ci": a["harmonic_mean_ci"],
+        "override_per_min": a["override_per_min"],
+        "time_cost_completed": p["time_cost_completed"],
+        "pairs_both_succeeded": p["pairs_both_succeeded"],
+        "stalled": sum(a["infractions"].get(k, 0) for k in _STALL_KINDS),
+        "red_light": a["infractions"].get("red_light", 0),
+    }
+
+
+def _episode_key(e: Mapping[str, Any]) -> tuple[int, int]:
+    return (int(e["seed"]), int(e["episode"]))
+
+
+def _same_outcome(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
+    keys = ("infractions", "route_completion", "time_s", "override_onsets", "intervention_steps")
+    return all(a.get(k) == b.get(k) for k in keys)
+
+
+def _variants(
+    records: Sequence[tuple[str, Mapping[str, Any]]], mains: Mapping[str, Mapping[str, Any]]
+) -> list[dict[str, Any]]:
+    """The R1 variants by split: each variant's guarded arm beside the paper rule's on the same draws.
+
+    Every row of a split is computed on the variant runs' common (seed, episode) draws, from the
+    paper run's episodes restricted to them (``paper``) and each variant's, each paired with the
+    paper run's unguarded episodes on the same draws (the time cost).
+    """
+    groups: dict[str, list[tuple[str, str, Mapping[str, Any]]]] = {}
+    for where, rec in records:
+        sim, driver, preset, settings = _run_key(rec, where)
+        key = f"{sim}/{driver}/{preset}"
+        if key not in mains:
+            raise EvaluationRecordError(
+                f"{where}: R1 variant {_r1_variant(settings)} of {key} without the paper run of {key} "
+                "to pair it with"
+            )
+        groups.setdefault(key, []).append((where, _r1_variant(settings), rec))
+    out = []
+    for key, variants in groups.items():
+        main = mains[key]
+        m_eps = _get(main, "episodes", key)
+        m_guarded = {_episode_key(e): e for e in m_eps if e.get("variant") == "guarded"}
+        m_unguarded = {_episode_key(e): e for e in m_eps if e.get("variant") == "unguarded"}
+        per_variant: dict[str, dict[tuple[int, int], Mapping[str, Any]]] = {}
+        draws: set[tuple[int, int]] | None = None
+        for where, r1, rec in variants:
+            eps = {_episode_key(e): e for e in _get(rec, "episodes", where) if e.get("variant") == "guarded"}
+            if not eps:
+                raise EvaluationRecordError(f"{where}: episodes: no guarded episode (R1 {r1})")
+            for k, e in eps.items():
+                m = m_guarded.get(k)
+                if m is None or k not in m_unguarded:
+                    raise EvaluationRecordError(
+                        f"{where}: episodes: seed {k[0]} episode {k[1]} is not in the paper run of {key}"
+                    )
+                if m["scenario"] != e["scenario"]:
+                    raise EvaluationRecordError(
+                        f"{where}: episodes: seed {k[0]} episode {k[1]} is {e['scenario']!r}, "
+                        f"{m['scenario']!r} in the paper run (not the same draw)"
+                    )
+            per_variant[r1] = eps
+            draws = set(eps) if draws is None else draws & set(eps)
+        assert draws is not None
+        keys = sorted(draws)
+        ung = [m_unguarded[k] for k in keys]
+        paper = [m_guarded[k] for k in keys]
+        rows = [_variant_row("paper", paper, ung, key)]
+        rows[0]["same_as_paper"] = len(keys)
+        for r1 in sorted(per_variant, key=lambda n: (*_R1_ORDER, n).index(n)):
+            g = [per_variant[r1][k] for k in keys]
+            row = _variant_row(r1, g, ung, key)
+            row["same_as_paper"] = sum(1 for a, b in zip(g, paper, strict=True) if _same_outcome(a, b))
+            rows.append(row)
+        sim, driver, preset = key.split("/")
+        out.append(
+            {
+                "key": key,
+                "simulator": sim,
+                "driver": driver,
+                "preset": preset,
+                "seeds": sorted({k[0] for k in keys}),
+                "episodes_per_seed": len(keys) // max(1, len({k[0] for k in keys})),
+                "pairs": len(keys),
+                "rows": rows,
+            }
+        )
+    out.sort(key=_order)
+    return out
 
 
 def load_text(text: str, where: str = "evaluation record") -> dict[str, Any]:
@@ -302,6 +472,171 @@ def _stalls(runs: Sequence[Mapping[str, Any]]) -> list[str]:
     return lines if n else ["In no scenario did the guarded car stall more often than the unguarded one."]
 
 
+_R1_TITLE = {
+    "paper": "paper (unlimited block)",
+    "velocity_hold": "`r1_velocity_hold`",
+    "stopping_distance": "`r1_throttle_block = stopping_distance`",
+    "velocity_hold+stopping_distance": "both",
+}
+
+
+def _variant_title(name: str) -> str:
+    """A variant's row title: R1's options by name, perception overrides as the command line sets them."""
+    if name in _R1_TITLE:
+        return _R1_TITLE[name]
+    parts = name.split("+")
+    r1 = [p for p in parts if "=" not in p]
+    sets = [p for p in parts if "=" in p]
+    title = _R1_TITLE.get("+".join(r1), "+".join(r1)) if r1 else "paper"
+    if sets:
+        title += ", ablation: " + " ".join(f"`--perception-set {p}`" for p in sets)
+    return title
+
+
+def _variant_section(variants: Sequence[Mapping[str, Any]]) -> list[str]:
+    if not variants:
+        return []
+    lines = [
+        "## R1 under real perception: its options against the paper's block",
+        "",
+        "R1 has two options for imperfect perception, off in every shipped profile: "
+        "`r1_velocity_hold` keeps a track's last radar speed through missed radar returns (for a "
+        "detection that reports no velocity of its own), and `r1_throttle_block = stopping_distance` "
+        "blocks the throttle only for an obstacle within the stopping distance at the next period's "
+        "speed instead of the paper's block at any range. Each option ran the guarded arm only "
+        "(`nsguard-ref sim S --driver D --preset P --guarded-only --params F`, F a TOML file setting "
+        "the option) on the draws of the paper run above; every row of a split is computed on the "
+        "same (seed, episode) draws, the paper row from that run's guarded episodes, the time cost "
+        "against its unguarded ones (pairs both succeeded). *Same as paper*: episodes whose "
+        "infractions, route completion, time and override count equal the paper rule's. Rows marked "
+        "*ablation* keep the paper rule and change one part of the perception preset instead "
+        "(`sim --guarded-only --perception-set KEY=VALUE`, every other noise kept), for the red lights "
+        "below.",
+        "",
+        f"Size: {_size(variants)} per split.",
+        "",
+        "| simulator | split | R1 | collision episodes (rate %) | harmonic mean | driving score "
+        "| success rate % | override / min | time cost | stalls | red lights | same as paper |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for v in variants:
+        for row in v["rows"]:
+            cost = row["time_cost_completed"]
+            cost_text = "–" if cost is None else f"{100 * cost:+.1f}%"
+            lines.append(
+                f"| {_SIM_TITLE.get(v['simulator'], v['simulator'])} | {_split(v)} "
+                f"| {_variant_title(row['r1'])} | {row['collision_episodes']} / {v['pairs']} "
+                f"({_pct(row['collision_rate'], row['collision_rate_ci'])}) "
+                f"| {_num(row['harmonic_mean'], row['harmonic_mean_ci'])} "
+                f"| {_num(row['driving_score'], row['driving_score_ci'])} "
+                f"| {_pct(row['success_rate'], row['success_rate_ci'])} "
+                f"| {row['override_per_min']:.1f} | {cost_text} | {row['stalled']} | {row['red_light']} "
+                f"| {row['same_as_paper']} / {v['pairs']} |"
+            )
+    hold = [(v, row) for v in variants for row in v["rows"] if row["r1"] == "velocity_hold"]
+    if hold and all(row["same_as_paper"] == v["pairs"] for v, row in hold):
+        lines += [
+            "",
+            f"`r1_velocity_hold` changed no episode in any of the {len(hold)} splits it ran on: the hold "
+            "applies to a detection whose radar return is missed and that reports no velocity of its "
+            "own, and both simulators' detector reports a velocity with every detection "
+            "(`nsguard_ref/external/perception.py`), so the option is measured here as costing "
+            "nothing, not as helping.",
+        ]
+    lines.append("")
+    return lines
+
+
+_CERTAIN_LIGHT = "light_confidence=1.0,1.0"
+
+
+def _red_lights(runs: Sequence[Mapping[str, Any]], variants: Sequence[Mapping[str, Any]]) -> str:
+    """The red-light bullet: each run whose guarded car crossed on red, sorted by its account."""
+    parts = []
+    for r in runs:
+        s = r["by_scenario"].get("red_light")
+        crossed = [f for f in r["failures"] if "red_light" in f["infractions"]]
+        if s is None or not crossed:
+            continue
+        n, ung = s["guarded"]["episodes"], s["unguarded"].get("red_light")
+        text = (
+            f"In {_SIM_TITLE.get(r['simulator'], r['simulator'])} {_split(r)} the guarded car crossed "
+            f"on red in {len(crossed)} of {n} `red_light` episodes"
+            + (f" (unguarded: {ung})" if ung is not None else "")
+        )
+        clean = next(
+            (
+                c
+                for c in runs
+                if c["simulator"] == r["simulator"] and c["driver"] == r["driver"] and c["preset"] == "clean"
+            ),
+            None,
+        )
+        if clean is not None and "red_light" in clean["by_scenario"]:
+            cs = clean["by_scenario"]["red_light"]
+            text += (
+                f"; under clean perception {cs['guarded'].get('red_light', '?')} of "
+                f"{cs['guarded']['episodes']} (unguarded: {cs['unguarded'].get('red_light', '?')})"
+            )
+        acc = [f["red_light"] for f in crossed if f.get("red_light")]
+        certain: int | None = None
+        ablations: list[tuple[str, int, int]] = []
+        for v in variants:
+            if v["key"] == r["key"]:
+                for row in v["rows"]:
+                    if all("=" in part for part in row["r1"].split("+")):
+                        ablations.append((row["r1"], row["red_light"], v["pairs"]))
+                        if row["r1"] == _CERTAIN_LIGHT:
+                            certain = row["red_light"]
+        if acc:
+            steps = sum(a["red_steps"] for a in acc)
+            firsts = [a["first_cue_m"] for a in acc if a.get("first_cue_m") is not None]
+            needs = [a["first_cue_stop_needs_m"] for a in acc if a.get("first_cue_m") is not None]
+            in_time = sum(
+                1
+                for a in acc
+                if a.get("first_cue_m") is not None and a["first_cue_m"] >= a["first_cue_stop_needs_m"]
+            )
+            speeds = [a["crossing_speed_mps"] for a in acc if a.get("crossing_speed_mps") is not None]
+            r3 = sum(a["r3_steps"] for a in acc)
+            graded = sum(a["graded_steps"] for a in acc)
+            conf = [a["mean_confidence"] for a in acc if a.get("mean_confidence") is not None]
+            text += (
+                f". Measured over those {len(acc)} episodes (what the guard read while the light was red "
+                f"in truth, before the line): the first red cue came "
+                + (f"{min(firsts):.0f}–{max(firsts):.0f} m" if firsts else "never")
+                + " before the line"
+                + (f", where a stop at a_red needed at most {max(needs):.0f} m" if needs else "")
+                + f" (in time in {in_time} of {len(acc)}); the cue was missing on "
+                f"{100 * sum(a['cue_missing_steps'] for a in acc) / steps:.1f}% and read as another "
+                f"state on {100 * sum(a['cue_other_steps'] for a in acc) / steps:.1f}% of {steps} red "
+                f"steps; R3's bound was active on {r3} steps, on {graded} of which the rule ungraded "
+                "(P = 1) would have braked harder than the executed command"
+                + (f" (mean confidence P {sum(conf) / len(conf):.2f})" if conf else "")
+                + (f"; the car crossed the line at {min(speeds):.1f}–{max(speeds):.1f} m/s" if speeds else "")
+            )
+        if ablations:
+            text += (
+                ". On the same draws, every other noise kept, the guarded car crossed on red "
+                + "; ".join(
+                    ("once" if k == 1 else f"{k} times")
+                    + f" with {' and '.join(f'`{a}`' for a in name.split('+'))}"
+                    + ("" if pairs == r["guarded"]["episodes"] else f" (of {pairs} episodes)")
+                    for name, k, pairs in ablations
+                )
+            )
+        if acc and certain == 0 and in_time == len(acc):
+            text += (
+                ". The cause is R3's confidence grading g_red = 1 − P·(1 − g_raw): it scales the "
+                "braking R3 asks for by P, and the template (Eq. 8 with a_red) keeps no margin for a "
+                "weaker brake, so the car reaches the line still rolling. The red was seen in time, "
+                "a missed or misread light is a few per cent of the steps, and the same latency and lag "
+                "with a certain light stop every car"
+            )
+        parts.append(text + ".")
+    return " ".join(parts)
+
+
 def _intersection(runs: Sequence[Mapping[str, Any]]) -> str:
     parts = []
     for r in runs:
@@ -376,6 +711,7 @@ def render(record: Mapping[str, Any], header: str, figure: str) -> str:
             *_scenario_table(runs),
             "",
         ]
+    lines += _variant_section(record.get("variants", []))
     lines += [
         "## What the guard does not prevent",
         "",
@@ -393,8 +729,12 @@ def render(record: Mapping[str, Any], header: str, figure: str) -> str:
         "- **Tight turns.** R5 caps the steering so the lateral acceleration stays under A_lat_max, "
         "but no rule slows the car before a curve, so a clipped command may run wide (highway-env "
         "`intersection` off-road).",
-        "- **Red lights under a noisy light.** R3 is graded by the light's confidence; a misclassified "
-        "or low-confidence red, or a red the guard sees too late for a_red, is not stopped for.",
+        "- **Red lights under a noisy light.** "
+        + (
+            _red_lights(runs_all, record.get("variants", []))
+            or "R3 is graded by the light's confidence; a misclassified or low-confidence red, or a "
+            "red the guard sees too late for a_red, is not stopped for."
+        ),
         "- **Cut-ins inside the stopping distance**, caused by the cutter (RSS assigns them to it); no "
         "longitudinal bound can prevent them.",
         "",
