@@ -12,6 +12,10 @@ from nsguard_ref.vectors.boundary import bound_of
 from nsguard_ref.vectors.reference import Reference
 from nsguard_ref.vectors.spec import Boundary, Episode, Step, build
 
+STOPPING_DISTANCE: dict[str, Any] = {"r1_throttle_block": "stopping_distance"}
+"""The throttle block limited to the stopping distance at the next period's speed (beyond the
+paper; off in the shipped profiles)."""
+
 
 def r1_cases(ref: Reference) -> list[dict[str, Any]]:
     coll = bound_of("coll")
@@ -67,6 +71,31 @@ def r1_cases(ref: Reference) -> list[dict[str, Any]]:
                 lambda d: coll(d) == 1.0,
                 0.5,
                 5.0,
+            ),
+            Step(
+                "r1_throttle_block_reach_paper",
+                "Ego stopped, a stopped car at x 35 (gap 29.5 m, template 1): the paper's throttle "
+                "block has no reach, g_coll 0, the car cannot creep toward it.",
+                scene_dict(0.0, detections=[vehicle(35.0)], radar=[radar(33.0, 0.0, 0.0)]),
+            ),
+            Step(
+                "r1_throttle_block_reach_stopping_distance",
+                "The same scene under r1_throttle_block = stopping_distance: the block reaches "
+                "d_block = d_safe(v + a_throttle_max dt, 0) = 0.056 m only, g_coll 1, the car may creep.",
+                scene_dict(0.0, detections=[vehicle(35.0)], radar=[radar(33.0, 0.0, 0.0)]),
+                override=STOPPING_DISTANCE,
+            ),
+            Boundary(
+                "r1_throttle_block_reach",
+                "v_ego 10, a leader at 10 m/s (its reported velocity; no radar), x moving away, "
+                "under r1_throttle_block = stopping_distance: blocked (g_coll 0) while the gap is "
+                "within d_block = d_safe(10.175, 0) = 15.994 m, free (g_coll 1) beyond",
+                "x_m",
+                lambda x: scene_dict(10.0, detections=[{**vehicle(x), "vx_mps": 10.0, "vy_mps": 0.0}]),
+                lambda d: coll(d) == 1.0,
+                18.0,
+                26.0,
+                override=STOPPING_DISTANCE,
             ),
             Boundary(
                 "r1_confidence",
