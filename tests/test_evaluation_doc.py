@@ -106,8 +106,8 @@ def _episode(seed: int, variant: str, red: int, collided: bool) -> dict[str, Any
 
 
 def _full_record() -> dict[str, Any]:
-    arm = {k: 0.0 for k in ev._ARM_KEYS}
-    arm.update({k: [0.0, 1.0] for k in ev._ARM_KEYS if k.endswith("_ci")})
+    arm = {k: 0.0 for k in ev.ARM_KEYS}
+    arm.update({k: [0.0, 1.0] for k in ev.ARM_KEYS if k.endswith("_ci")})
     arm["infractions"] = {}
     return {
         "simulator": "sumo",
@@ -296,9 +296,9 @@ def test_shipped_record_compares_r1_options_on_the_noisy_splits(record: dict[str
             for row in v["rows"]:
                 lo, hi = row["harmonic_mean_ci"]
                 assert lo - 1e-9 <= row["harmonic_mean"] <= hi + 1e-9
-                title = ev._variant_title(row["r1"])
+                title = ev.variant_title(row["r1"])
                 assert (
-                    f"| {ev._SIM_TITLE[sim]} | {driver} · noisy | {title} | {row['collision_episodes']} / "
+                    f"| {ev.SIM_TITLE[sim]} | {driver} · noisy | {title} | {row['collision_episodes']} / "
                     in page
                 )
 
@@ -324,7 +324,7 @@ def test_red_light_bullet_is_computed_from_the_guards_account() -> None:
     full["summary"]["by_scenario"]["red_light"]["unguarded"]["infractions"]["red_light"] = 1
     rec = ev.compact([full])
     assert rec["runs"][0]["failures"][0]["red_light"]["graded_steps"] == 20
-    bullet = ev._red_lights(rec["runs"], [])
+    bullet = ev.red_lights(rec["runs"], [])
     assert bullet.startswith(
         "In SUMO erratic · noisy the guarded car crossed on red in 1 of 2 `red_light` episodes (unguarded: 1)"
     )
@@ -350,7 +350,7 @@ def test_red_light_bullet_is_computed_from_the_guards_account() -> None:
             ],
         }
     ]
-    with_ablation = ev._red_lights(rec["runs"], ablation)
+    with_ablation = ev.red_lights(rec["runs"], ablation)
     assert (
         "On the same draws, every other noise kept, the guarded car crossed on red 0 times with "
         "`light_confidence=1.0,1.0` (of 2 episodes); once with `actuation_lag_s=0.0` and "

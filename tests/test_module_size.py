@@ -28,9 +28,6 @@ ALLOWED_FOR_NOW: dict[str, str] = {
     # limit or states its reason. Each key is a module path under nsguard_ref/ without ".py" (a
     # package's modules match by their folder).
     "external/sumo": "the SUMO driver being split",
-    # Over the limit when this check landed and not part of the split that added it: each needs a
-    # split or a 'Size:' reason, then its entry goes.
-    "evaluation_doc": "not yet split",
 }
 
 
