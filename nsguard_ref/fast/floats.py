@@ -6,12 +6,15 @@ algorithm vectorised, so gates, ties and gaps agree bit for bit. :func:`hypot_le
 :func:`within_corridor` and :func:`first_min_hypot` decide comparisons of such distances on the
 squares where the margin is far above their rounding error and with :func:`math_hypot` elsewhere;
 :func:`py_max0` and :func:`py_min` are Python's ``max``/``min`` semantics (NaN handling included)
-elementwise. The array aliases (:data:`FloatArray`, …) are the package's.
+elementwise; :func:`scalar_may_differ` evaluates a generated vector twin and flags the lanes where
+its scalar twin may round otherwise (Python's ``x**2`` is libm's ``pow``). The array aliases
+(:data:`FloatArray`, …) are the package's.
 """
 
 from __future__ import annotations
 
-from typing import Final
+from collections.abc import Callable
+from typing import Any, Final
 
 import numpy as np
 import numpy.typing as npt
@@ -29,6 +32,7 @@ __all__ = [
     "math_hypot",
     "py_max0",
     "py_min",
+    "scalar_may_differ",
     "within_corridor",
 ]
 
@@ -42,6 +46,9 @@ _DBL_MIN: Final = 2.0**-1022
 _TINY_MAX: Final = 2.0**-1024  # below this the power-of-two scale of math.hypot would overflow
 SCREEN_REL: Final = 1e-12
 """Relative screening margin, far above the few-ulp error of the squared (fast) forms."""
+POW_SURE: Final = 0.375
+"""A square ``x*x`` whose exact value lies within this fraction of the gap to the next float in its
+direction is taken to be what libm's ``pow(x, 2)`` returns (see :func:`scalar_may_differ`)."""
 FLOOR2: Final = 1e-270
 """Squared distances below this are re-decided with :func:`math_hypot`."""
 CEIL2: Final = 1e280
@@ -258,6 +265,81 @@ def first_min_hypot(ex: FloatArray, ey: FloatArray, valid: BoolArray) -> IntArra
         h = np.where(valid[:, cols] & ~np.isnan(h), h, np.inf)
         idx[cols] = np.argmin(h, axis=0)
     return idx
+
+
+def _pow2_unsure(a: FloatArray) -> BoolArray:
+    """Where Python's ``a**2`` (libm ``pow``) may differ from numpy's ``a*a`` (correctly rounded).
+
+    ``a*a = hi + lo`` exactly (:func:`_square_exact`). ``pow`` is accurate to well under 0.625 ulp
+    (glibc documents ≤ 0.54 ulp; measured here it differs from ``a*a`` only where ``|lo|`` exceeds
+    0.49 of the gap to the neighbouring float), so it returns ``hi`` wherever ``|lo|`` is below
+    :data:`POW_SURE` of that gap; the other lanes (about a quarter), and any zero, huge, tiny or
+    non-finite ``a``, are flagged.
+    """
+    mag = np.abs(a)
+    with np.errstate(all="ignore"):
+        regular = (mag > 2.0**-450) & (mag < 2.0**450)
+        hi, lo = _square_exact(np.where(regular, mag, 1.0))
+        gap = np.where(lo < 0.0, hi - np.nextafter(hi, -np.inf), np.nextafter(hi, np.inf) - hi)
+        unsure: BoolArray = ~regular | ~(np.abs(lo) < POW_SURE * gap)
+    return unsure
+
+
+class _PowProbe(np.ndarray):
+    """An array that evaluates every ufunc as numpy does and records where the result may differ
+    from the scalar twin's (Python float) arithmetic: squares (``x**2`` becomes ``numpy.square``)
+    near a rounding tie, and every lane of any ufunc whose float result is not IEEE-exact."""
+
+    _EXACT: Final = frozenset(
+        np.__dict__[n]
+        for n in (
+            "add", "subtract", "multiply", "true_divide", "negative", "positive", "absolute", "sqrt",
+            "maximum", "minimum", "fmax", "fmin", "greater", "greater_equal", "less", "less_equal",
+            "equal", "not_equal", "logical_and", "logical_or", "logical_not", "isnan", "isfinite",
+        )
+    )
+    log: list[BoolArray | bool]
+
+    def __array_finalize__(self, obj: object) -> None:
+        self.log = getattr(obj, "log", [])
+
+    def __array_ufunc__(self, ufunc: np.ufunc, method: str, *inputs: Any, **kwargs: Any) -> Any:
+        def plain(x: Any) -> Any:
+            return x.view(np.ndarray) if isinstance(x, _PowProbe) else x
+
+        out_arg = kwargs.get("out")
+        probes = [x for x in (*inputs, *(out_arg or ())) if isinstance(x, _PowProbe)]
+        log: list[BoolArray | bool] = probes[0].log
+        if out_arg is not None:
+            kwargs["out"] = tuple(plain(x) for x in out_arg)
+        if method == "__call__" and out_arg is None and ufunc is np.square:
+            log.append(_pow2_unsure(np.asarray(plain(inputs[0]), dtype=np.float64)))
+        elif method != "__call__" or out_arg is not None or ufunc not in self._EXACT:
+            log.append(True)  # not an operation the scalar twin is known to round the same way
+        out = getattr(ufunc, method)(*(plain(x) for x in inputs), **kwargs)
+        if isinstance(out, np.ndarray):
+            wrapped = out.view(_PowProbe)
+            wrapped.log = log
+            return wrapped
+        return out
+
+
+def scalar_may_differ(fn: Callable[..., Any], lanes: FloatArray, *args: Any) -> tuple[FloatArray, BoolArray]:
+    """``fn(lanes, *args)`` (a generated ``numpy`` twin) and the lanes where its ``math`` twin —
+    the same expression over Python floats — may give another float.
+
+    The two twins apply the same operations in the same order; they can differ only where Python
+    calls libm (``x**2`` is ``pow``, numpy squares) or where the numpy twin normalises a result
+    (``-0.0 + 0.0``), so zero and non-finite results are flagged too, as is every lane when an
+    operation other than an IEEE-exact one (:class:`_PowProbe`) is met.
+    """
+    probe = np.asarray(lanes, dtype=np.float64).view(_PowProbe)
+    probe.log = []
+    out = np.asarray(fn(probe, *args), dtype=np.float64).view(np.ndarray)
+    unsure = (out == 0.0) | ~np.isfinite(out)
+    for flag in probe.log:
+        unsure = unsure | np.broadcast_to(flag, out.shape)
+    return out, unsure
 
 
 def py_max0(x: FloatArray) -> FloatArray:

@@ -28,6 +28,7 @@ from nsguard_ref.fast.floats import (
     hypot_le,
     math_hypot,
     py_max0,
+    scalar_may_differ,
     within_corridor,
 )
 from nsguard_ref.formulas import Formulas
@@ -175,9 +176,10 @@ class RuleKernels:
         Per lane, the planned waypoints; one more vertex ``reach − length`` beyond the end along
         the last non-zero segment (or the heading if that does not point ahead) when the path is
         shorter than reach = ℓ_front + margin + d_safe(v_ego, 0); only ``(reach, 0)`` when the path
-        never moves or goes backwards (no waypoint with x > 0, some with x < 0). The reach is the
-        scalar (``math``) twin of the formula wherever it is used, so the vertices are bit-identical
-        to the reference's.
+        never moves or goes backwards (no waypoint with x > 0, some with x < 0). The reach equals
+        the scalar (``math``) twin of the formula wherever it is used (the vector twin where
+        :func:`scalar_may_differ` shows they agree), so the vertices are bit-identical to the
+        reference's.
         """
         out_x, out_y, out_m, _ = self._r1_path(v_ego, wx, wy, wm)
         return out_x, out_y, out_m
@@ -210,15 +212,20 @@ class RuleKernels:
             has |= nz
         heading = ~has | (~(wm & (wx > 0.0)).any(axis=0) & (wm & (wx < 0.0)).any(axis=0))
         base = p.front_overhang_m + p.margin_m
-        screen = base + self.formulas.stopping_distance_vec(v_ego)
-        # Lanes whose reach is needed exactly: the heading lanes and those that may be short.
+        stop, unsure = scalar_may_differ(self.formulas.stopping_distance_vec, v_ego)
+        screen = base + stop
+        # Lanes whose reach is needed exactly: the heading lanes and those that may be short. The
+        # vector twin's stopping distance is the scalar twin's except on the lanes flagged unsure,
+        # which take the scalar twin (once per distinct speed).
         need = heading | (total <= screen * (1.0 + 1e-9) + 1e-9)
         reach = np.zeros(b)
         if np.any(need):
+            fix = np.nonzero(need & unsure)[0]
+            if len(fix):
+                speeds, inverse = np.unique(v_ego[fix], return_inverse=True)
+                stop[fix] = np.array(self.formulas.stopping_distances_m(speeds.tolist()))[inverse]
             idx = np.nonzero(need)[0]
-            speeds, inverse = np.unique(v_ego[idx], return_inverse=True)
-            exact = base + np.array(self.formulas.stopping_distances_m(speeds.tolist()))
-            reach[idx] = exact[inverse]
+            reach[idx] = base + stop[idx]
         extend = need & ~heading & (total < reach)
         out_x = np.zeros((t + 1, b))
         out_y = np.zeros((t + 1, b))
