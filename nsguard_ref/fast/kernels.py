@@ -200,16 +200,18 @@ class RuleKernels:
         dy = wy - y0
         length = np.zeros((t, b))
         length[wm] = math_hypot(dx[wm], dy[wm])
-        total = np.zeros(b)  # the reference's cumulative sum, in path order (padding adds 0.0)
-        tx = np.zeros(b)
-        ty = np.zeros(b)
-        has = np.zeros(b, dtype=bool)
-        for i in range(t):
-            total = total + length[i]
-            nz = wm[i] & (length[i] > 0.0)  # the last such segment wins, as in reversed order
-            tx = np.where(nz, dx[i] / np.where(nz, length[i], 1.0), tx)
-            ty = np.where(nz, dy[i] / np.where(nz, length[i], 1.0), ty)
-            has |= nz
+        total = length[0].copy()  # the reference's cumulative sum, in path order (padding adds 0.0)
+        for i in range(1, t):
+            total += length[i]
+        # The direction of the last segment of non-zero length (as the reference finds it in
+        # reversed order); (0, 0) where there is none.
+        nz = wm & (length > 0.0)
+        has = nz.any(axis=0)
+        lanes = np.arange(b)
+        last_nz = t - 1 - np.argmax(nz[::-1], axis=0)
+        len_nz = np.where(has, length[last_nz, lanes], 1.0)
+        tx = np.where(has, dx[last_nz, lanes] / len_nz, 0.0)
+        ty = np.where(has, dy[last_nz, lanes] / len_nz, 0.0)
         heading = ~has | (~(wm & (wx > 0.0)).any(axis=0) & (wm & (wx < 0.0)).any(axis=0))
         base = p.front_overhang_m + p.margin_m
         stop, unsure = scalar_may_differ(self.formulas.stopping_distance_vec, v_ego)
@@ -447,12 +449,10 @@ class RuleKernels:
         reach = np.zeros(b, dtype=np.int64)
         reach[lanes_u] = reach_u
         need = np.arange(t)[:, None] < reach[None, :]
-        lengths = np.zeros((t, b))
-        if np.any(need):
-            lengths[need] = c.seg_len[need]  # measured by r1_path where the segment is a planned one
-            miss = need & np.isnan(lengths)
-            if np.any(miss):
-                lengths[miss] = math_hypot(c.dx[miss], c.dy[miss])
+        lengths = np.where(need, c.seg_len, 0.0)  # measured by r1_path where the segment is a planned one
+        miss = np.isnan(lengths)
+        if np.any(miss):
+            lengths[miss] = math_hypot(c.dx[miss], c.dy[miss])
         cum = np.zeros((t, b))  # cum[i] = cum[i-1] + length[i-1], in path order
         for i in range(1, int(reach_u.max(initial=0)) + 1):
             np.add(cum[i - 1], lengths[i - 1], out=cum[i])
