@@ -9,6 +9,7 @@ convention."""
 from __future__ import annotations
 
 import ast
+from collections.abc import Mapping
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,12 +24,11 @@ MIN_REASON_WORDS = 5
 EXEMPT = ("generated",)
 """Folders of the package whose modules are not counted (written by a generator)."""
 
-ALLOWED_FOR_NOW: dict[str, str] = {
-    # Modules being split while this check landed; remove an entry once its module is under the
-    # limit or states its reason. Each key is a module path under nsguard_ref/ without ".py" (a
-    # package's modules match by their folder).
-    "external/sumo": "the SUMO driver being split",
-}
+ALLOWED_FOR_NOW: dict[str, str] = {}
+"""Modules allowed over the limit while they are split, by module path under nsguard_ref/ without
+".py" (a package's modules match by their folder), each with why. Empty now: an entry is added only
+for a split under way, and goes once its module is under the limit or states its reason (a stale
+entry fails :func:`test_every_allowance_names_a_module_still_over_the_limit`)."""
 
 
 def size_reason(source: str) -> str | None:
@@ -94,7 +94,35 @@ def test_no_module_is_over_the_limit_without_a_stated_reason() -> None:
     assert not problems, "split these, or state why in a 'Size:' line:\n  " + "\n  ".join(problems)
 
 
-def test_every_allowance_names_a_module_or_package_of_the_package() -> None:
-    """An entry whose module was renamed away would allow nothing; it is removed, not kept."""
-    for name in ALLOWED_FOR_NOW:
-        assert (PACKAGE / f"{name}.py").is_file() or (PACKAGE / name).is_dir(), name
+def stale_allowances(allowed: Mapping[str, str], package: Path = PACKAGE) -> list[str]:
+    """The entries of ``allowed`` that allow nothing: no such module or package, or none of its
+    modules over the limit without a reason any more."""
+    stale = []
+    for name in allowed:
+        if (package / f"{name}.py").is_file():
+            paths = [package / f"{name}.py"]
+        elif (package / name).is_dir():
+            paths = sorted((package / name).rglob("*.py"))
+        else:
+            stale.append(f"{name}: no such module or package")
+            continue
+        if not any(oversized(p.read_text(encoding="utf-8")) for p in paths):
+            stale.append(f"{name}: no module over the limit without a reason (remove the entry)")
+    return stale
+
+
+def test_a_stale_allowance_is_found(tmp_path: Path) -> None:
+    (tmp_path / "small.py").write_text('"""A short module."""\nx = 1\n', encoding="utf-8")
+    (tmp_path / "big").mkdir()
+    (tmp_path / "big" / "part.py").write_text('"""A part."""\n' + "x = 1\n" * 700, encoding="utf-8")
+    allowed = {"small": "split", "big": "being split", "gone": "renamed"}
+    assert stale_allowances(allowed, tmp_path) == [
+        "small: no module over the limit without a reason (remove the entry)",
+        "gone: no such module or package",
+    ]
+
+
+def test_every_allowance_names_a_module_still_over_the_limit() -> None:
+    """An entry whose module was renamed away, or split under the limit, allows nothing; it is
+    removed, not kept."""
+    assert stale_allowances(ALLOWED_FOR_NOW) == []

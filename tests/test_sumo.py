@@ -20,14 +20,14 @@ from nsguard_ref.params import load_params
 
 def test_sumo_angles_become_ccw_radians_from_east() -> None:
     """SUMO: degrees clockwise from north. North (0°) is π/2, east (90°) is 0, west (270°) is −π."""
-    assert sumo._heading_rad(0.0) == pytest.approx(math.pi / 2)
-    assert sumo._heading_rad(90.0) == pytest.approx(0.0)
-    assert sumo._heading_rad(270.0) == pytest.approx(-math.pi)
+    assert sumo.heading_rad(0.0) == pytest.approx(math.pi / 2)
+    assert sumo.heading_rad(90.0) == pytest.approx(0.0)
+    assert sumo.heading_rad(270.0) == pytest.approx(-math.pi)
 
 
 def test_ego_frame_is_x_forward_y_left() -> None:
     """Ego at (10, 0) facing north: (10, 5) is 5 m ahead; (9, 0), to the west, is 1 m to the left."""
-    f = sumo._Frame(10.0, 0.0, math.pi / 2)
+    f = sumo.Frame(10.0, 0.0, math.pi / 2)
     assert f.point(10.0, 5.0) == pytest.approx((5.0, 0.0))
     assert f.point(9.0, 0.0) == pytest.approx((0.0, 1.0))
     assert f.vector(0.0, -3.0) == pytest.approx((-3.0, 0.0))
@@ -36,16 +36,16 @@ def test_ego_frame_is_x_forward_y_left() -> None:
 def test_resample_places_points_every_spacing_along_the_polyline() -> None:
     """An L-shaped polyline (0,0)→(3,0)→(3,3), spacing 2, horizon 5: points at arc 2 and 4,
     i.e. (2, 0) and (3, 1)."""
-    pts = sumo._resample([(0.0, 0.0), (3.0, 0.0), (3.0, 3.0)], 2.0, 5.0)
+    pts = sumo.resample([(0.0, 0.0), (3.0, 0.0), (3.0, 3.0)], 2.0, 5.0)
     assert pts == [pytest.approx((2.0, 0.0)), pytest.approx((3.0, 1.0))]
 
 
 def test_footprint_distance() -> None:
     """Ego rectangle x in [−4.5, 0] (front at 0, length 4.5), |y| <= 0.9: a point at (1, 0) is 1 m
     ahead; (−2, 2) is 1.1 m to the side; (−2, 0.5) is inside (0)."""
-    assert sumo._footprint_distance_m(1.0, 0.0, 0.0, 4.5, 1.8) == pytest.approx(1.0)
-    assert sumo._footprint_distance_m(-2.0, 2.0, 0.0, 4.5, 1.8) == pytest.approx(1.1)
-    assert sumo._footprint_distance_m(-2.0, 0.5, 0.0, 4.5, 1.8) == 0.0
+    assert sumo.footprint_distance_m(1.0, 0.0, 0.0, 4.5, 1.8) == pytest.approx(1.0)
+    assert sumo.footprint_distance_m(-2.0, 2.0, 0.0, 4.5, 1.8) == pytest.approx(1.1)
+    assert sumo.footprint_distance_m(-2.0, 0.5, 0.0, 4.5, 1.8) == 0.0
 
 
 def test_scenarios_are_drawn_deterministically_per_episode() -> None:

@@ -25,6 +25,7 @@ an episode and ``check F --report R.html`` reports on it.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 from collections.abc import Callable
@@ -36,6 +37,7 @@ from nsguard_ref.errors import UsageError
 from nsguard_ref.external import drivers, perception
 from nsguard_ref.external.evaluation import benchmark_summary, benchmark_table
 from nsguard_ref.external.report import EpisodeResult, plot
+from nsguard_ref.external.runner import print_progress
 from nsguard_ref.external.sim_trace import (
     Recorders,
     TraceRecorder,
@@ -274,44 +276,32 @@ def _run(
     recorder_for: Callable[[int, Params], StepRecorder | None],
 ) -> tuple[str, Params]:
     """Run every seed's episodes into ``results``; the simulator's name and parameters."""
+    run: Callable[..., list[EpisodeResult]]
     if args.simulator == "sumo":
         from nsguard_ref.external import sumo
 
         params = sumo.sumo_params(base)
         settings.update(step_s=params.dt_s, scenarios=list(sumo.SCENARIOS))
-        for seed in seeds:
-            results += sumo.run(
-                args.episodes,
-                seed,
-                params=params,
-                progress=sumo.print_progress,
-                guard_factory=None if args.no_guard else (lambda: Guard(params=params)),
-                unguarded=not args.guarded_only,
-                driver=dp,
-                perception=pp,
-                recorder=recorder_for(seed, params),
-            )
-        name = "SUMO corridor"
+        run, name = sumo.run, "SUMO corridor"
     else:
         from nsguard_ref.external import highway
 
         params = highway.highway_params(base)
         envs = tuple(args.env) if args.env else highway.ENVS
         settings.update(policy_hz=highway.POLICY_HZ, envs=list(envs))
-        for seed in seeds:
-            results += highway.run(
-                args.episodes,
-                seed,
-                params=params,
-                envs=envs,
-                progress=highway.print_progress,
-                guard_factory=None if args.no_guard else (lambda: Guard(params=params)),
-                unguarded=not args.guarded_only,
-                driver=dp,
-                perception=pp,
-                recorder=recorder_for(seed, params),
-            )
-        name = "highway-env"
+        run, name = functools.partial(highway.run, envs=envs), "highway-env"
+    for seed in seeds:
+        results += run(
+            args.episodes,
+            seed,
+            params=params,
+            progress=print_progress,
+            guard_factory=None if args.no_guard else (lambda: Guard(params=params)),
+            unguarded=not args.guarded_only,
+            driver=dp,
+            perception=pp,
+            recorder=recorder_for(seed, params),
+        )
     return name, params
 
 

@@ -6,6 +6,8 @@
 - :mod:`~nsguard_ref.external.highway` — closed loop in highway-env (PyPI ``highway-env``,
   ``gymnasium``).
 - :mod:`~nsguard_ref.external.report` — the guarded-vs-unguarded result table and plot they share.
+- :mod:`~nsguard_ref.external.runner` — the episodes of both arms, run the same way in each
+  simulator (``run_arms``), and the progress line.
 - :mod:`~nsguard_ref.external.sim_trace` — a run's guarded steps as a trace for ``check``
   (``sim … --trace-out``).
 - :mod:`~nsguard_ref.external.actuation` — the longitudinal actuation model a(u) (DESIGN §3) the

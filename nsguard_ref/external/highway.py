@@ -29,7 +29,6 @@ from __future__ import annotations
 import importlib
 import itertools
 import math
-import sys
 import warnings
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
@@ -44,6 +43,8 @@ from nsguard_ref.external.metrics import MIN_SPEED_RATIO
 from nsguard_ref.external.perception import PRESETS as PERCEPTIONS
 from nsguard_ref.external.perception import Perception, PerceptionPreset, TruthActor, lagged_acceleration
 from nsguard_ref.external.report import RULE_NAMES, EpisodeResult
+from nsguard_ref.external.runner import print_progress as print_progress
+from nsguard_ref.external.runner import run_arms
 from nsguard_ref.guard import Guard, GuardState
 from nsguard_ref.params import Params
 from nsguard_ref.scene import Command, DetectionClass, Ego, Scene
@@ -458,20 +459,10 @@ def run(
 ) -> list[EpisodeResult]:
     """Run ``episodes`` episodes (episode ``i`` in ``envs[i % len(envs)]``) unguarded and/or guarded;
     ``recorder`` is handed the guarded steps of every episode it wants (a timeline, a trace)."""
-    out: list[EpisodeResult] = []
-    for ep in range(episodes):
-        name = envs[ep % len(envs)]
-        variants: list[Guard | None] = ([None] if unguarded else []) + (
-            [guard_factory()] if guard_factory is not None else []
-        )
-        for g in variants:
-            rec = recorder if g is not None and recorder is not None and recorder.wants(ep) else None
-            res = run_episode(name, ep, seed, g, params, driver, perception, rec)
-            out.append(res)
-            if progress is not None:
-                progress(res)
-    return out
 
+    def one(ep: int, g: Guard | None, rec: StepRecorder | None) -> EpisodeResult:
+        return run_episode(envs[ep % len(envs)], ep, seed, g, params, driver, perception, rec)
 
-def print_progress(res: EpisodeResult) -> None:
-    print(res.progress_line(), file=sys.stderr, flush=True)
+    return run_arms(
+        episodes, one, guard_factory=guard_factory, unguarded=unguarded, progress=progress, recorder=recorder
+    )
