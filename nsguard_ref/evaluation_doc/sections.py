@@ -32,6 +32,7 @@ def variant_title(name: str) -> str:
 
 
 def variant_section(variants: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The section setting R1's options (and the perception ablations) beside the paper rule."""
     if not variants:
         return []
     lines = [
@@ -176,6 +177,7 @@ def red_lights(runs: Sequence[Mapping[str, Any]], variants: Sequence[Mapping[str
 
 
 def intersection_text(runs: Sequence[Mapping[str, Any]]) -> str:
+    """Per run, the intersection collision episodes unguarded → guarded (the out-of-scope bullet)."""
     parts = []
     for r in runs:
         s = r["by_scenario"].get("intersection")

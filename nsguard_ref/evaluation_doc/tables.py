@@ -10,23 +10,28 @@ from nsguard_ref.evaluation_doc.record import SIM_TITLE
 
 
 def pct(x: float, ci: Sequence[float]) -> str:
+    """A rate and its interval in per cent, one decimal."""
     return f"{100 * x:.1f} [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]"
 
 
 def num(x: float, ci: Sequence[float]) -> str:
+    """A value and its interval, three decimals."""
     return f"{x:.3f} [{ci[0]:.3f}, {ci[1]:.3f}]"
 
 
 def split_title(run: Mapping[str, Any]) -> str:
+    """A run's split as the tables name it (driver · preset)."""
     return f"{run['driver']} · {run['preset']}"
 
 
 def size_text(runs: Sequence[Mapping[str, Any]]) -> str:
+    """The runs' sizes (seeds × episodes), each distinct size once."""
     sizes = sorted({(len(r["seeds"]), r["episodes_per_seed"]) for r in runs})
     return "; ".join(f"{s} seeds × {e} episodes" for s, e in sizes)
 
 
 def main_table(runs: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Both arms of every run: collisions, driving score, success, harmonic mean, route, overrides."""
     lines = [
         "| split | arm | collision episodes (rate %) | driving score | success rate % | harmonic mean "
         "| route completion | override / min |",
@@ -48,6 +53,7 @@ def main_table(runs: Sequence[Mapping[str, Any]]) -> list[str]:
 
 
 def paired_table(runs: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Every run's paired comparison on the same draws."""
     lines = [
         "| split | pairs | collision episodes unguarded → guarded | reduction | DS guarded − unguarded "
         "| time cost (pairs both succeeded) |",
@@ -67,6 +73,7 @@ def paired_table(runs: Sequence[Mapping[str, Any]]) -> list[str]:
 
 
 def scenario_table(runs: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Collision episodes per scenario, unguarded → guarded, one row a run."""
     names: list[str] = []
     for r in runs:
         names += [n for n in r["by_scenario"] if n not in names]
@@ -83,6 +90,7 @@ def scenario_table(runs: Sequence[Mapping[str, Any]]) -> list[str]:
 
 
 def failure_table(runs: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Every guarded episode with an infraction, beside its unguarded twin."""
     lines = [
         "| simulator | split | seed | episode | scenario | guarded infractions | route completion "
         "| unguarded |",
@@ -102,6 +110,7 @@ def failure_table(runs: Sequence[Mapping[str, Any]]) -> list[str]:
 
 
 def stall_table(runs: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The scenarios where the guarded car stalled more often than the unguarded one."""
     lines = [
         "| simulator | split | scenario | timeout + min-speed infractions, unguarded → guarded |",
         "|---|---|---|---:|",

@@ -45,6 +45,7 @@ NEAR_MISS_TTC_S = 1.0
 
 
 def import_traci() -> ModuleType:
+    """The ``traci`` module, or :class:`ExternalUnavailable` naming its install line."""
     try:
         return importlib.import_module("traci")
     except ImportError as exc:
@@ -67,6 +68,7 @@ def sumo_binary(name: str) -> str:
 
 
 def free_port() -> int:
+    """A free local TCP port for SUMO's TraCI server."""
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
         port: int = sock.getsockname()[1]
