@@ -1,4 +1,4 @@
-"""The fast guard's screen of vector against scalar twins: it flags every lane where they differ."""
+"""The fast guard's vector twins with Python's squares: equal to the scalar twins wherever not flagged."""
 
 from __future__ import annotations
 
@@ -17,10 +17,11 @@ def test_stopping_distance_lanes_not_flagged_equal_the_scalar_twin(profile: str)
     v = np.concatenate([rng.uniform(0.0, 30.0, 200_000), [0.0, -0.0, 5e-324, 1e-300, 3.0]])
     out, unsure = scalar_may_differ(f.stopping_distance_vec, v)
     ref = np.array(f.stopping_distances_m(v.tolist()))
+    plain = f.stopping_distance_vec(v)
+    assert (plain.view(np.int64) != ref.view(np.int64)).sum() > 20  # numpy's x*x and pow(x, 2) differ
     differ = out.view(np.int64) != ref.view(np.int64)
-    assert differ.sum() > 20  # numpy's x*x and Python's pow(x, 2) do round differently here
     assert not np.any(differ & ~unsure)
-    assert unsure.mean() < 0.3  # most lanes keep the vector twin's value
+    assert unsure.mean() < 0.01  # the squares are Python's: only zero and tiny speeds are left
     if profile == "paper":  # the square's base is the speed itself
         assert unsure[-5:-1].all() and not unsure[-1]  # zero and subnormal speeds: the scalar twin
 

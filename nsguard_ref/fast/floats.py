@@ -7,7 +7,7 @@ algorithm vectorised, so gates, ties and gaps agree bit for bit. :func:`hypot_le
 squares where the margin is far above their rounding error and with :func:`math_hypot` elsewhere;
 :func:`py_max0` and :func:`py_min` are Python's ``max``/``min`` semantics (NaN handling included)
 elementwise; :func:`scalar_may_differ` evaluates a generated vector twin and flags the lanes where
-its scalar twin may round otherwise (Python's ``x**2`` is libm's ``pow``). The array aliases
+its scalar twin may still round otherwise (Python's ``x**2`` is libm's ``pow``). The array aliases
 (:data:`FloatArray`, …) are the package's.
 """
 
@@ -267,28 +267,34 @@ def first_min_hypot(ex: FloatArray, ey: FloatArray, valid: BoolArray) -> IntArra
     return idx
 
 
-def _pow2_unsure(a: FloatArray) -> BoolArray:
-    """Where Python's ``a**2`` (libm ``pow``) may differ from numpy's ``a*a`` (correctly rounded).
+def _pow2(a: FloatArray) -> tuple[FloatArray, BoolArray]:
+    """Python's ``a**2`` (libm ``pow``) elementwise, and the lanes it was not computed for.
 
-    ``a*a = hi + lo`` exactly (:func:`_square_exact`). ``pow`` is accurate to well under 0.625 ulp
-    (glibc documents ≤ 0.54 ulp; measured here it differs from ``a*a`` only where ``|lo|`` exceeds
-    0.49 of the gap to the neighbouring float), so it returns ``hi`` wherever ``|lo|`` is below
-    :data:`POW_SURE` of that gap; the other lanes (about a quarter), and any zero, huge, tiny or
-    non-finite ``a``, are flagged.
+    ``a*a = hi + lo`` exactly (:func:`_square_exact`), and numpy's ``a*a`` is ``hi``, correctly
+    rounded. ``pow`` is accurate to well under 0.625 ulp (glibc documents ≤ 0.54 ulp; measured
+    here it differs from ``a*a`` only where ``|lo|`` exceeds 0.49 of the gap to the neighbouring
+    float), so it returns ``hi`` wherever ``|lo|`` is below :data:`POW_SURE` of that gap; the other
+    lanes (about a quarter) are squared by Python itself. Zero, huge, tiny and non-finite ``a``
+    are left at ``a*a`` and flagged (Python's ``**`` may raise there).
     """
     mag = np.abs(a)
     with np.errstate(all="ignore"):
         regular = (mag > 2.0**-450) & (mag < 2.0**450)
         hi, lo = _square_exact(np.where(regular, mag, 1.0))
         gap = np.where(lo < 0.0, hi - np.nextafter(hi, -np.inf), np.nextafter(hi, np.inf) - hi)
-        unsure: BoolArray = ~regular | ~(np.abs(lo) < POW_SURE * gap)
-    return unsure
+        tie = regular & ~(np.abs(lo) < POW_SURE * gap)
+        out: FloatArray = a * a
+    idx = np.nonzero(tie)
+    if len(idx[0]):
+        out[idx] = [v**2 for v in a[idx].tolist()]
+    return out, ~regular
 
 
 class _PowProbe(np.ndarray):
-    """An array that evaluates every ufunc as numpy does and records where the result may differ
-    from the scalar twin's (Python float) arithmetic: squares (``x**2`` becomes ``numpy.square``)
-    near a rounding tie, and every lane of any ufunc whose float result is not IEEE-exact."""
+    """An array that evaluates every ufunc as numpy does, except squares (the twin's ``x**2``
+    reaches numpy as ``numpy.square``), which it takes as Python computes them (:func:`_pow2`),
+    and records where the result may still differ from the scalar twin's: the lanes :func:`_pow2`
+    left, and every lane of any ufunc whose float result is not IEEE-exact."""
 
     _EXACT: Final = frozenset(
         np.__dict__[n]
@@ -312,11 +318,13 @@ class _PowProbe(np.ndarray):
         log: list[BoolArray | bool] = probes[0].log
         if out_arg is not None:
             kwargs["out"] = tuple(plain(x) for x in out_arg)
-        if method == "__call__" and out_arg is None and ufunc is np.square:
-            log.append(_pow2_unsure(np.asarray(plain(inputs[0]), dtype=np.float64)))
-        elif method != "__call__" or out_arg is not None or ufunc not in self._EXACT:
-            log.append(True)  # not an operation the scalar twin is known to round the same way
-        out = getattr(ufunc, method)(*(plain(x) for x in inputs), **kwargs)
+        if method == "__call__" and out_arg is None and ufunc is np.square and not kwargs:
+            out, irregular = _pow2(np.asarray(plain(inputs[0]), dtype=np.float64))
+            log.append(irregular)
+        else:
+            if method != "__call__" or out_arg is not None or ufunc not in self._EXACT:
+                log.append(True)  # not an operation the scalar twin is known to round the same way
+            out = getattr(ufunc, method)(*(plain(x) for x in inputs), **kwargs)
         if isinstance(out, np.ndarray):
             wrapped = out.view(_PowProbe)
             wrapped.log = log
@@ -325,13 +333,15 @@ class _PowProbe(np.ndarray):
 
 
 def scalar_may_differ(fn: Callable[..., Any], lanes: FloatArray, *args: Any) -> tuple[FloatArray, BoolArray]:
-    """``fn(lanes, *args)`` (a generated ``numpy`` twin) and the lanes where its ``math`` twin —
-    the same expression over Python floats — may give another float.
+    """``fn(lanes, *args)`` (a generated ``numpy`` twin) with its squares taken as Python takes
+    them, and the lanes where its ``math`` twin — the same expression over Python floats — may
+    still give another float.
 
     The two twins apply the same operations in the same order; they can differ only where Python
-    calls libm (``x**2`` is ``pow``, numpy squares) or where the numpy twin normalises a result
-    (``-0.0 + 0.0``), so zero and non-finite results are flagged too, as is every lane when an
-    operation other than an IEEE-exact one (:class:`_PowProbe`) is met.
+    calls libm (``x**2`` is ``pow``, numpy squares: :class:`_PowProbe` squares as Python does,
+    flagging the lanes it cannot) or where the numpy twin normalises a result (``-0.0 + 0.0``),
+    so zero and non-finite results are flagged too, as is every lane when an operation other than
+    an IEEE-exact one is met.
     """
     probe = np.asarray(lanes, dtype=np.float64).view(_PowProbe)
     probe.log = []
