@@ -76,6 +76,7 @@ class Chunk:
 
     batch: SceneBatch
     v: FloatArray
+    geo: FloatArray  # (5, T, B): x0, y0, dx, dy, seg2 below are its planes
     x0: FloatArray  # (T, B) segment start points; segment 0 starts at the ego origin
     y0: FloatArray
     dx: FloatArray  # (T, B) segment extents
@@ -118,15 +119,15 @@ class RuleKernels:
         bm = np.ascontiguousarray(batch.waypoints_mask.T)
         wx, wy, wm, seg_len = self._r1_path(batch.ego_speed_mps, bx, by, bm)
         t, b = wx.shape
-        x0 = np.empty((t, b))
-        y0 = np.empty((t, b))
+        geo = np.empty((5, t, b))  # one array, so r1_obstacles gathers every lane's columns at once
+        x0, y0, dx, dy, seg2 = geo
         x0[0] = 0.0
         y0[0] = 0.0
         x0[1:] = wx[:-1]
         y0[1:] = wy[:-1]
-        dx = wx - x0
-        dy = wy - y0
-        seg2 = dx * dx
+        np.subtract(wx, x0, out=dx)
+        np.subtract(wy, y0, out=dy)
+        np.multiply(dx, dx, out=seg2)
         seg2 += dy * dy
         moves = (dx != 0.0) | (dy != 0.0)
         degenerate = bool(np.any(moves & (seg2 == 0.0) & wm))
@@ -136,7 +137,7 @@ class RuleKernels:
         if not wm.all():
             # An infinite start puts every point at distance +inf from a padded segment (its t is
             # clipped to [0, 1] and its extent is finite), so it is never the closest.
-            x0 = np.where(wm, x0, np.inf)
+            np.copyto(x0, np.inf, where=~wm)
         # Padding holds 0 (see SceneBatch): the origin, already a vertex of the path.
         bbox = (
             np.minimum(wx.min(axis=0), 0.0),
@@ -149,6 +150,7 @@ class RuleKernels:
         return Chunk(
             batch,
             batch.ego_speed_mps,
+            geo,
             x0,
             y0,
             dx,
@@ -326,9 +328,8 @@ class RuleKernels:
             half[det_i] = bt.det_length_m[lane[det_i], slot[det_i]] / 2.0
             half_w[det_i] = bt.det_width_m[lane[det_i], slot[det_i]] / 2.0
         # Path projection (Eq. 6): the closest segment, ties to the earlier one. Arrays are (T, M).
-        # np.take along axis 1: the same columns as c.x0[:, lane], gathered faster
-        cols: list[FloatArray] = [np.take(a, lane, axis=1) for a in (c.x0, c.y0, c.dx, c.dy, c.seg2)]
-        x0, y0, dx, dy, seg2 = cols
+        # One np.take of the stacked planes: the same columns as c.x0[:, lane] etc., gathered faster
+        x0, y0, dx, dy, seg2 = np.take(c.geo, lane, axis=2)
         t = ox - x0
         t *= dx
         tmp = oy - y0
