@@ -68,9 +68,9 @@ def test_the_cycle_finder_finds_a_planted_cycle_and_nothing_else() -> None:
 
 
 def test_no_module_of_the_package_imports_itself_round_a_cycle() -> None:
-    """Every import counts, function-local ones included (type-only ones excluded, as in the
-    contracts: they are not run)."""
-    g = grimp.build_graph("nsguard_ref", exclude_type_checking_imports=True)
+    """Every import counts, function-local and type-only ones included: a type-only import is
+    not run, but a reader (and a drawing of the structure) follows it like any other."""
+    g = grimp.build_graph("nsguard_ref", exclude_type_checking_imports=False)
     graph = {m: set(g.find_modules_directly_imported_by(m)) for m in g.modules}
     assert cycles(graph) == []
 

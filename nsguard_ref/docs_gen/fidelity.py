@@ -1,53 +1,21 @@
-"""The paper-fidelity table (``docs/fidelity.md``): the row type, the checks that every code
-reference resolves and every test exists, and the page. The rows are data in
-:mod:`nsguard_ref.docs_gen.fidelity_data`."""
+"""The paper-fidelity table (``docs/fidelity.md``): the checks that every code reference
+resolves and every test exists, and the page. The rows are data in
+:mod:`nsguard_ref.docs_gen.fidelity_data`, of the type in :mod:`nsguard_ref.docs_gen.fidelity_row`."""
 
 from __future__ import annotations
 
 import ast
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from nsguard_ref.docs_gen.common import HEADER, DocsError, cell, code_cell, repo_root, resolve
-from nsguard_ref.paper_refs import PaperRef
+from nsguard_ref.docs_gen.fidelity_row import FidelityRow
 
 if TYPE_CHECKING:
     from nsguard_ref.docs_gen.sources import DocSources
 
 __all__ = ["FidelityRow", "fidelity_problems", "has_test", "render_fidelity"]
-
-
-@dataclass(frozen=True)
-class FidelityRow:
-    """One paper item and where it is implemented and tested.
-
-    Attributes
-    ----------
-    group
-        ``"§3 equations"``, ``"Algorithm 1"``, ``"Table 1"`` or ``"R1 steps"``.
-    item
-        The paper item, e.g. ``"Eq. 7"``, ``"line 3"``, ``"R2"``, ``"emergency cap"``.
-    paper
-        What the paper says there, in a few words.
-    code
-        ``module:qualname`` references (each must resolve).
-    tests
-        ``tests/<file>.py::<function>`` (or ``::<Class>::<method>``) ids (each must exist).
-    keys
-        The paper items this row is about (``Eq. 7``, ``R1``, ``R1 step 4``, ...): its obligations
-        column lists the obligations about any of them
-        (:meth:`~nsguard_ref.docs_gen.obligation_links.ObligationIndex.about`); a rule or rule
-        part must be one its rule declares in its links.
-    """
-
-    group: str
-    item: str
-    paper: str
-    code: tuple[str, ...]
-    tests: tuple[str, ...]
-    keys: tuple[PaperRef, ...] = ()
 
 
 def has_test(test_id: str, root: Path) -> bool:

@@ -4,7 +4,7 @@ there (``tests/test_docs.py`` checks every reference)."""
 
 from __future__ import annotations
 
-from nsguard_ref.docs_gen.fidelity import FidelityRow
+from nsguard_ref.docs_gen.fidelity_row import FidelityRow
 from nsguard_ref.docs_gen.paper_equations import PAPER_EQUATIONS
 from nsguard_ref.paper_refs import refs, render_refs
 from nsguard_ref.rules import RULES, Rule

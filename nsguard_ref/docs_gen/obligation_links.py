@@ -21,7 +21,7 @@ from nsguard_ref.paper_refs import Covers, PaperRef
 from nsguard_ref.rules import RULES, Rule
 
 if TYPE_CHECKING:
-    from nsguard_ref.docs_gen.fidelity import FidelityRow
+    from nsguard_ref.docs_gen.fidelity_row import FidelityRow
 
 __all__ = ["ObligationIndex", "composition_derivations", "link_problems", "obligation_index"]
 

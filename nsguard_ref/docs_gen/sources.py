@@ -11,8 +11,8 @@ from typing import Any
 from nsguard_ref.constraints import TABLE, RulesTable
 from nsguard_ref.derivations import DERIVATIONS, Derivation
 from nsguard_ref.docs_gen.common import DocsError, repo_root
-from nsguard_ref.docs_gen.fidelity import FidelityRow
 from nsguard_ref.docs_gen.fidelity_data import FIDELITY
+from nsguard_ref.docs_gen.fidelity_row import FidelityRow
 from nsguard_ref.docs_gen.obligation_links import ObligationIndex, obligation_index
 
 __all__ = ["DocSources"]
