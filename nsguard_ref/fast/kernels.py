@@ -90,6 +90,8 @@ class Chunk:
     extent: float  # largest |coordinate| of any waypoint
     degenerate: bool  # some real segment has dx or dy != 0 but dx² + dy² == 0 (underflow)
     huge: bool  # some coordinate is so large that squares may overflow
+    planned: FloatArray  # (2, T, B): wx, wy above are its planes
+    radar: FloatArray  # (2, R, B): radar_x, radar_y below are its planes
     radar_x: FloatArray  # (R, B) radar returns, return-major
     radar_y: FloatArray
     radar_m: BoolArray
@@ -114,8 +116,10 @@ class RuleKernels:
     def prepare(self, batch: SceneBatch) -> Chunk:
         """R1's path polyline as segment arrays: P = [(0,0), w1..wT] (paper Eq. 5) made to reach the
         stopping distance (the reference's ``R1Collision.path_for``, see :meth:`r1_path`)."""
-        bx = np.ascontiguousarray(batch.waypoints_x_m.T)
-        by = np.ascontiguousarray(batch.waypoints_y_m.T)
+        planned = np.empty((2, *batch.waypoints_x_m.shape[::-1]))  # x, y planes: one gather in _bypass
+        bx, by = planned
+        bx[...] = batch.waypoints_x_m.T
+        by[...] = batch.waypoints_y_m.T
         bm = np.ascontiguousarray(batch.waypoints_mask.T)
         wx, wy, wm, seg_len = self._r1_path(batch.ego_speed_mps, bx, by, bm)
         t, b = wx.shape
@@ -147,6 +151,9 @@ class RuleKernels:
         )
         extent = float(max(-bbox[0].min(), bbox[1].max(), -bbox[2].min(), bbox[3].max())) if b else 0.0
         huge = extent > 1e150
+        radar = np.empty((2, *batch.radar_x_m.shape[::-1]))  # x, y planes: one gather per use
+        radar[0] = batch.radar_x_m.T
+        radar[1] = batch.radar_y_m.T
         return Chunk(
             batch,
             batch.ego_speed_mps,
@@ -164,8 +171,10 @@ class RuleKernels:
             extent,
             degenerate,
             huge,
-            np.ascontiguousarray(batch.radar_x_m.T),
-            np.ascontiguousarray(batch.radar_y_m.T),
+            planned,
+            radar,
+            radar[0],
+            radar[1],
             np.ascontiguousarray(batch.radar_mask.T),
             seg_len,
         )
@@ -405,11 +414,12 @@ class RuleKernels:
             la, sa = lane[det_i], slot[det_i]
             tx, ty = self._tangent(c, la, seg[det_i])
             if bt.radar_mask.shape[1]:
-                ex_r = np.take(c.radar_x, la, axis=1) - ox[det_i]
-                ey_r = np.take(c.radar_y, la, axis=1) - oy[det_i]
+                rx, ry = np.take(c.radar, la, axis=2)
+                ex_r = rx - ox[det_i]
+                ey_r = ry - oy[det_i]
                 along_r, across_r = self._box_offsets(ex_r, ey_r, tx, ty, half[det_i], half_w[det_i])
                 d2r = along_r * along_r + across_r * across_r
-                within = np.take(c.radar_m, la, axis=1) & hypot_le(along_r, across_r, d2r, p.r_assoc_m)
+                within = c.radar_m[:, la] & hypot_le(along_r, across_r, d2r, p.r_assoc_m)
                 best = first_min_hypot(along_r, across_r, within)
                 radar_idx[det_i] = np.where(within.any(axis=0), best, -1)
             vx, vy = bt.det_vx_mps[la, sa], bt.det_vy_mps[la, sa]
@@ -511,9 +521,8 @@ class RuleKernels:
         reference's ``_bypass``.
         """
         p = self.params
-        wx: FloatArray = np.take(c.wx, lane, axis=1)
-        wy: FloatArray = np.take(c.wy, lane, axis=1)
-        wm: BoolArray = np.take(c.wm, lane, axis=1)
+        wx, wy = np.take(c.planned, lane, axis=2)
+        wm: BoolArray = c.wm[:, lane]
         limit = x_m + half_m
         inc = wm & (wx > 0.0) & ~(wx > limit)
         side_t = np.where(wy >= p.y_bypass_m, 1, np.where(wy <= -p.y_bypass_m, -1, 0))
