@@ -14,7 +14,7 @@ from typing import Any
 import jsonschema
 import numpy as np
 import pytest
-from hypothesis import find, given, settings
+from hypothesis import Phase, find, given, settings
 from hypothesis import strategies as st
 
 from nsguard_ref import _resources
@@ -204,6 +204,11 @@ def test_strategy_scenes_are_valid_under_python_and_schema(scene: Scene) -> None
 
 
 def test_strategy_reaches_every_optional_part() -> None:
+    """The first generated scene with every optional part (not shrunk: shrinking a scene this rich
+    is most of the cost of finding it, and the test asks only that one is reached)."""
+    no_shrink = settings(
+        phases=[Phase.generate], max_examples=10_000, database=None, deadline=None, derandomize=True
+    )
     rich = find(
         scenes(),
         lambda s: (
@@ -217,6 +222,7 @@ def test_strategy_reaches_every_optional_part() -> None:
             and any(d.vx_mps is not None for d in s.detections)
             and len(s.waypoints) >= 2
         ),
+        settings=no_shrink,
     )
     assert rich.traffic_light is not None and len(rich.detections) >= 2
 
