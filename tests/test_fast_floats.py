@@ -14,7 +14,8 @@ from nsguard_ref.params import load_params
 def test_stopping_distance_lanes_not_flagged_equal_the_scalar_twin(profile: str) -> None:
     f = Formulas(load_params(profile))
     rng = np.random.default_rng(7)
-    v = np.concatenate([rng.uniform(0.0, 30.0, 200_000), [0.0, -0.0, 5e-324, 1e-300, 3.0]])
+    powers_of_two = 2.0 ** np.arange(-20, 6)
+    v = np.concatenate([rng.uniform(0.0, 30.0, 200_000), powers_of_two, [0.0, -0.0, 5e-324, 1e-300, 3.0]])
     out, unsure = scalar_may_differ(f.stopping_distance_vec, v)
     ref = np.array(f.stopping_distances_m(v.tolist()))
     plain = f.stopping_distance_vec(v)

@@ -41,6 +41,7 @@ BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
 ObjArray = npt.NDArray[np.object_]
 
+_MANTISSA: Final = (1 << 52) - 1
 _SPLIT: Final = 134217729.0  # 2**27 + 1: Veltkamp's splitter for a lossless float64 square
 _DBL_MIN: Final = 2.0**-1022
 _TINY_MAX: Final = 2.0**-1024  # below this the power-of-two scale of math.hypot would overflow
@@ -280,14 +281,35 @@ def _pow2(a: FloatArray) -> tuple[FloatArray, BoolArray]:
     mag = np.abs(a)
     with np.errstate(all="ignore"):
         regular = (mag > 2.0**-450) & (mag < 2.0**450)
-        hi, lo = _square_exact(np.where(regular, mag, 1.0))
-        gap = np.where(lo < 0.0, hi - np.nextafter(hi, -np.inf), np.nextafter(hi, np.inf) - hi)
-        tie = regular & ~(np.abs(lo) < POW_SURE * gap)
+        hi, lo = _square_exact(mag)  # meaningless where not regular; those lanes are masked out
+        bits = hi.view(np.int64)
+        ulp = ((bits >> 52) << 52).view(np.float64) * 2.0**-52  # hi is a normal float
+        # Below a power of two the gap is half an ulp: those squares are always Python's.
+        tie = regular & (~(np.abs(lo) < POW_SURE * ulp) | ((bits & _MANTISSA) == 0))
         out: FloatArray = a * a
     idx = np.nonzero(tie)
     if len(idx[0]):
         out[idx] = [v**2 for v in a[idx].tolist()]
     return out, ~regular
+
+
+class _ProbeLog:
+    """What a :class:`_PowProbe` evaluation records: the flags, and the last square it took."""
+
+    def __init__(self) -> None:
+        self.flags: list[BoolArray | bool] = []
+        self.last: tuple[FloatArray, FloatArray, BoolArray] | None = None
+
+    def pow2(self, a: FloatArray) -> FloatArray:
+        """:func:`_pow2` of ``a``, once for equal bases (a twin squares one base in two branches)."""
+        last = self.last
+        if last is not None and last[0].shape == a.shape and np.array_equal(last[0], a):
+            out, irregular = last[1].copy(), last[2]
+        else:
+            out, irregular = _pow2(a)
+            self.last = (a, out.copy(), irregular)
+        self.flags.append(irregular)
+        return out
 
 
 class _PowProbe(np.ndarray):
@@ -304,10 +326,10 @@ class _PowProbe(np.ndarray):
             "equal", "not_equal", "logical_and", "logical_or", "logical_not", "isnan", "isfinite",
         )
     )
-    log: list[BoolArray | bool]
+    log: _ProbeLog
 
     def __array_finalize__(self, obj: object) -> None:
-        self.log = getattr(obj, "log", [])
+        self.log = getattr(obj, "log", None) or _ProbeLog()
 
     def __array_ufunc__(self, ufunc: np.ufunc, method: str, *inputs: Any, **kwargs: Any) -> Any:
         def plain(x: Any) -> Any:
@@ -315,15 +337,14 @@ class _PowProbe(np.ndarray):
 
         out_arg = kwargs.get("out")
         probes = [x for x in (*inputs, *(out_arg or ())) if isinstance(x, _PowProbe)]
-        log: list[BoolArray | bool] = probes[0].log
+        log = probes[0].log
         if out_arg is not None:
             kwargs["out"] = tuple(plain(x) for x in out_arg)
         if method == "__call__" and out_arg is None and ufunc is np.square and not kwargs:
-            out, irregular = _pow2(np.asarray(plain(inputs[0]), dtype=np.float64))
-            log.append(irregular)
+            out = log.pow2(np.asarray(plain(inputs[0]), dtype=np.float64))
         else:
             if method != "__call__" or out_arg is not None or ufunc not in self._EXACT:
-                log.append(True)  # not an operation the scalar twin is known to round the same way
+                log.flags.append(True)  # not an operation the scalar twin is known to round the same way
             out = getattr(ufunc, method)(*(plain(x) for x in inputs), **kwargs)
         if isinstance(out, np.ndarray):
             wrapped = out.view(_PowProbe)
@@ -344,10 +365,10 @@ def scalar_may_differ(fn: Callable[..., Any], lanes: FloatArray, *args: Any) -> 
     an IEEE-exact one is met.
     """
     probe = np.asarray(lanes, dtype=np.float64).view(_PowProbe)
-    probe.log = []
+    probe.log = _ProbeLog()
     out = np.asarray(fn(probe, *args), dtype=np.float64).view(np.ndarray)
     unsure = (out == 0.0) | ~np.isfinite(out)
-    for flag in probe.log:
+    for flag in probe.log.flags:
         unsure = unsure | np.broadcast_to(flag, out.shape)
     return out, unsure
 
