@@ -154,30 +154,11 @@ class RuleKernels:
         radar = np.empty((2, *batch.radar_x_m.shape[::-1]))  # x, y planes: one gather per use
         radar[0] = batch.radar_x_m.T
         radar[1] = batch.radar_y_m.T
+        radar_m = np.ascontiguousarray(batch.radar_mask.T)
         return Chunk(
-            batch,
-            batch.ego_speed_mps,
-            geo,
-            x0,
-            y0,
-            dx,
-            dy,
-            seg2,
-            bx,
-            by,
-            bm,
-            nonzero_before,
-            bbox,
-            extent,
-            degenerate,
-            huge,
-            planned,
-            radar,
-            radar[0],
-            radar[1],
-            np.ascontiguousarray(batch.radar_mask.T),
-            seg_len,
-        )
+            batch, batch.ego_speed_mps, geo, x0, y0, dx, dy, seg2, bx, by, bm, nonzero_before, bbox,
+            extent, degenerate, huge, planned, radar, radar[0], radar[1], radar_m, seg_len,
+        )  # fmt: skip
 
     def r1_path(
         self, v_ego: FloatArray, wx: FloatArray, wy: FloatArray, wm: BoolArray
@@ -474,11 +455,15 @@ class RuleKernels:
     def _tangent(c: Chunk, lane: IntArray, seg: IntArray) -> tuple[FloatArray, FloatArray]:
         """Unit direction of segment ``seg`` of ``lane`` (the reference's ``_path_tangent``).
 
-        The length is :func:`math_hypot` of the segment's extent, as the reference computes it; a
-        zero-length segment takes the ego's heading (1, 0).
+        The length is :func:`math_hypot` of the segment's extent, as the reference computes it
+        (read from ``c.seg_len`` where :meth:`r1_path` measured it); a zero-length segment takes
+        the ego's heading (1, 0).
         """
         dx, dy = c.dx[seg, lane], c.dy[seg, lane]
-        length = math_hypot(dx, dy)
+        length = c.seg_len[seg, lane]  # measured by r1_path where the segment is a planned one
+        miss = np.isnan(length)
+        if np.any(miss):
+            length[miss] = math_hypot(dx[miss], dy[miss])
         zero = length == 0.0
         with np.errstate(divide="ignore", invalid="ignore"):
             tx: FloatArray = np.where(zero, 1.0, dx / length)
