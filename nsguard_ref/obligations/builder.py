@@ -18,6 +18,7 @@ always keeps it).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -326,7 +327,7 @@ class Builder:
         drop = set(abstract)
         out: dict[str, sp.Symbol] = {}
         for st in comp.stages:
-            expr = st.expr.xreplace(env)
+            expr = substituted(st.expr, env)
             name = f"{st.symbol!s}{suffix}"
             sym = (
                 self.define_condition(name, expr)
@@ -344,7 +345,7 @@ class Builder:
         expr = self.sources[key]
         if not subs:
             return expr
-        return expr.subs({q.symbol: v for q, v in subs.items()}, simultaneous=True)
+        return _simultaneous_subs(expr, tuple((q.symbol, sp.sympify(v)) for q, v in subs.items()))
 
     def assume(self, condition: z3.BoolRef) -> None:
         """An explicit hypothesis of the obligation."""
@@ -387,6 +388,25 @@ class Builder:
             self._measure,
             list(self._pin_domain),
         )
+
+
+def substituted(expr: sp.Basic, mapping: Mapping[sp.Basic, sp.Basic]) -> sp.Basic:
+    """``expr.xreplace(mapping)``, remembered in the process: the same stage over the same inputs
+    is built by every obligation about its rule (and again on every run of the catalogue), and
+    sympy re-evaluates each Min/Max it rebuilds — most of the time of building a query. Pure: the
+    result depends on the expression and the mapping alone."""
+    return _substituted(expr, tuple(mapping.items()))
+
+
+@functools.lru_cache(maxsize=8192)
+def _substituted(expr: sp.Basic, env: tuple[tuple[sp.Basic, sp.Basic], ...]) -> sp.Basic:
+    return expr.xreplace(dict(env))
+
+
+@functools.lru_cache(maxsize=8192)
+def _simultaneous_subs(expr: sp.Basic, env: tuple[tuple[sp.Basic, sp.Basic], ...]) -> sp.Basic:
+    """``expr.subs(dict(env), simultaneous=True)``, remembered (see :func:`substituted`)."""
+    return expr.subs(dict(env), simultaneous=True)
 
 
 def model_values(model: z3.ModelRef, inputs: Mapping[str, z3.ArithRef]) -> dict[str, str]:

@@ -16,7 +16,7 @@ import nsguard_ref.obligations.plant as plant
 import nsguard_ref.obligations.qp_terms as qp
 from nsguard_ref.derivations import symbols as S
 from nsguard_ref.derivations.compositions import Choices, r1_distance
-from nsguard_ref.obligations.builder import Builder
+from nsguard_ref.obligations.builder import Builder, substituted
 
 WITNESS_PREMISE_M = 1e-3
 """A replayable counterexample starts with h >= this (inside the brake-safe set), m."""
@@ -70,7 +70,7 @@ def cap_stage(b: Builder, v: sp.Expr, d: sp.Expr, suffix: str, *, abstractable: 
     when R1's composition has none: the lemma is then only about the derivation)."""
     r1 = b.composition("R1")
     if any(st.name == "u_cap" for st in r1.stages):
-        expr = r1.stage("u_cap").expr.xreplace({S.gap_signed.symbol: d, S.v_ego.symbol: v})
+        expr = substituted(r1.stage("u_cap").expr, {S.gap_signed.symbol: d, S.v_ego.symbol: v})
     else:
         expr = b.result("sampled.u_cap", {S.v_ref: v, S.d: d})
     return b.var(b.define(f"u_cap{suffix}", expr, abstractable=abstractable))
