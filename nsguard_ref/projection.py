@@ -97,34 +97,34 @@ import numpy.typing as npt
 from nsguard_ref import certificate
 from nsguard_ref.errors import InfeasibleError, ProjectionError
 from nsguard_ref.projection_exact import (
-    _BOX_ROWS,
-    _ONE,
-    _ZERO,
     BOX_ROW_LABELS,
+    BOX_ROWS,
     INWARD_ULPS,
-    _compile_rows,
-    _dyadic,
-    _Exact,
-    _exact_number,
-    _exact_point,
-    _farkas,
-    _feasible,
-    _FloatArray,
-    _getter,
-    _inward,
-    _kkt,
-    _kkt_int,
-    _literal,
-    _Pair,
-    _Row,
-    _rows_exact,
-    _validate_D,
-    _validate_vector,
+    ONE,
+    ZERO,
+    CompiledRow,
+    ExactValue,
+    FloatArray,
+    Pair,
+    as_dyadic,
     augmented_rhs,
     augmented_rows,
+    compile_rows,
+    exact_number,
+    exact_point,
+    feasible_exact,
+    find_farkas,
+    getter,
     inward_float,
+    inward_point,
     inward_radius,
     is_feasible_exact,
+    kkt,
+    kkt_int,
+    literal,
+    rows_exact,
+    validate_D,
+    validate_vector,
 )
 from nsguard_ref.projection_numeric import Numeric, Solver
 
@@ -281,14 +281,14 @@ class Projector:
         for name, val in (("solver_tol", solver_tol), ("active_tol", active_tol)):
             if not (isinstance(val, int | float) and math.isfinite(val) and val > 0):
                 raise ProjectionError(f"{name}: must be a finite positive number (got {val!r})")
-        Darr = _validate_D(D)
+        Darr = validate_D(D)
         Darr.setflags(write=False)
-        self._D: _FloatArray = Darr
+        self._D: FloatArray = Darr
         self._m: int = int(Darr.shape[0])
         self._backend: Backend = backend
-        self._ones4: _FloatArray = np.ones(4)
-        self._rows: tuple[_Pair, ...] = _rows_exact(Darr) + _BOX_ROWS
-        self._compiled: tuple[_Row, ...] = _compile_rows(self._rows)
+        self._ones4: FloatArray = np.ones(4)
+        self._rows: tuple[Pair, ...] = rows_exact(Darr) + BOX_ROWS
+        self._compiled: tuple[CompiledRow, ...] = compile_rows(self._rows)
         # every row of D is +-u or +-s (the shipped table): then every KKT solve is a difference of
         # the inputs, and the certificate runs on integers (see _certify_dyadic)
         self._unit_rows: bool = all(
@@ -298,7 +298,7 @@ class Projector:
         self._int_rows: tuple[tuple[int, int], ...] = (
             tuple((k0, k1) for _, _, k0, k1, _ in self._compiled) if self._unit_rows else ()
         )
-        self._certificate_rows = tuple((_literal(a0), _literal(a1)) for a0, a1 in self._rows)
+        self._certificate_rows = tuple((literal(a0), literal(a1)) for a0, a1 in self._rows)
         # the clamp's rows, per coordinate: those bounding it above (+x_k <= b) and below (-x_k <= b)
         self._clamp_rows: tuple[tuple[tuple[int, ...], tuple[int, ...]], ...] = tuple(
             (
@@ -308,7 +308,7 @@ class Projector:
             for k in (0, 1)
             if self._unit_rows
         )
-        self._clamp = tuple((up, lo, _getter(up), _getter(lo)) for up, lo in self._clamp_rows)
+        self._clamp = tuple((up, lo, getter(up), getter(lo)) for up, lo in self._clamp_rows)
         self._closed_form = bool(closed_form) and self._unit_rows
         # ints for unit rows
         search_rows: Sequence[tuple[Any, Any]] = self._int_rows or self._rows
@@ -317,7 +317,7 @@ class Projector:
     # ------------------------------------------------------------------ properties
 
     @property
-    def D(self) -> _FloatArray:
+    def D(self) -> FloatArray:
         """The constraint matrix (read-only), shape ``(m, 2)``."""
         return self._D
 
@@ -336,7 +336,7 @@ class Projector:
         """The parametrised cvxpy problem (paper Eq. 11), DPP (built on first use; imports cvxpy)."""
         return self._solver.problem
 
-    def row_label(self, index: int, g: Sequence[float] | _FloatArray | None = None) -> str:
+    def row_label(self, index: int, g: Sequence[float] | FloatArray | None = None) -> str:
         """Human-readable form of augmented row ``index`` (see :attr:`Projection.active`).
 
         Parameters
@@ -391,8 +391,8 @@ class Projector:
             done = self._certify_closed_form(x0, g)
             if done is not None:
                 return done
-        x0_arr = _validate_vector("x0", x0, 2)
-        g_arr = _validate_vector("g", g, self._m)
+        x0_arr = validate_vector("x0", x0, 2)
+        g_arr = validate_vector("g", g, self._m)
         t0 = time.perf_counter()
         num = self._solver.solve(x0_arr, g_arr)
         solve_time_s = time.perf_counter() - t0
@@ -424,17 +424,17 @@ class Projector:
         Projection
             With ``backend == "none"`` and ``solve_time_s == 0``.
         """
-        x0_arr = _validate_vector("x0", x0, 2)
-        g_arr = _validate_vector("g", g, self._m)
-        hint = None if x_hint is None else _validate_vector("x_hint", x_hint, 2)
-        z = None if duals is None else _validate_vector("duals", duals, self._m + 4)
+        x0_arr = validate_vector("x0", x0, 2)
+        g_arr = validate_vector("g", g, self._m)
+        hint = None if x_hint is None else validate_vector("x_hint", x_hint, 2)
+        z = None if duals is None else validate_vector("duals", duals, self._m + 4)
         return self._certify(x0_arr, g_arr, Numeric(hint, z, "hint supplied"), 0.0, "none")
 
     # ------------------------------------------------------------------ the certificate
 
-    def _multipliers(self, active: Sequence[int], lam: Sequence[_Exact]) -> list[_Exact]:
+    def _multipliers(self, active: Sequence[int], lam: Sequence[ExactValue]) -> list[ExactValue]:
         """One multiplier per augmented row: ``lam`` on ``active``, 0 elsewhere."""
-        out: list[_Exact] = [0] * (self._m + 4)
+        out: list[ExactValue] = [0] * (self._m + 4)
         for i, v in zip(active, lam, strict=True):
             out[i] = v
         return out
@@ -459,8 +459,8 @@ class Projector:
                 (k0 * u if k1 == 0 else k1 * s) <= gi
                 for (_, _, k0, k1, _), gi in zip(self._compiled[: self._m], g, strict=True)
             )
-        gf = [_exact_number(f"g[{i}]", v) for i, v in enumerate(g)]
-        return _feasible(self._compiled[: self._m], gf, _exact_point(x))
+        gf = [exact_number(f"g[{i}]", v) for i, v in enumerate(g)]
+        return feasible_exact(self._compiled[: self._m], gf, exact_point(x))
 
     @property
     def unit_rows(self) -> bool:
@@ -513,9 +513,9 @@ class Projector:
         >>> p.check_certificate([0.5, 0.5], [0.0], [0.5, 0.5], [], [])
         ('primal_feasibility',)
         """
-        x0_arr = _validate_vector("x0", x0, 2)
-        g_arr = _validate_vector("g", g, self._m)
-        xs = _exact_point(x)
+        x0_arr = validate_vector("x0", x0, 2)
+        g_arr = validate_vector("g", g, self._m)
+        xs = exact_point(x)
         idx = [int(i) for i in active]
         if len(set(idx)) != len(idx) or any(not 0 <= i < self._m + 4 for i in idx):
             raise ProjectionError(
@@ -525,7 +525,7 @@ class Projector:
             raise ProjectionError(
                 f"multipliers: expected {len(idx)} (one per active row), got {len(multipliers)}"
             )
-        lam = [_exact_number(f"multipliers[{k}]", v) for k, v in enumerate(multipliers)]
+        lam = [exact_number(f"multipliers[{k}]", v) for k, v in enumerate(multipliers)]
         x0_exact = (Fraction(float(x0_arr[0])), Fraction(float(x0_arr[1])))
         b_exact = augmented_rhs([Fraction(float(v)) for v in g_arr])
         return tuple(
@@ -549,7 +549,7 @@ class Projector:
         values = (*x0, *g)
         if not all(type(v) is float and math.isfinite(v) for v in values):
             return None
-        scaled, one = _dyadic(values)
+        scaled, one = as_dyadic(values)
         x0i = (scaled[0], scaled[1])
         rhs = (*scaled[2:], one, one, one, one)
         act: list[int] = []
@@ -563,7 +563,7 @@ class Projector:
             elif x0i[k] < lo:
                 act.append(lower[b_lo.index(-lo)])
         active = tuple(sorted(act))
-        sol = _kkt_int(self._int_rows, rhs, x0i, active)
+        sol = kkt_int(self._int_rows, rhs, x0i, active)
         if sol is None:
             return None
         xi, lam = sol
@@ -594,8 +594,8 @@ class Projector:
 
     def _certify_dyadic(
         self,
-        x0_arr: _FloatArray,
-        g_arr: _FloatArray,
+        x0_arr: FloatArray,
+        g_arr: FloatArray,
         num: Numeric,
         solve_time_s: float,
         backend: str,
@@ -613,7 +613,7 @@ class Projector:
         the accepted point and multipliers become :class:`~fractions.Fraction` s. ``None`` (then
         the rational path runs, and names an empty set) when no candidate certifies.
         """
-        scaled, one = _dyadic([float(x0_arr[0]), float(x0_arr[1]), *(float(v) for v in g_arr)])
+        scaled, one = as_dyadic([float(x0_arr[0]), float(x0_arr[1]), *(float(v) for v in g_arr)])
         x0 = (scaled[0], scaled[1])
         rhs = (*scaled[2:], one, one, one, one)
         rows = self._int_rows
@@ -625,7 +625,7 @@ class Projector:
                 if act in tried:
                     continue
                 tried.add(act)
-                sol = _kkt_int(rows, rhs, x0, act)
+                sol = kkt_int(rows, rhs, x0, act)
                 if sol is None:
                     continue
                 xi, lam = sol
@@ -659,8 +659,8 @@ class Projector:
 
     def _certify(
         self,
-        x0_arr: _FloatArray,
-        g_arr: _FloatArray,
+        x0_arr: FloatArray,
+        g_arr: FloatArray,
         num: Numeric,
         solve_time_s: float,
         backend: str,
@@ -673,17 +673,17 @@ class Projector:
         b_float = np.concatenate([g_arr, self._ones4])
         x0 = (Fraction(float(x0_arr[0])), Fraction(float(x0_arr[1])))
         gf = [Fraction(float(v)) for v in g_arr]
-        rhs = (*gf, _ONE, _ONE, _ONE, _ONE)
+        rhs = (*gf, ONE, ONE, ONE, ONE)
         rows = self._rows
         tried: set[tuple[int, ...]] = set()
 
         b_exact = augmented_rhs(gf)
 
-        def attempt(s: tuple[int, ...]) -> tuple[_Pair, tuple[Fraction, ...]] | None:
+        def attempt(s: tuple[int, ...]) -> tuple[Pair, tuple[Fraction, ...]] | None:
             if s in tried:
                 return None
             tried.add(s)
-            sol = _kkt(self._compiled, rhs, x0, s)
+            sol = kkt(self._compiled, rhs, x0, s)
             if sol is None:
                 return None
             xs, lam = sol
@@ -705,7 +705,7 @@ class Projector:
                 if num.x is not None:
                     x_solver = (float(num.x[0]), float(num.x[1]))
                     resid = self._solver.residual(num.x, b_float)
-                x_float = _inward(self._compiled[: self._m], gf, (xu, xs_), INWARD_ULPS)
+                x_float = inward_point(self._compiled[: self._m], gf, (xu, xs_), INWARD_ULPS)
                 if x_float is None:
                     raise ProjectionError(
                         f"no float command within {INWARD_ULPS} floats of the certified projection "
@@ -729,11 +729,11 @@ class Projector:
                     candidates_tried=len(tried),
                 )
 
-        farkas = _farkas(rows, rhs)
+        farkas = find_farkas(rows, rhs)
         if farkas is not None:
             idx, y = farkas
             terms = " + ".join(f"{c}*[{self.row_label(i, g_arr)}]" for i, c in zip(idx, y, strict=True))
-            total = sum((c * rhs[i] for i, c in zip(idx, y, strict=True)), _ZERO)
+            total = sum((c * rhs[i] for i, c in zip(idx, y, strict=True)), ZERO)
             names = ", ".join(self.row_label(i, g_arr) for i in idx)
             raise InfeasibleError(
                 f"feasible set C is empty: rows {{{names}}} conflict; exact Farkas combination "

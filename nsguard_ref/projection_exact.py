@@ -41,17 +41,17 @@ INWARD_ULPS = 8
 executed float command may lie from the exact
 :math:`x^\\star` when its nearest float is outside :math:`C` (see :func:`inward_float`)."""
 
-_FloatArray = npt.NDArray[np.float64]
-_Pair = tuple[Fraction, Fraction]
+FloatArray = npt.NDArray[np.float64]
+Pair = tuple[Fraction, Fraction]
 
-_ONE = Fraction(1)
-_ZERO = Fraction(0)
-_BOX_ROWS: tuple[_Pair, ...] = ((_ONE, _ZERO), (_ZERO, _ONE), (-_ONE, _ZERO), (_ZERO, -_ONE))
+ONE = Fraction(1)
+ZERO = Fraction(0)
+BOX_ROWS: tuple[Pair, ...] = ((ONE, ZERO), (ZERO, ONE), (-ONE, ZERO), (ZERO, -ONE))
 
 # --------------------------------------------------------------------------- input validation
 
 
-def _real_array(name: str, value: object) -> _FloatArray:
+def _real_array(name: str, value: object) -> FloatArray:
     """``value`` as a float64 array, or :class:`ProjectionError` naming ``name``."""
     try:
         arr = np.asarray(value)
@@ -61,7 +61,7 @@ def _real_array(name: str, value: object) -> _FloatArray:
         np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer) or arr.dtype == np.bool_
     ):
         raise ProjectionError(f"{name}: expected real numbers, got dtype {arr.dtype} ({value!r})")
-    out: _FloatArray = arr.astype(np.float64)
+    out: FloatArray = arr.astype(np.float64)
     if not np.isfinite(out).all():
         bad = np.argwhere(~np.isfinite(out))
         idx = ", ".join(str(int(i)) for i in bad[0])
@@ -69,7 +69,8 @@ def _real_array(name: str, value: object) -> _FloatArray:
     return out
 
 
-def _validate_D(D: object) -> _FloatArray:
+def validate_D(D: object) -> FloatArray:
+    """``D`` as a finite float array of shape ``(m, 2)``, else a :class:`ProjectionError` naming D."""
     arr = _real_array("D", D)
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise ProjectionError(
@@ -78,14 +79,15 @@ def _validate_D(D: object) -> _FloatArray:
     return arr
 
 
-def _validate_vector(name: str, value: object, length: int) -> _FloatArray:
+def validate_vector(name: str, value: object, length: int) -> FloatArray:
+    """``value`` as a finite float vector of ``length``, else a :class:`ProjectionError` naming it."""
     arr = _real_array(name, value)
     if arr.shape != (length,):
         raise ProjectionError(f"{name}: expected shape ({length},), got shape {arr.shape}")
     return arr
 
 
-def _exact_point(x: Sequence[float | Fraction]) -> _Pair:
+def exact_point(x: Sequence[float | Fraction]) -> Pair:
     """``x`` (floats or Fractions) as two exact rationals, validated."""
     try:
         n = len(x)
@@ -93,10 +95,10 @@ def _exact_point(x: Sequence[float | Fraction]) -> _Pair:
         raise ProjectionError(f"x: expected a sequence of 2 numbers, got {x!r}") from exc
     if n != 2:
         raise ProjectionError(f"x: expected 2 entries, got {n} ({x!r})")
-    return _exact_number("x[0]", x[0]), _exact_number("x[1]", x[1])
+    return exact_number("x[0]", x[0]), exact_number("x[1]", x[1])
 
 
-def _exact_number(name: str, v: float | Fraction) -> Fraction:
+def exact_number(name: str, v: float | Fraction) -> Fraction:
     """``v`` (a float, converted exactly, or a Fraction) as an exact rational, validated."""
     if isinstance(v, Fraction):
         return v
@@ -112,19 +114,21 @@ def _exact_number(name: str, v: float | Fraction) -> Fraction:
 # --------------------------------------------------------------------------- exact arithmetic
 
 
-def _rows_exact(D: _FloatArray) -> tuple[_Pair, ...]:
+def rows_exact(D: FloatArray) -> tuple[Pair, ...]:
+    """The rows of ``D`` as pairs of exact rationals (each float is a dyadic rational)."""
     return tuple((Fraction(float(r[0])), Fraction(float(r[1]))) for r in D)
 
 
-_Exact = Fraction | int
+ExactValue = Fraction | int
 """An exact rational as the certificate reads it: an ``int`` when it is integral."""
 
 
-def _literal(v: Fraction) -> _Exact:
+def literal(v: Fraction) -> ExactValue:
+    """``v`` as the certificate writes it: an ``int`` when integral, else the Fraction."""
     return v.numerator if v.denominator == 1 else v
 
 
-def augmented_rows(D: npt.ArrayLike) -> tuple[tuple[_Exact, _Exact], ...]:
+def augmented_rows(D: npt.ArrayLike) -> tuple[tuple[ExactValue, ExactValue], ...]:
     """The rows of :math:`A = [D; I_2; -I_2]` exactly as the certificate predicate reads them.
 
     Parameters
@@ -141,8 +145,8 @@ def augmented_rows(D: npt.ArrayLike) -> tuple[tuple[_Exact, _Exact], ...]:
         without a rational product. The proof obligations read the rules table through this
         function too, so they are about these very rows.
     """
-    rows = _rows_exact(_validate_D(D)) + _BOX_ROWS
-    return tuple((_literal(a0), _literal(a1)) for a0, a1 in rows)
+    rows = rows_exact(validate_D(D)) + BOX_ROWS
+    return tuple((literal(a0), literal(a1)) for a0, a1 in rows)
 
 
 _T = TypeVar("_T")
@@ -159,14 +163,16 @@ def augmented_rhs(g: Sequence[_T]) -> tuple[_T | int, ...]:
 # A row prepared for cheap exact products: (a0, a1, kind0, kind1, ||a||^2), where kind is 0 for
 # a zero coefficient, +1 / -1 for a unit one and 2 otherwise. Axis-aligned rows then cost no
 # rational multiplication at all, which is most of the certificate's time.
-_Row = tuple[Fraction, Fraction, int, int, Fraction]
+CompiledRow = tuple[Fraction, Fraction, int, int, Fraction]
 
 
 def _kind(c: Fraction) -> int:
     return 0 if c == 0 else 1 if c == 1 else -1 if c == -1 else 2
 
 
-def _compile_rows(rows: Sequence[_Pair]) -> tuple[_Row, ...]:
+def compile_rows(rows: Sequence[Pair]) -> tuple[CompiledRow, ...]:
+    """Each row ``(a0, a1)`` with what the exact checks reuse: the kind of each coefficient
+    (0, ±1 or general: products by them are taken without a rational multiply) and ``|a|²``."""
     return tuple((a0, a1, _kind(a0), _kind(a1), a0 * a0 + a1 * a1) for a0, a1 in rows)
 
 
@@ -177,11 +183,11 @@ def _scaled(kind: int, c: Fraction, v: Fraction) -> Fraction:
     if kind == -1:
         return -v
     if kind == 0:
-        return _ZERO
+        return ZERO
     return c * v
 
 
-def _dot(row: _Row, xu: Fraction, xs: Fraction) -> Fraction:
+def _dot(row: CompiledRow, xu: Fraction, xs: Fraction) -> Fraction:
     a0, a1, k0, k1, _ = row
     if k1 == 0:
         return _scaled(k0, a0, xu)
@@ -190,7 +196,7 @@ def _dot(row: _Row, xu: Fraction, xs: Fraction) -> Fraction:
     return _scaled(k0, a0, xu) + _scaled(k1, a1, xs)
 
 
-def _feasible(rows_D: Sequence[_Row], g: Sequence[Fraction], x: _Pair) -> bool:
+def feasible_exact(rows_D: Sequence[CompiledRow], g: Sequence[Fraction], x: Pair) -> bool:
     """Exact check of :math:`x \\in U` and :math:`D x \\le g`."""
     xu, xs = x
     if xu > 1 or xu < -1 or xs > 1 or xs < -1:
@@ -229,9 +235,9 @@ def is_feasible_exact(
     >>> is_feasible_exact([[1.0, 1.0]], [0.0], [0.5, -0.25])
     False
     """
-    Darr = _validate_D(D)
-    garr = _validate_vector("g", g, Darr.shape[0])
-    return _feasible(_compile_rows(_rows_exact(Darr)), [Fraction(float(v)) for v in garr], _exact_point(x))
+    Darr = validate_D(D)
+    garr = validate_vector("g", g, Darr.shape[0])
+    return feasible_exact(compile_rows(rows_exact(Darr)), [Fraction(float(v)) for v in garr], exact_point(x))
 
 
 def inward_radius(x: Sequence[float | Fraction], n: int = INWARD_ULPS) -> Fraction:
@@ -254,13 +260,18 @@ def _float_in(lo: Fraction, hi: Fraction, target: Fraction) -> float | None:
     return f if lo <= Fraction(f) <= hi else None
 
 
-def _inward(rows_D: Sequence[_Row], g: Sequence[Fraction], x: _Pair, n: int) -> tuple[float, float] | None:
+def inward_point(
+    rows_D: Sequence[CompiledRow], g: Sequence[Fraction], x: Pair, n: int
+) -> tuple[float, float] | None:
+    """The float point of :math:`C` nearest the exact ``x`` within :func:`inward_radius` (``n`` ulps
+    of the coarser coordinate): ``x`` rounded to nearest when that lies in :math:`C`, else the
+    closest feasible float pair in the radius; ``None`` when none does."""
     nearest = (float(x[0]), float(x[1]))
-    if _feasible(rows_D, g, (Fraction(nearest[0]), Fraction(nearest[1]))):
+    if feasible_exact(rows_D, g, (Fraction(nearest[0]), Fraction(nearest[1]))):
         return nearest
     radius = inward_radius(x, n)
     k = 0 if math.ulp(nearest[0]) >= math.ulp(nearest[1]) else 1  # the coarser coordinate
-    f_lo, f_hi = max(x[1 - k] - radius, -_ONE), min(x[1 - k] + radius, _ONE)
+    f_lo, f_hi = max(x[1 - k] - radius, -ONE), min(x[1 - k] + radius, ONE)
     best: tuple[tuple[Fraction, float, float], tuple[float, float]] | None = None
     coarse: list[float] = []
     for step in (-math.inf, math.inf):  # every float of the coarse coordinate within the radius
@@ -366,15 +377,15 @@ def inward_float(
     """
     if not (isinstance(n, int) and n >= 1):
         raise ProjectionError(f"n: expected an int >= 1, got {n!r}")
-    Darr = _validate_D(D)
-    garr = _validate_vector("g", g, Darr.shape[0])
-    rows = _compile_rows(_rows_exact(Darr))
-    return _inward(rows, [Fraction(float(v)) for v in garr], _exact_point(x), n)
+    Darr = validate_D(D)
+    garr = validate_vector("g", g, Darr.shape[0])
+    rows = compile_rows(rows_exact(Darr))
+    return inward_point(rows, [Fraction(float(v)) for v in garr], exact_point(x), n)
 
 
-def _kkt(
-    rows: Sequence[_Row], rhs: Sequence[Fraction], x0: _Pair, active: tuple[int, ...]
-) -> tuple[_Pair, tuple[Fraction, ...]] | None:
+def kkt(
+    rows: Sequence[CompiledRow], rhs: Sequence[Fraction], x0: Pair, active: tuple[int, ...]
+) -> tuple[Pair, tuple[Fraction, ...]] | None:
     """Solve :math:`x + A_S^\\top\\lambda = x_0,\\ A_S x = b_S` exactly; ``None`` if dependent."""
     if not active:
         return x0, ()
@@ -407,10 +418,10 @@ def _kkt(
 _IntRow = tuple[int, int]
 
 
-def _kkt_int(
+def kkt_int(
     rows: Sequence[_IntRow], rhs: Sequence[int], x0: tuple[int, int], act: tuple[int, ...]
 ) -> tuple[tuple[int, int], tuple[int, ...]] | None:
-    """:func:`_kkt` for unit rows (coefficients 0 and ±1) on integers; ``None`` if dependent."""
+    """:func:`kkt` for unit rows (coefficients 0 and ±1) on integers; ``None`` if dependent."""
     if not act:
         return x0, ()
     if len(act) == 1:
@@ -428,7 +439,7 @@ def _kkt_int(
     return (xu, xs), ((r0 * c1 - c0 * r1) * det, (a0 * r1 - a1 * r0) * det)
 
 
-def _getter(idx: tuple[int, ...]) -> Callable[[Sequence[int]], tuple[int, ...]]:
+def getter(idx: tuple[int, ...]) -> Callable[[Sequence[int]], tuple[int, ...]]:
     """``seq -> tuple(seq[i] for i in idx)``, fast (``idx`` non-empty)."""
     if len(idx) == 1:
         (i,) = idx
@@ -437,7 +448,7 @@ def _getter(idx: tuple[int, ...]) -> Callable[[Sequence[int]], tuple[int, ...]]:
     return get
 
 
-def _dyadic(values: Sequence[float]) -> tuple[list[int], int]:
+def as_dyadic(values: Sequence[float]) -> tuple[list[int], int]:
     """Finite floats as integers over one power of two: ``(n_i, 2^K)`` with ``v_i = n_i / 2^K``
     and ``2^K`` the largest denominator among them and the box's 1."""
     ratios = [v.as_integer_ratio() for v in values]
@@ -445,12 +456,12 @@ def _dyadic(values: Sequence[float]) -> tuple[list[int], int]:
     return [n << (k - d.bit_length() + 1) for n, d in ratios], 1 << k
 
 
-def _det(p: _Pair, q: _Pair) -> Fraction:
+def _det(p: Pair, q: Pair) -> Fraction:
     return p[0] * q[1] - p[1] * q[0]
 
 
-def _farkas(
-    rows: Sequence[_Pair], rhs: Sequence[Fraction]
+def find_farkas(
+    rows: Sequence[Pair], rhs: Sequence[Fraction]
 ) -> tuple[tuple[int, ...], tuple[Fraction, ...]] | None:
     """A minimal exact Farkas certificate of emptiness: ``y > 0`` with ``y A_T = 0``, ``y b_T < 0``.
 
@@ -458,8 +469,8 @@ def _farkas(
     """
     n = len(rows)
     for i in range(n):
-        if rows[i] == (_ZERO, _ZERO) and rhs[i] < 0:
-            return (i,), (_ONE,)
+        if rows[i] == (ZERO, ZERO) and rhs[i] < 0:
+            return (i,), (ONE,)
     for i, j in itertools.combinations(range(n), 2):
         a, c = rows[i], rows[j]
         aa = a[0] * a[0] + a[1] * a[1]
@@ -468,7 +479,7 @@ def _farkas(
             continue
         scale = -ac / aa  # c = -scale * a with scale > 0
         if scale * rhs[i] + rhs[j] < 0:
-            return (i, j), (scale, _ONE)
+            return (i, j), (scale, ONE)
     for i, j, k in itertools.combinations(range(n), 3):
         y = (_det(rows[j], rows[k]), _det(rows[k], rows[i]), _det(rows[i], rows[j]))
         if all(v < 0 for v in y):

@@ -24,7 +24,7 @@ from nsguard_ref.errors import ProjectionError
 
 __all__ = ["Numeric", "Solver", "Stage"]
 
-_FloatArray = npt.NDArray[np.float64]
+FloatArray = npt.NDArray[np.float64]
 
 _CLARABEL_OK = ("Solved", "AlmostSolved")
 _CVXPY_OK = ("optimal", "optimal_inaccurate")  # cvxpy.OPTIMAL, cvxpy.OPTIMAL_INACCURATE
@@ -37,8 +37,8 @@ Stage = Literal["solver_active_set", "neighbour_search", "enumeration"]
 class Numeric:
     """What a numerical backend returned: a primal hint, duals over the augmented rows, status."""
 
-    x: _FloatArray | None
-    z: _FloatArray | None
+    x: FloatArray | None
+    z: FloatArray | None
     status: str
 
 
@@ -60,7 +60,7 @@ class Solver:
 
     def __init__(
         self,
-        D: _FloatArray,
+        D: FloatArray,
         backend: str,
         solver_tol: float,
         active_tol: float,
@@ -76,9 +76,9 @@ class Solver:
             "tol_feas": float(solver_tol),
         }
         eye = np.eye(2)
-        self.A: _FloatArray = np.vstack([D, eye, -eye])
-        self._row_scale: _FloatArray = np.maximum(1.0, np.abs(self.A).max(axis=1))
-        self._ones4: _FloatArray = np.ones(4)
+        self.A: FloatArray = np.vstack([D, eye, -eye])
+        self._row_scale: FloatArray = np.maximum(1.0, np.abs(self.A).max(axis=1))
+        self._ones4: FloatArray = np.ones(4)
         self._rows = rows
         self._problem: Any = None
         if backend == "cvxpy":
@@ -92,7 +92,7 @@ class Solver:
             self._build_cvxpy()
         return self._problem
 
-    def residual(self, x: _FloatArray, b: _FloatArray) -> float:
+    def residual(self, x: FloatArray, b: FloatArray) -> float:
         r""":math:`\max(0, \max_i (A x - b)_i)` over the augmented rows."""
         return max(0.0, float(np.max(self.A @ x - b)))
 
@@ -114,7 +114,7 @@ class Solver:
         if not self._problem.is_dcp(dpp=True):
             raise ProjectionError("projection QP is not DPP; cannot be re-solved parametrically")
 
-    def _new_clarabel(self, q: _FloatArray, b: _FloatArray) -> Any:
+    def _new_clarabel(self, q: FloatArray, b: FloatArray) -> Any:
         settings = clarabel.DefaultSettings()
         settings.verbose = False
         settings.presolve_enable = False  # keeps the data updatable in place
@@ -124,7 +124,7 @@ class Solver:
         A = sparse.csc_matrix(self.A)
         return clarabel.DefaultSolver(P, q, A, b, [clarabel.NonnegativeConeT(self.m + 4)], settings)
 
-    def _solve_clarabel(self, x0: _FloatArray, g: _FloatArray) -> Numeric:
+    def _solve_clarabel(self, x0: FloatArray, g: FloatArray) -> Numeric:
         q = -x0
         b = np.concatenate([g, self._ones4])
         if self._cl_solver is None:
@@ -140,7 +140,7 @@ class Solver:
             return Numeric(None, None, status)
         return Numeric(np.asarray(sol.x, dtype=np.float64), np.asarray(sol.z, dtype=np.float64), status)
 
-    def _solve_cvxpy(self, x0: _FloatArray, g: _FloatArray) -> Numeric:
+    def _solve_cvxpy(self, x0: FloatArray, g: FloatArray) -> Numeric:
         self._x0_par.value = x0
         if self._g_par is not None:
             self._g_par.value = g
@@ -155,7 +155,7 @@ class Solver:
             z = np.concatenate([np.atleast_1d(np.asarray(d, dtype=np.float64)) for d in duals])
         return Numeric(np.asarray(xv, dtype=np.float64), z, status)
 
-    def solve(self, x0: _FloatArray, g: _FloatArray) -> Numeric:
+    def solve(self, x0: FloatArray, g: FloatArray) -> Numeric:
         """Solve the QP numerically; never raises (an exception becomes the status)."""
         try:
             solve = self._solve_clarabel if self.backend == "clarabel" else self._solve_cvxpy
@@ -172,7 +172,7 @@ class Solver:
         return num
 
     def _initial_active(
-        self, b: _FloatArray, x: _FloatArray, z: _FloatArray | None
+        self, b: FloatArray, x: FloatArray, z: FloatArray | None
     ) -> tuple[tuple[int, ...], list[int]]:
         """Starting active set from a numerical point, and all rows ranked by residual."""
         resid = b - self.A @ x
@@ -219,7 +219,7 @@ class Solver:
             yield (i,)
         yield from itertools.combinations(range(n), 2)
 
-    def candidates(self, num: Numeric, b_float: _FloatArray) -> list[tuple[Stage, Iterator[tuple[int, ...]]]]:
+    def candidates(self, num: Numeric, b_float: FloatArray) -> list[tuple[Stage, Iterator[tuple[int, ...]]]]:
         """The active sets to try, by stage: the solver's, its neighbours, every small subset.
 
         ``b_float`` is the augmented right-hand side :math:`[g; 1]` as floats.

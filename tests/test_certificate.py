@@ -183,7 +183,7 @@ def test_the_projector_accepts_nothing_the_predicate_rejects(monkeypatch: pytest
     """A broken KKT solve that always proposes x = x0 with zero multipliers: for x0 = (1/2, 1/2)
     outside u + s <= 0 the predicate rejects every candidate and the projector raises instead of
     returning x0; for x0 = (-1/2, 0) inside C the proposal is the projection and is returned."""
-    monkeypatch.setattr(projection, "_kkt", lambda rows, rhs, x0, active: (x0, (F(0),) * len(active)))
+    monkeypatch.setattr(projection, "kkt", lambda rows, rhs, x0, active: (x0, (F(0),) * len(active)))
     p = Projector(ONE_ROW)
     with pytest.raises(ProjectionError, match="not certified"):
         p.project([0.5, 0.5], [0.0])
@@ -195,11 +195,11 @@ def test_the_predicate_is_the_projectors_only_gate(monkeypatch: pytest.MonkeyPat
     the same broken KKT solve gets the proposal (1/2, 1/2) accepted although u + s = 1 > 0. (The
     float command is then refused by the inward rounding, which finds no float of C next to the
     accepted point: a second line, not the gate; bypassed here to see what the gate let through.)"""
-    monkeypatch.setattr(projection, "_kkt", lambda rows, rhs, x0, active: (x0, (F(0),) * len(active)))
+    monkeypatch.setattr(projection, "kkt", lambda rows, rhs, x0, active: (x0, (F(0),) * len(active)))
     _without("primal_feasibility", monkeypatch)
     with pytest.raises(ProjectionError, match="no float command"):
         Projector(ONE_ROW).project([0.5, 0.5], [0.0])
-    monkeypatch.setattr(projection, "_inward", lambda rows, g, x, n: (float(x[0]), float(x[1])))
+    monkeypatch.setattr(projection, "inward_point", lambda rows, g, x, n: (float(x[0]), float(x[1])))
     out = Projector(ONE_ROW).project([0.5, 0.5], [0.0])
     assert out.x_exact == (F(1, 2), F(1, 2))
     assert not projection.is_feasible_exact(ONE_ROW, [0.0], out.x_exact)

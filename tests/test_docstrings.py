@@ -23,6 +23,8 @@ MODULES = sorted(
     [
         PACKAGE / "guard.py",
         PACKAGE / "projection.py",
+        PACKAGE / "projection_exact.py",
+        PACKAGE / "projection_numeric.py",
         *(PACKAGE / "oracle").glob("*.py"),
         *(PACKAGE / "rules").glob("*.py"),
     ]

@@ -5,6 +5,7 @@ graph (grimp, import-linter's own) with every function-local import counted."""
 
 from __future__ import annotations
 
+import ast
 import shutil
 import subprocess
 import sys
@@ -82,3 +83,36 @@ def test_the_import_contracts_hold() -> None:
     run = subprocess.run([exe], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
     assert "0 broken" in run.stdout
+
+
+def private_imports(source: str) -> list[str]:
+    """``from nsguard_ref… import _name`` lines in ``source`` (a module's private name taken by
+    another module)."""
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("nsguard_ref"):
+            out += [
+                f"line {node.lineno}: from {node.module} import {a.name}"
+                for a in node.names
+                if a.name.startswith("_") and not a.name.startswith("__")
+            ]
+    return out
+
+
+def test_the_private_import_finder_finds_a_planted_one() -> None:
+    assert private_imports("from nsguard_ref.x import a, _b\nfrom os import _exit\n") == [
+        "line 1: from nsguard_ref.x import _b"
+    ]
+
+
+def test_no_module_takes_a_private_name_of_another() -> None:
+    """What one module of the package uses from another is public in it (named without a leading
+    underscore): a private name is free to change with its module alone."""
+    package = Path(__file__).resolve().parents[1] / "nsguard_ref"
+    found = [
+        f"{p.relative_to(package.parent)}: {hit}"
+        for p in sorted(package.rglob("*.py"))
+        if "generated" not in p.parts
+        for hit in private_imports(p.read_text(encoding="utf-8"))
+    ]
+    assert found == []

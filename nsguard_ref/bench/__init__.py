@@ -71,7 +71,7 @@ from nsguard_ref.bench.measure import (
     reference_step_latency_s,
     startup_figures,
 )
-from nsguard_ref.bench.report import BenchReport, Figure, _load, _ratio, judge
+from nsguard_ref.bench.report import BenchReport, Figure, judge, load_report, ratio_or_none
 from nsguard_ref.bench.workload import synthetic_batch
 from nsguard_ref.external import ExternalError, ExternalUnavailable
 from nsguard_ref.fast import FastGuard
@@ -124,7 +124,7 @@ def run_bench(
 
     env = {
         "cpus": os.cpu_count(),
-        "load_start": _load(),
+        "load_start": load_report(),
         "python": platform.python_version(),
         "numpy": np.__version__,
         "profile": profile,
@@ -157,7 +157,7 @@ def run_bench(
             "µs",
             detail=f"median over {len(ref)} varied scenes (rules + exact projection + certificate)",
             baseline="adrss_check",
-            ratio=_ratio(ref_us, adrss_us),
+            ratio=ratio_or_none(ref_us, adrss_us),
             target="<= 150 µs median (on the way to <= 1 ad-rss call, ratio <= 1)",
             extra={"p90_us": float(np.percentile(ref, 90) * 1e6)},
         )
@@ -200,7 +200,7 @@ def run_bench(
             detail=f"step_batch on {n_fast:,} pre-packed scenes, all rules + projection (best of "
             f"{3 if quick else 5}), chunks of {fast.chunk_lanes}",
             baseline="clamp_floor",
-            ratio=_ratio(fast_sps, clamp_sps),
+            ratio=ratio_or_none(fast_sps, clamp_sps),
             target=">= 2,000,000 steps/s",
             extra={"us_per_step": 1e6 / fast_sps, "intervened_fraction": float(decision.intervened.mean())},
         )
@@ -220,7 +220,7 @@ def run_bench(
             "scenes/s",
             detail=f"{n_pack:,} scenes (best of 3)",
             baseline="fast_guard",
-            ratio=_ratio(pack_sps, fast_sps),
+            ratio=ratio_or_none(pack_sps, fast_sps),
         )
     )
 
@@ -228,7 +228,7 @@ def run_bench(
     say(f"check: {n_check:,}-step trace ...")
     for chk in check_throughput(n_check, profile=profile, steps_per_episode=1000 if not quick else 500):
         if chk.unit == "records/s" and chk.value is not None:
-            chk = replace(chk, baseline="clamp_floor", ratio=_ratio(chk.value, clamp_sps))
+            chk = replace(chk, baseline="clamp_floor", ratio=ratio_or_none(chk.value, clamp_sps))
         figures.append(chk)
     say("start-up: import and --help ...")
     figures.extend(startup_figures())
@@ -238,5 +238,5 @@ def run_bench(
     else:
         say("prove: the whole catalogue ...")
         figures.append(judge(prove_time(), at_most=60.0))
-    env["load_end"] = _load()
+    env["load_end"] = load_report()
     return BenchReport(figures, env)

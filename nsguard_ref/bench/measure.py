@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from nsguard_ref.bench.report import NOT_MEASURED_MODULE, Figure, _best_of, _ratio, judge
+from nsguard_ref.bench.report import NOT_MEASURED_MODULE, Figure, best_of, judge, ratio_or_none
 from nsguard_ref.constraints import BOUND_NAMES
 from nsguard_ref.errors import NsguardError
 from nsguard_ref.external import ExternalError, ExternalUnavailable
@@ -174,18 +174,18 @@ def clamp_floor_steps_per_s(batch: SceneBatch, bounds: dict[str, np.ndarray], re
         s = np.clip(s0, -lat, lat)
         return u, s
 
-    return batch.size / _best_of(clamp, repeats)
+    return batch.size / best_of(clamp, repeats)
 
 
 def fast_steps_per_s(guard: FastGuard, batch: SceneBatch, repeats: int = 5) -> float:
     """Steps/s of ``guard.step_batch`` on the pre-packed ``batch`` (best of ``repeats``)."""
     guard.step_batch(batch.take(slice(0, min(batch.size, 1000))))
-    return batch.size / _best_of(lambda: guard.step_batch(batch), repeats)
+    return batch.size / best_of(lambda: guard.step_batch(batch), repeats)
 
 
 def pack_scenes_per_s(scenes: Sequence[Scene], repeats: int = 3) -> float:
     """Scenes/s of :func:`nsguard_ref.fast.pack`."""
-    return len(scenes) / _best_of(lambda: pack(scenes), repeats)
+    return len(scenes) / best_of(lambda: pack(scenes), repeats)
 
 
 def startup_figures(repeats: int = 3) -> list[Figure]:
@@ -293,8 +293,8 @@ def c_guard_figures(
             detail=f"{steps:,} steps over {len(scenes):,} scenes of the fast guard's workload, each from "
             "the empty state (cc -O2, the driver's own clock)",
             baseline="clamp_floor",
-            ratio=_ratio(own, clamp_sps),
-            extra={"vs_fast_guard": _ratio(own, fast_sps)},
+            ratio=ratio_or_none(own, clamp_sps),
+            extra={"vs_fast_guard": ratio_or_none(own, fast_sps)},
         ),
         Figure(
             "c_guard_protocol",
@@ -303,6 +303,6 @@ def c_guard_figures(
             "steps/s",
             detail=f"{n_protocol:,} pipelined step requests (JSON both ways), as conform sends them",
             baseline="fast_guard",
-            ratio=_ratio(proto, fast_sps),
+            ratio=ratio_or_none(proto, fast_sps),
         ),
     ]

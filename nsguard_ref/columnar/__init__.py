@@ -28,9 +28,9 @@ from collections.abc import Sequence
 import msgspec
 import numpy as np
 
-from nsguard_ref.columnar.columns import Columns, _assemble, _fallback_into, _reference_record, _valid_lanes
+from nsguard_ref.columnar.columns import Columns, assemble, fallback_into, reference_record, valid_lanes
 from nsguard_ref.columnar.parquet import decode_parquet_batch, is_trace_layout
-from nsguard_ref.columnar.records import _DECODER, _Builder
+from nsguard_ref.columnar.records import DECODER, RecordBuilder
 from nsguard_ref.trace import RawRecord, TraceError, TraceRecord
 
 __all__ = ["Columns", "decode_lines", "decode_parquet_batch", "decode_rows", "is_trace_layout"]
@@ -42,8 +42,8 @@ def decode_lines(pairs: Sequence[tuple[int, RawRecord]]) -> Columns:
     Records the column path cannot decide exactly are decoded by the reference reader
     (:func:`nsguard_ref.trace.decode_raw`), so the result is the reference's, record by record.
     """
-    builder = _Builder()
-    decode = _DECODER.decode
+    builder = RecordBuilder()
+    decode = DECODER.decode
     slow: list[tuple[int, RawRecord]] = []
     for line, raw in pairs:
         if type(raw) is not bytes or b"\\" in raw:
@@ -57,21 +57,21 @@ def decode_lines(pairs: Sequence[tuple[int, RawRecord]]) -> Columns:
         if not builder.add(line, raw, rec):
             slow.append((line, raw))
     arrays = builder.arrays()
-    keep = _valid_lanes(arrays)
+    keep = valid_lanes(arrays)
     if not keep.all():
         bad = np.nonzero(~keep)[0].tolist()
         slow.extend((builder.lines[i], builder.raws[i]) for i in bad)
     records: list[TraceRecord] = []
     errors: list[tuple[int, TraceError]] = []
-    _fallback_into(slow, records, errors)
-    return _assemble(builder, arrays, keep, records, errors, len(slow), _reference_record)
+    fallback_into(slow, records, errors)
+    return assemble(builder, arrays, keep, records, errors, len(slow), reference_record)
 
 
 def decode_rows(pairs: Sequence[tuple[int, RawRecord]]) -> Columns:
     """Every record through the reference reader, as :class:`Columns` (the slow, exact path)."""
     records: list[TraceRecord] = []
     errors: list[tuple[int, TraceError]] = []
-    _fallback_into(pairs, records, errors)
-    builder = _Builder()
+    fallback_into(pairs, records, errors)
+    builder = RecordBuilder()
     arrays = builder.arrays()
-    return _assemble(builder, arrays, np.zeros(0, dtype=bool), records, errors, len(pairs), _reference_record)
+    return assemble(builder, arrays, np.zeros(0, dtype=bool), records, errors, len(pairs), reference_record)

@@ -9,7 +9,7 @@ from typing import Any, Final
 
 import numpy as np
 
-from nsguard_ref.columnar.records import _NAN, BoolArray, FloatArray, _Builder
+from nsguard_ref.columnar.records import NAN, BoolArray, FloatArray, RecordBuilder
 from nsguard_ref.constraints import BOUND_NAMES
 from nsguard_ref.domain import MAX_WAYPOINTS, RANGES
 from nsguard_ref.errors import SceneError
@@ -95,7 +95,7 @@ def _prob(v: FloatArray) -> BoolArray:
     return out
 
 
-def _valid_lanes(a: dict[str, Any]) -> BoolArray:
+def valid_lanes(a: dict[str, Any]) -> BoolArray:
     """Lanes whose every value passes the scene and trace layouts' checks (the reference's)."""
     with np.errstate(invalid="ignore"):
         fin = np.isfinite
@@ -152,7 +152,7 @@ def _valid_lanes(a: dict[str, Any]) -> BoolArray:
 
 
 _BATCH_KEYS: Final = tuple(SceneBatch.__dataclass_fields__)
-_PADS: Final = {"det_vx_mps": _NAN, "det_vy_mps": _NAN}
+_PADS: Final = {"det_vx_mps": NAN, "det_vy_mps": NAN}
 
 
 def _concat(parts: Sequence[SceneBatch]) -> SceneBatch:
@@ -176,8 +176,8 @@ def _concat(parts: Sequence[SceneBatch]) -> SceneBatch:
     return out
 
 
-def _assemble(
-    builder: _Builder,
+def assemble(
+    builder: RecordBuilder,
     arrays: dict[str, Any],
     keep: BoolArray,
     fallback_records: list[TraceRecord],
@@ -212,7 +212,7 @@ def _assemble(
         out_u = np.concatenate([out_u, [r.output.u for r in fallback_records]])
         out_s = np.concatenate([out_s, [r.output.s for r in fallback_records]])
         extra = np.array(
-            [[(r.bounds or {}).get(b, _NAN) for b in BOUND_NAMES] for r in fallback_records], dtype=np.float64
+            [[(r.bounds or {}).get(b, NAN) for b in BOUND_NAMES] for r in fallback_records], dtype=np.float64
         )
         bounds = np.concatenate([bounds.reshape(-1, len(BOUND_NAMES)), extra])
     batch = _concat(parts) if parts else pack([])
@@ -233,14 +233,14 @@ def _assemble(
     return Columns(lines, batch, episode, step, out_u, out_s, bounds, record, errors, fallback)
 
 
-def _reference_record(line: int, raw: RawRecord) -> TraceRecord:
+def reference_record(line: int, raw: RawRecord) -> TraceRecord:
     item = decode_raw(line, raw)
     if not isinstance(item, TraceRecord):  # pragma: no cover - the column path accepted it
         raise SceneError("$", raw, f"line {line}: the column and reference readers disagree: {item}")
     return item
 
 
-def _fallback_into(
+def fallback_into(
     pairs: Sequence[tuple[int, RawRecord]], records: list[TraceRecord], errors: list[tuple[int, TraceError]]
 ) -> None:
     for line, raw in pairs:

@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from nsguard_ref.columnar.columns import Columns, _assemble, _fallback_into, _reference_record, _valid_lanes
-from nsguard_ref.columnar.records import _NAN, BoolArray, FloatArray, _Builder
+from nsguard_ref.columnar.columns import Columns, assemble, fallback_into, reference_record, valid_lanes
+from nsguard_ref.columnar.records import NAN, BoolArray, FloatArray, RecordBuilder
 from nsguard_ref.constraints import BOUND_NAMES
 from nsguard_ref.fast import LIGHT_ABSENT
 from nsguard_ref.scene import DETECTION_CLASSES, TRAFFIC_LIGHT_STATES
@@ -44,7 +44,7 @@ def decode_parquet_batch(batch: Any, lines: Sequence[int]) -> Columns:
         return out
 
     def f64(arr: Any) -> FloatArray:
-        out: FloatArray = col(arr.fill_null(_NAN)).astype(np.float64, copy=False)
+        out: FloatArray = col(arr.fill_null(NAN)).astype(np.float64, copy=False)
         return out
 
     scene = batch.column("scene")
@@ -129,7 +129,7 @@ def decode_parquet_batch(batch: Any, lines: Sequence[int]) -> Columns:
 
     step_col = col(step_arr.fill_null(-1)).astype(np.float64)
     bounds = np.stack([f64(bnd.field(b)) for b in BOUND_NAMES], axis=1) if n else np.zeros((0, 5))
-    bounds[~valid(bnd)] = _NAN
+    bounds[~valid(bnd)] = NAN
 
     def dfield(name: str) -> FloatArray:
         return f64(det_flat.field(name)) if len(det_flat) else np.zeros(0)
@@ -151,8 +151,8 @@ def decode_parquet_batch(batch: Any, lines: Sequence[int]) -> Columns:
         "det_confidence": fill(dmask, dfield("confidence"), 0.0),
         "det_length_m": fill(dmask, dfield("length_m"), 0.0),
         "det_width_m": fill(dmask, dfield("width_m"), 0.0),
-        "det_vx_mps": fill(dmask, dfield("vx_mps"), _NAN),
-        "det_vy_mps": fill(dmask, dfield("vy_mps"), _NAN),
+        "det_vx_mps": fill(dmask, dfield("vx_mps"), NAN),
+        "det_vy_mps": fill(dmask, dfield("vy_mps"), NAN),
         "det_mask": dmask,
         "radar_x_m": fill(rmask, rfield("x_m"), 0.0),
         "radar_y_m": fill(rmask, rfield("y_m"), 0.0),
@@ -160,8 +160,8 @@ def decode_parquet_batch(batch: Any, lines: Sequence[int]) -> Columns:
         "radar_mask": rmask,
         "light_state": lstate,
         "light_stop_line_m": np.where(light_on, f64(light.field("stop_line_m")), 0.0),
-        "light_confidence_bev": np.where(light_on, f64(light.field("confidence_bev")), _NAN),
-        "light_confidence_detector": np.where(light_on, f64(light.field("confidence_detector")), _NAN),
+        "light_confidence_bev": np.where(light_on, f64(light.field("confidence_bev")), NAN),
+        "light_confidence_detector": np.where(light_on, f64(light.field("confidence_detector")), NAN),
         "speed_limit_mps": f64(scene.field("speed_limit_mps")),
         "_counts": (cw, cd, cr),
         "_step": step_col,
@@ -169,8 +169,8 @@ def decode_parquet_batch(batch: Any, lines: Sequence[int]) -> Columns:
         "_out_s": f64(output.field("s")),
         "_bounds": bounds,
     }
-    keep = ok & _valid_lanes(arrays)
-    builder = _Builder()
+    keep = ok & valid_lanes(arrays)
+    builder = RecordBuilder()
     builder.lines = lines
     builder.episode = col(ep_arr.fill_null("")).tolist()
     builder.step = [int(s) for s in step_col.tolist()]
@@ -179,13 +179,13 @@ def decode_parquet_batch(batch: Any, lines: Sequence[int]) -> Columns:
     slow = [(lines[i], table.slice(i, 1).to_pylist()[0]) for i in rows_needed]
     records: list[TraceRecord] = []
     errors: list[tuple[int, TraceError]] = []
-    _fallback_into(slow, records, errors)
+    fallback_into(slow, records, errors)
     builder.raws = [_LazyRow(table, i) for i in range(n)]  # type: ignore[misc]
-    return _assemble(builder, arrays, keep, records, errors, len(slow), _lazy_record)
+    return assemble(builder, arrays, keep, records, errors, len(slow), _lazy_record)
 
 
 def _lazy_record(line: int, raw: Any) -> TraceRecord:
-    return _reference_record(line, raw.get())
+    return reference_record(line, raw.get())
 
 
 class _LazyRow:

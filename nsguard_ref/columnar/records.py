@@ -84,10 +84,10 @@ class _Record(msgspec.Struct, forbid_unknown_fields=True):
     bounds: _Bounds | _Unset | None = _UNSET
 
 
-_DECODER: Final = msgspec.json.Decoder(_Record)
+DECODER: Final = msgspec.json.Decoder(_Record)
 _CLASS_CODE: Final = {c: i for i, c in enumerate(DETECTION_CLASSES)}
 _LIGHT_CODE: Final = {c: i for i, c in enumerate(TRAFFIC_LIGHT_STATES)}
-_NAN: Final = math.nan
+NAN: Final = math.nan
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -96,7 +96,7 @@ BoolArray = npt.NDArray[np.bool_]
 # ---------------------------------------------------------------------------------- builders
 
 
-class _Builder:
+class RecordBuilder:
     """Column lists of the records accepted so far (one append per value, no objects kept)."""
 
     def __init__(self) -> None:
@@ -138,14 +138,14 @@ class _Builder:
             keys += 1
         b = rec.bounds
         if b is _UNSET:
-            bounds = (_NAN, _NAN, _NAN, _NAN, _NAN)
+            bounds = (NAN, NAN, NAN, NAN, NAN)
         else:
             keys += 1
             if b is None:
-                bounds = (_NAN, _NAN, _NAN, _NAN, _NAN)
+                bounds = (NAN, NAN, NAN, NAN, NAN)
             else:
                 vals = (b.coll, b.speed, b.red, b.ped, b.lat)
-                bounds = tuple(_NAN if v is _UNSET else v for v in vals)  # type: ignore[assignment]
+                bounds = tuple(NAN if v is _UNSET else v for v in vals)  # type: ignore[assignment]
                 keys += sum(v is not _UNSET for v in vals)
         ego = sc.ego
         wb = ego.wheelbase_m
@@ -169,11 +169,11 @@ class _Builder:
         if raw.count(b":") != keys + det_keys + rad_keys + light_keys:
             return False  # a repeated key (or a ':' inside a string): the reference decides
         self.speed.append(ego.speed_mps)
-        self.wb.append(_NAN if wb is None or wb is _UNSET else wb)
+        self.wb.append(NAN if wb is None or wb is _UNSET else wb)
         self.pu.append(sc.proposal.u)
         self.ps.append(sc.proposal.s)
         lim = sc.speed_limit_mps
-        self.limit.append(_NAN if lim is None or lim is _UNSET else lim)
+        self.limit.append(NAN if lim is None or lim is _UNSET else lim)
         wps = sc.waypoints
         self.n_wp.append(len(wps))
         for x, y in wps:
@@ -191,8 +191,8 @@ class _Builder:
                 cl.append(d.length_m)
                 cw.append(d.width_m)
                 vx, vy = d.vx_mps, d.vy_mps
-                cvx.append(_NAN if vx is None or vx is _UNSET else vx)
-                cvy.append(_NAN if vy is None or vy is _UNSET else vy)
+                cvx.append(NAN if vx is None or vx is _UNSET else vx)
+                cvy.append(NAN if vy is None or vy is _UNSET else vy)
                 self.dcls.append(_CLASS_CODE[d.cls])
         if radar is _UNSET:
             self.n_rad.append(0)
@@ -206,14 +206,14 @@ class _Builder:
         if light is _UNSET or light is None:
             self.lstate.append(LIGHT_ABSENT)
             self.lline.append(0.0)
-            self.lbev.append(_NAN)
-            self.ldet.append(_NAN)
+            self.lbev.append(NAN)
+            self.ldet.append(NAN)
         else:
             self.lstate.append(_LIGHT_CODE[light.state])
             self.lline.append(light.stop_line_m)
             bev, det = light.confidence_bev, light.confidence_detector
-            self.lbev.append(_NAN if bev is None or bev is _UNSET else bev)
-            self.ldet.append(_NAN if det is None or det is _UNSET else det)
+            self.lbev.append(NAN if bev is None or bev is _UNSET else bev)
+            self.ldet.append(NAN if det is None or det is _UNSET else det)
         self.episode.append(ep)
         self.step.append(step)
         self.ou.append(rec.output.u)
@@ -258,8 +258,8 @@ class _Builder:
             "det_confidence": fill(dmask, cc, 0.0),
             "det_length_m": fill(dmask, cl, 0.0),
             "det_width_m": fill(dmask, cwid, 0.0),
-            "det_vx_mps": fill(dmask, cvx, _NAN),
-            "det_vy_mps": fill(dmask, cvy, _NAN),
+            "det_vx_mps": fill(dmask, cvx, NAN),
+            "det_vy_mps": fill(dmask, cvy, NAN),
             "det_mask": dmask,
             "radar_x_m": fill(rmask, rx, 0.0),
             "radar_y_m": fill(rmask, ry, 0.0),
