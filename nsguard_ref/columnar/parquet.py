@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from nsguard_ref.columnar.columns import Columns, assemble, fallback_into, reference_record, valid_lanes
-from nsguard_ref.columnar.records import NAN, BoolArray, FloatArray, RecordBuilder
+from nsguard_ref.columnar.records import NAN, BoolArray, FloatArray, RecordBuilder, fill, lane_masks
 from nsguard_ref.constraints import BOUND_NAMES
 from nsguard_ref.fast import LIGHT_ABSENT
 from nsguard_ref.scene import DETECTION_CLASSES, TRAFFIC_LIGHT_STATES
@@ -114,18 +114,7 @@ def decode_parquet_batch(batch: Any, lines: Sequence[int]) -> Columns:
     lstate = np.where(light_on, lstate, LIGHT_ABSENT)
     ok &= lstate != -2
 
-    t = max(1, int(cw.max())) if n else 1
-    k = int(cd.max()) if n else 0
-    r = int(cr.max()) if n else 0
-    wmask = np.arange(t)[None, :] < cw[:, None]
-    dmask = np.arange(k)[None, :] < cd[:, None]
-    rmask = np.arange(r)[None, :] < cr[:, None]
-
-    def fill(mask: BoolArray, flat: Any, pad: float, dtype: Any = np.float64) -> Any:
-        out = np.full(mask.shape, pad, dtype=dtype)
-        if len(flat):
-            out[mask] = flat
-        return out
+    wmask, dmask, rmask = lane_masks(n, cw, cd, cr)
 
     step_col = col(step_arr.fill_null(-1)).astype(np.float64)
     bounds = np.stack([f64(bnd.field(b)) for b in BOUND_NAMES], axis=1) if n else np.zeros((0, 5))

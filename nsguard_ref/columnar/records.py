@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from typing import Any, Final, Literal
 
 import msgspec
@@ -94,6 +93,31 @@ BoolArray = npt.NDArray[np.bool_]
 
 
 # ---------------------------------------------------------------------------------- builders
+
+
+def lane_masks(
+    n: int, n_wp: npt.NDArray[np.int64], n_det: npt.NDArray[np.int64], n_rad: npt.NDArray[np.int64]
+) -> tuple[BoolArray, BoolArray, BoolArray]:
+    """The padded layout of :class:`~nsguard_ref.fast.SceneBatch` for ``n`` records with these
+    counts of waypoints, detections and radar returns: per record, which slots of the padded
+    waypoint (at least one), detection and radar arrays hold an item."""
+    t = max(1, int(n_wp.max())) if n else 1
+    k = int(n_det.max()) if n else 0
+    r = int(n_rad.max()) if n else 0
+    return (
+        np.arange(t)[None, :] < n_wp[:, None],
+        np.arange(k)[None, :] < n_det[:, None],
+        np.arange(r)[None, :] < n_rad[:, None],
+    )
+
+
+def fill(mask: BoolArray, flat: Any, pad: float, dtype: Any = np.float64) -> Any:
+    """A padded array of ``mask``'s shape: the items ``flat`` in the slots ``mask`` marks (row by
+    row), ``pad`` elsewhere."""
+    out = np.full(mask.shape, pad, dtype=dtype)
+    if len(flat):
+        out[mask] = flat
+    return out
 
 
 class RecordBuilder:
@@ -229,18 +253,7 @@ class RecordBuilder:
         cw = np.array(self.n_wp, dtype=np.int64)
         cd = np.array(self.n_det, dtype=np.int64)
         cr = np.array(self.n_rad, dtype=np.int64)
-        t = max(1, int(cw.max())) if n else 1
-        k = int(cd.max()) if n else 0
-        r = int(cr.max()) if n else 0
-        wmask = np.arange(t)[None, :] < cw[:, None]
-        dmask = np.arange(k)[None, :] < cd[:, None]
-        rmask = np.arange(r)[None, :] < cr[:, None]
-
-        def fill(mask: BoolArray, flat: Sequence[float], pad: float, dtype: Any = np.float64) -> Any:
-            out = np.full(mask.shape, pad, dtype=dtype)
-            if len(flat):
-                out[mask] = flat
-            return out
+        wmask, dmask, rmask = lane_masks(n, cw, cd, cr)
 
         cx, cy, cc, cl, cwid, cvx, cvy = self.det
         rx, ry, rv = self.rad
