@@ -93,7 +93,7 @@ def test_covers_text_is_rendered_from_its_items() -> None:
 
 def test_an_obligation_with_prose_for_covers_is_refused() -> None:
     with pytest.raises(PaperRefError, match=r"obligation t\.prose: covers must be a Covers"):
-        Obligation("t.prose", "Eq. 7", "-", "-", lambda b: None)  # type: ignore[arg-type]
+        Obligation(name="t.prose", covers="Eq. 7", statement="-", assumptions="-", build=lambda b: None)  # type: ignore[arg-type]
 
 
 def test_every_rule_declares_itself_first_and_the_derivations_its_composition_uses() -> None:

@@ -42,7 +42,13 @@ def _x(b: Builder, low: float | None = None) -> z3.ArithRef:
 
 def test_an_implication_that_holds_is_proved() -> None:
     """x >= 0 implies x + 1 > 0: no x >= 0 has x + 1 <= 0, so assumptions ∧ ¬goal is unsat."""
-    ob = Obligation("t.proved", _COVERS, "x + 1 > 0", "x >= 0", lambda b: _x(b, 0.0) + 1 > 0)
+    ob = Obligation(
+        name="t.proved",
+        covers=_COVERS,
+        statement="x + 1 > 0",
+        assumptions="x >= 0",
+        build=lambda b: _x(b, 0.0) + 1 > 0,
+    )
     res = discharge(ob, "paper")
     assert (res.status, res.query, res.expected) == ("proved", "full", "unsat")
     assert res.smt2.rstrip().endswith("(check-sat)") and "(set-logic ALL)" in res.smt2
@@ -55,7 +61,9 @@ def test_a_false_goal_gives_its_counterexample_as_numbers() -> None:
         x = _x(b)
         return x * x > 0
 
-    res = discharge(Obligation("t.cex", _COVERS, "x^2 > 0", "-", build), "paper")
+    res = discharge(
+        Obligation(name="t.cex", covers=_COVERS, statement="x^2 > 0", assumptions="-", build=build), "paper"
+    )
     assert res.status == "counterexample" and res.ok is False
     assert res.model == {"x": "0"}
 
@@ -68,7 +76,9 @@ def test_unsatisfiable_assumptions_are_vacuous_not_proved() -> None:
         b.assume(x <= 0)
         return x > 5
 
-    res = discharge(Obligation("t.vac", _COVERS, "-", "-", build), "paper")
+    res = discharge(
+        Obligation(name="t.vac", covers=_COVERS, statement="-", assumptions="-", build=build), "paper"
+    )
     assert (res.status, res.query) == ("vacuous", "vacuity")
 
 
@@ -79,7 +89,9 @@ def test_a_square_root_of_a_possibly_negative_radicand_is_undefined() -> None:
         x = b.scene("x")
         return b.lower(sp.sqrt(x)) >= 0
 
-    res = discharge(Obligation("t.dom", _COVERS, "-", "-", build), "paper")
+    res = discharge(
+        Obligation(name="t.dom", covers=_COVERS, statement="-", assumptions="-", build=build), "paper"
+    )
     assert (res.status, res.query) == ("undefined", "domain")
     assert res.model is not None and Fraction(res.model["x"]) < 0
 
@@ -91,7 +103,12 @@ def test_the_same_root_with_a_nonnegative_radicand_is_proved() -> None:
         x = b.scene("x", 0.0)
         return b.lower(sp.sqrt(x)) >= 0
 
-    assert discharge(Obligation("t.dom_ok", _COVERS, "-", "-", build), "paper").status == "proved"
+    assert (
+        discharge(
+            Obligation(name="t.dom_ok", covers=_COVERS, statement="-", assumptions="-", build=build), "paper"
+        ).status
+        == "proved"
+    )
 
 
 def test_no_verdict_is_unknown_with_z3s_reason_never_proved() -> None:
@@ -101,7 +118,10 @@ def test_no_verdict_is_unknown_with_z3s_reason_never_proved() -> None:
         x, y = _x(b, 1.0), b.var(b.scene("y", 1.0))
         return x**y != 3
 
-    res = discharge(Obligation("t.unk", _COVERS, "-", "-", build, timeout_s=2.0), "paper")
+    res = discharge(
+        Obligation(name="t.unk", covers=_COVERS, statement="-", assumptions="-", build=build, timeout_s=2.0),
+        "paper",
+    )
     assert res.status == "unknown" and not res.ok
     assert res.reason and "default" in res.reason and "preprocess" in res.reason
 
@@ -113,10 +133,25 @@ def test_a_documented_finding_is_reported_as_such_and_a_stale_one_is_not_ok() ->
         return _x(b, 0.0) > 1
 
     doc = MappingProxyType({"paper": "x may be small"})
-    found = discharge(Obligation("t.f", _COVERS, "-", "-", false_goal, findings=doc), "paper")
+    found = discharge(
+        Obligation(
+            name="t.f", covers=_COVERS, statement="-", assumptions="-", build=false_goal, findings=doc
+        ),
+        "paper",
+    )
     assert (found.status, found.ok, found.reason) == ("finding", True, "x may be small")
     assert found.model is not None and Fraction(found.model["x"]) <= 1
-    stale = discharge(Obligation("t.s", _COVERS, "-", "-", lambda b: _x(b, 2.0) > 1, findings=doc), "paper")
+    stale = discharge(
+        Obligation(
+            name="t.s",
+            covers=_COVERS,
+            statement="-",
+            assumptions="-",
+            build=lambda b: _x(b, 2.0) > 1,
+            findings=doc,
+        ),
+        "paper",
+    )
     assert stale.status == "finding_not_reproduced" and not stale.ok
 
 
@@ -132,22 +167,33 @@ def test_an_abstract_proof_needs_no_definition_and_otherwise_the_full_query_deci
         y = b.define("y", b.scene("x") ** 2, abstractable=True)
         return b.var(y) >= 0
 
-    assert discharge(Obligation("t.a", _COVERS, "-", "-", capped), "paper").query == "abstract"
-    full = discharge(Obligation("t.b", _COVERS, "-", "-", square), "paper")
+    assert (
+        discharge(
+            Obligation(name="t.a", covers=_COVERS, statement="-", assumptions="-", build=capped), "paper"
+        ).query
+        == "abstract"
+    )
+    full = discharge(
+        Obligation(name="t.b", covers=_COVERS, statement="-", assumptions="-", build=square), "paper"
+    )
     assert (full.status, full.query) == ("proved", "full")
 
 
 def test_a_proof_resting_on_an_unproved_lemma_is_not_counted() -> None:
     """The dependent assumes an instance of a false lemma (x > 1 for every x >= 0); its own query
     is then unsat, but the run must report it unknown, naming the lemma."""
-    lemma = Obligation("t.lemma", _COVERS, "-", "-", lambda b: _x(b, 0.0) > 1)
+    lemma = Obligation(
+        name="t.lemma", covers=_COVERS, statement="-", assumptions="-", build=lambda b: _x(b, 0.0) > 1
+    )
 
     def dependent(b: Builder) -> z3.BoolRef:
         x = _x(b, 0.0)
         b.lemma("t.lemma", x > 1)
         return x > 1
 
-    dep = Obligation("t.dep", _COVERS, "-", "-", dependent, lemmas=("t.lemma",))
+    dep = Obligation(
+        name="t.dep", covers=_COVERS, statement="-", assumptions="-", build=dependent, lemmas=("t.lemma",)
+    )
     results = run([(dep, "paper")], catalogue=[lemma, dep])
     assert [r.name for r in results] == ["t.lemma", "t.dep"]  # the lemma runs first
     assert results[0].status == "counterexample"
@@ -340,7 +386,9 @@ def test_the_z3_lowering_of_r5_gives_the_guards_steering_cap(v_mps: float) -> No
 
 def _results() -> list:
     pairs = [(obligation("template.slack"), "paper"), (obligation("step.invariant.r3"), "paper")]
-    bad = Obligation("t.bad", _COVERS, "-", "-", lambda b: _x(b, 0.0) > 1)
+    bad = Obligation(
+        name="t.bad", covers=_COVERS, statement="-", assumptions="-", build=lambda b: _x(b, 0.0) > 1
+    )
     return [*run(pairs), discharge(bad, "paper")]
 
 
@@ -439,11 +487,11 @@ def test_a_free_obligation_is_not_proved_on_a_lemma_proved_only_at_fixed_values(
     """Using an instance of a fixed-parameter lemma in a free-parameter proof would claim more than
     was proved: the result is downgraded to unknown, naming the lemma."""
     lemma = Obligation(
-        "test.fixed_lemma",
-        _COVERS,
-        "a_brk > 0",
-        "none",
-        lambda b: b.var(S.a_brake_max.symbol) > 0,
+        name="test.fixed_lemma",
+        covers=_COVERS,
+        statement="a_brk > 0",
+        assumptions="none",
+        build=lambda b: b.var(S.a_brake_max.symbol) > 0,
         parameters="fixed",
         parameters_why="test",
         profiles=("sampled",),
@@ -454,11 +502,11 @@ def test_a_free_obligation_is_not_proved_on_a_lemma_proved_only_at_fixed_values(
         return b.var(S.a_brake_max.symbol) > 0
 
     top = Obligation(
-        "test.free_top",
-        _COVERS,
-        "a_brk > 0",
-        "none",
-        uses_it,
+        name="test.free_top",
+        covers=_COVERS,
+        statement="a_brk > 0",
+        assumptions="none",
+        build=uses_it,
         profiles=("sampled",),
         lemmas=("test.fixed_lemma",),
     )
@@ -467,11 +515,11 @@ def test_a_free_obligation_is_not_proved_on_a_lemma_proved_only_at_fixed_values(
     assert results[0].status == "proved"
     assert results[1].status == "unknown" and "test.fixed_lemma" in (results[1].reason or "")
     free_lemma = Obligation(
-        "test.fixed_lemma",
-        _COVERS,
-        "a_brk > 0",
-        "none",
-        lambda b: b.var(S.a_brake_max.symbol) > 0,
+        name="test.fixed_lemma",
+        covers=_COVERS,
+        statement="a_brk > 0",
+        assumptions="none",
+        build=lambda b: b.var(S.a_brake_max.symbol) > 0,
         profiles=("sampled",),
     )
     assert run([(top, "sampled")], catalogue=[free_lemma, top])[1].status == "proved"
@@ -503,3 +551,14 @@ def test_the_same_query_is_remembered_and_a_changed_one_is_solved_again() -> Non
     clear_memo()
     again = discharge(ob, "rss")
     assert again is not first and (again.status, again.smt2) == (first.status, first.smt2)
+
+
+def test_an_obligation_is_built_by_keyword() -> None:
+    """Its first fields are all text (name, statement, assumptions): given by position, two could
+    swap unseen, so the constructor takes keywords only."""
+    with pytest.raises(TypeError, match="positional"):
+        Obligation("x", covers("R1"), "statement", "assumptions", lambda b: z3.BoolVal(True))  # type: ignore[call-arg]
+    ob = Obligation(
+        name="x", covers=covers("R1"), statement="s", assumptions="a", build=lambda b: z3.BoolVal(True)
+    )
+    assert (ob.statement, ob.assumptions) == ("s", "a")

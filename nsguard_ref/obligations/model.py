@@ -41,9 +41,9 @@ OK_STATUSES: frozenset[str] = frozenset({"proved", "finding"})
 """Statuses that let ``nsguard-ref prove`` exit 0."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Obligation:
-    """One proof obligation of DESIGN §7.
+    """One proof obligation of DESIGN §7 (built by keyword: its first fields are all text).
 
     Attributes
     ----------

@@ -258,154 +258,162 @@ def _lateral_at_cap(b: Builder) -> z3.BoolRef:
 
 OBLIGATIONS: tuple[Obligation, ...] = (
     Obligation(
-        "range.coll",
-        covers("R1", "Eq. 7", "Eq. 8", "§3.2"),
-        "-1 <= g_coll <= 1",
-        "any ego speed >= 0, obstacle speed and gap (negative gaps included); R1's composition as "
+        name="range.coll",
+        covers=covers("R1", "Eq. 7", "Eq. 8", "§3.2"),
+        statement="-1 <= g_coll <= 1",
+        assumptions="any ego speed >= 0, obstacle speed and gap (negative gaps included); R1's composition "
+        "as "
         "the rule runs it (v_allow, template, sampled cap, throttle block, emergency cap)",
-        _range_coll,
+        build=_range_coll,
         strategies=("preprocess", "default"),
     ),
     Obligation(
-        "range.speed",
-        covers("R2", "Eq. 8", "Table 1"),
-        "-1 <= g_speed <= 1",
-        "any ego speed >= 0 and speed limit > 0",
-        _range_speed,
+        name="range.speed",
+        covers=covers("R2", "Eq. 8", "Table 1"),
+        statement="-1 <= g_speed <= 1",
+        assumptions="any ego speed >= 0 and speed limit > 0",
+        build=_range_speed,
     ),
     Obligation(
-        "range.red",
-        covers("R3", "Eq. 8", "Table 1"),
-        "-1 <= g_red <= 1",
-        "any ego speed >= 0, stop-line distance and confidence P in [0, 1]; R3's composition as the "
+        name="range.red",
+        covers=covers("R3", "Eq. 8", "Table 1"),
+        statement="-1 <= g_red <= 1",
+        assumptions="any ego speed >= 0, stop-line distance and confidence P in [0, 1]; R3's composition "
+        "as the "
         "rule runs it (grading, stop line passed, dilemma option)",
-        _range_red,
+        build=_range_red,
     ),
     Obligation(
-        "range.ped",
-        covers("R4", "Eq. 8", "Table 1"),
-        "-1 <= g_ped <= 1",
-        "any ego speed >= 0, pedestrian position and speed toward the ego; R4's composition as the "
+        name="range.ped",
+        covers=covers("R4", "Eq. 8", "Table 1"),
+        statement="-1 <= g_ped <= 1",
+        assumptions="any ego speed >= 0, pedestrian position and speed toward the ego; R4's composition as "
+        "the "
         "rule runs it (corridor, closing speed, sampled cap)",
-        _range_ped,
+        build=_range_ped,
     ),
     Obligation(
-        "brake.admissible",
-        covers("Eq. 10", note="C nonempty: full brake is always allowed"),
-        "x = (-1, 0) satisfies every row of D x <= g and the box",
-        "each rule's bound in the range its range obligation proves for its composition",
-        _brake_admissible,
+        name="brake.admissible",
+        covers=covers("Eq. 10", note="C nonempty: full brake is always allowed"),
+        statement="x = (-1, 0) satisfies every row of D x <= g and the box",
+        assumptions="each rule's bound in the range its range obligation proves for its composition",
+        build=_brake_admissible,
         lemmas=("range.coll", "range.speed", "range.red", "range.ped", "r5.cap_range"),
     ),
     Obligation(
-        "template.range",
-        covers("Eq. 8"),
-        "-1 <= g(v_stop, v_ref) <= 1 for R1's template stage",
-        "any safe speed, v_ref >= 0 (the stage as R1's composition writes it, v_stop := v_allow)",
-        _template_range,
+        name="template.range",
+        covers=covers("Eq. 8"),
+        statement="-1 <= g(v_stop, v_ref) <= 1 for R1's template stage",
+        assumptions="any safe speed, v_ref >= 0 (the stage as R1's composition writes it, v_stop := v_allow)",
+        build=_template_range,
     ),
     Obligation(
-        "template.monotone_v_stop",
-        covers("Eq. 8"),
-        "v_stop_1 <= v_stop_2 implies g(v_stop_1) <= g(v_stop_2) (a larger safe speed never tightens)",
-        "any safe speeds, v_ref >= 0 (R1's template stage as its composition writes it)",
-        _template_monotone,
+        name="template.monotone_v_stop",
+        covers=covers("Eq. 8"),
+        statement="v_stop_1 <= v_stop_2 implies g(v_stop_1) <= g(v_stop_2) (a larger safe speed never "
+        "tightens)",
+        assumptions="any safe speeds, v_ref >= 0 (R1's template stage as its composition writes it)",
+        build=_template_monotone,
     ),
     Obligation(
-        "template.slack",
-        covers("Eq. 8"),
-        "v_ref <= v_stop implies g >= 0 (no needless braking)",
-        "v_stop >= 0, v_ref >= 0",
-        _template_slack,
+        name="template.slack",
+        covers=covers("Eq. 8"),
+        statement="v_ref <= v_stop implies g >= 0 (no needless braking)",
+        assumptions="v_stop >= 0, v_ref >= 0",
+        build=_template_slack,
     ),
     Obligation(
-        "template.brake",
-        covers("Eq. 8"),
-        "v_ref > v_stop implies g < 0 (too fast means braking)",
-        "v_stop >= 0, v_ref >= 0",
-        _template_brake,
+        name="template.brake",
+        covers=covers("Eq. 8"),
+        statement="v_ref > v_stop implies g < 0 (too fast means braking)",
+        assumptions="v_stop >= 0, v_ref >= 0",
+        build=_template_brake,
     ),
     Obligation(
-        "template.full_brake",
-        covers("Eq. 8"),
-        "v_ref - v_stop >= v_comfort implies g = -1 (a speed error of v_comfort is full brake)",
-        "v_stop >= 0, v_ref >= 0",
-        _template_full_brake,
+        name="template.full_brake",
+        covers=covers("Eq. 8"),
+        statement="v_ref - v_stop >= v_comfort implies g = -1 (a speed error of v_comfort is full brake)",
+        assumptions="v_stop >= 0, v_ref >= 0",
+        build=_template_full_brake,
     ),
     Obligation(
-        "r1.d_safe_continuous",
-        covers("Eq. 7", note="both cases"),
-        "the two pieces of d_safe agree at v_obs = 0 (each is a polynomial, so d_safe is continuous)",
-        "any ego speed >= 0",
-        _d_safe_continuous,
+        name="r1.d_safe_continuous",
+        covers=covers("Eq. 7", note="both cases"),
+        statement="the two pieces of d_safe agree at v_obs = 0 (each is a polynomial, so d_safe is "
+        "continuous)",
+        assumptions="any ego speed >= 0",
+        build=_d_safe_continuous,
     ),
     Obligation(
-        "r1.v_allow_sound",
-        covers("Eq. 7", "R1 step 4", note="d_safe inverted"),
-        "d_safe(v_allow(gap, v_obs), v_obs) <= gap, for R1's v_allow stage against the derived d_safe",
-        "gap >= 0, any v_obs, and some speed is safe at all: d_safe(0, v_obs) <= gap",
-        _v_allow_sound,
+        name="r1.v_allow_sound",
+        covers=covers("Eq. 7", "R1 step 4", note="d_safe inverted"),
+        statement="d_safe(v_allow(gap, v_obs), v_obs) <= gap, for R1's v_allow stage against the derived "
+        "d_safe",
+        assumptions="gap >= 0, any v_obs, and some speed is safe at all: d_safe(0, v_obs) <= gap",
+        build=_v_allow_sound,
     ),
     Obligation(
-        "r1.v_allow_tight",
-        covers("Eq. 7", "R1 step 4", note="d_safe inverted"),
-        "every speed v > v_allow (R1's stage) has d_safe(v) > gap (the derived distance)",
-        "gap >= 0, any v_obs, v >= 0",
-        _v_allow_tight,
+        name="r1.v_allow_tight",
+        covers=covers("Eq. 7", "R1 step 4", note="d_safe inverted"),
+        statement="every speed v > v_allow (R1's stage) has d_safe(v) > gap (the derived distance)",
+        assumptions="gap >= 0, any v_obs, v >= 0",
+        build=_v_allow_tight,
     ),
     Obligation(
-        "r1.v_allow_monotone_gap",
-        covers("Eq. 7", "R1 step 4", note="d_safe inverted"),
-        "gap_1 <= gap_2 implies v_allow(gap_1) <= v_allow(gap_2) (R1's stage)",
-        "any gaps (negative included), one v_obs",
-        _v_allow_monotone,
+        name="r1.v_allow_monotone_gap",
+        covers=covers("Eq. 7", "R1 step 4", note="d_safe inverted"),
+        statement="gap_1 <= gap_2 implies v_allow(gap_1) <= v_allow(gap_2) (R1's stage)",
+        assumptions="any gaps (negative included), one v_obs",
+        build=_v_allow_monotone,
     ),
     *[
         Obligation(
-            f"r1.v_allow_monotone_v_obs.{side}_0",
-            covers("Eq. 7", "R1 step 4", note="d_safe inverted; a lemma of r1.v_allow_monotone_v_obs"),
-            f"v_obs_1 <= v_obs_2 {'<= 0' if side == 'below' else 'with 0 <= v_obs_1'} implies "
+            name=f"r1.v_allow_monotone_v_obs.{side}_0",
+            covers=covers("Eq. 7", "R1 step 4", note="d_safe inverted; a lemma of r1.v_allow_monotone_v_obs"),
+            statement=f"v_obs_1 <= v_obs_2 {'<= 0' if side == 'below' else 'with 0 <= v_obs_1'} implies "
             "v_allow(v_obs_1) <= v_allow(v_obs_2) (R1's stage)",
-            f"any gap, obstacle speeds {side} 0",
-            _v_allow_monotone_vobs_side(side),
+            assumptions=f"any gap, obstacle speeds {side} 0",
+            build=_v_allow_monotone_vobs_side(side),
             strategies=("preprocess", "default"),
         )
         for side in ("below", "above")
     ],
     Obligation(
-        "r1.v_allow_monotone_v_obs",
-        covers("Eq. 7", "R1 step 4", note="d_safe inverted"),
-        "v_obs_1 <= v_obs_2 implies v_allow(v_obs_1) <= v_allow(v_obs_2) (R1's stage)",
-        "any gap and obstacle speeds; r1.v_allow_monotone_v_obs.below_0 and .above_0 enter as "
+        name="r1.v_allow_monotone_v_obs",
+        covers=covers("Eq. 7", "R1 step 4", note="d_safe inverted"),
+        statement="v_obs_1 <= v_obs_2 implies v_allow(v_obs_1) <= v_allow(v_obs_2) (R1's stage)",
+        assumptions="any gap and obstacle speeds; r1.v_allow_monotone_v_obs.below_0 and .above_0 enter as "
         "lemmas (through v_obs = 0 when the speeds straddle it)",
-        _v_allow_monotone_vobs,
+        build=_v_allow_monotone_vobs,
         strategies=("preprocess", "default"),
         lemmas=("r1.v_allow_monotone_v_obs.below_0", "r1.v_allow_monotone_v_obs.above_0"),
     ),
     Obligation(
-        "sampled.cap_range",
-        covers("DESIGN §5", note="the sampled cap u_cap"),
-        "-1 <= u_cap(v, d) <= 1 for R1's cap stage",
-        "any speed >= 0 and distance",
-        _u_cap_range,
+        name="sampled.cap_range",
+        covers=covers("DESIGN §5", note="the sampled cap u_cap"),
+        statement="-1 <= u_cap(v, d) <= 1 for R1's cap stage",
+        assumptions="any speed >= 0 and distance",
+        build=_u_cap_range,
         profiles=("sampled",),
     ),
     Obligation(
-        "sampled.cap_monotone_d",
-        covers("DESIGN §5", note="the sampled cap u_cap"),
-        "d_1 <= d_2 implies u_cap(v, d_1) <= u_cap(v, d_2) for R1's cap stage: a farther hazard never "
+        name="sampled.cap_monotone_d",
+        covers=covers("DESIGN §5", note="the sampled cap u_cap"),
+        statement="d_1 <= d_2 implies u_cap(v, d_1) <= u_cap(v, d_2) for R1's cap stage: a farther hazard "
+        "never "
         "lowers the cap",
-        "any speed >= 0 and distances (negative included)",
-        _cap_monotone,
+        assumptions="any speed >= 0 and distances (negative included)",
+        build=_cap_monotone,
         profiles=("sampled",),
     ),
     Obligation(
-        "r1.g_monotone_gap",
-        covers("R1 bound", "Eq. 7", "Eq. 8", note="caps"),
-        "gap_1 <= gap_2 implies g_coll(gap_1) <= g_coll(gap_2): more gap never tightens",
-        "one ego speed >= 0 and v_obs, any gaps; R1's composition as the rule runs it; v_allow, the "
+        name="r1.g_monotone_gap",
+        covers=covers("R1 bound", "Eq. 7", "Eq. 8", note="caps"),
+        statement="gap_1 <= gap_2 implies g_coll(gap_1) <= g_coll(gap_2): more gap never tightens",
+        assumptions="one ego speed >= 0 and v_obs, any gaps; R1's composition as the rule runs it; "
+        "v_allow, the "
         "template and (sampled) the cap enter through their lemmas",
-        _g_monotone,
+        build=_g_monotone,
         strategies=("preprocess", "default"),
         lemmas=(
             "r1.v_allow_monotone_gap",
@@ -416,14 +424,14 @@ OBLIGATIONS: tuple[Obligation, ...] = (
         ),
     ),
     Obligation(
-        "r1.g_monotone_v_obs",
-        covers("R1 bound", "Eq. 7", "Eq. 8", "DESIGN §11", note="caps; R1 velocity"),
-        "v_obs_1 <= v_obs_2 implies g_coll(v_obs_1) <= g_coll(v_obs_2): a faster-closing obstacle "
+        name="r1.g_monotone_v_obs",
+        covers=covers("R1 bound", "Eq. 7", "Eq. 8", "DESIGN §11", note="caps; R1 velocity"),
+        statement="v_obs_1 <= v_obs_2 implies g_coll(v_obs_1) <= g_coll(v_obs_2): a faster-closing obstacle "
         "never loosens R1, so using a reported closing speed is never less conservative than "
         "taking the obstacle as static",
-        "one ego speed >= 0 and gap, any obstacle speeds; R1's composition as the rule runs it; "
+        assumptions="one ego speed >= 0 and gap, any obstacle speeds; R1's composition as the rule runs it; "
         "v_allow, the template and the cap enter through their lemmas",
-        _g_monotone_vobs,
+        build=_g_monotone_vobs,
         strategies=("preprocess", "default"),
         lemmas=(
             "r1.v_allow_monotone_v_obs",
@@ -433,18 +441,18 @@ OBLIGATIONS: tuple[Obligation, ...] = (
         ),
     ),
     Obligation(
-        "r5.cap_range",
-        covers("R5", note="bicycle model"),
-        "s_floor <= s_max(v) <= 1 (R5's composition)",
-        "any speed >= 0, any wheelbase in its range",
-        _cap_range,
+        name="r5.cap_range",
+        covers=covers("R5", note="bicycle model"),
+        statement="s_floor <= s_max(v) <= 1 (R5's composition)",
+        assumptions="any speed >= 0, any wheelbase in its range",
+        build=_cap_range,
     ),
     Obligation(
-        "r5.lateral_accel_at_cap",
-        covers("R5", note="bicycle model"),
-        "|a_lat(v, ±s_max)| <= A_lat_max",
-        "any speed >= 0 where the cap is above its floor (s_max > s_floor)",
-        _lateral_at_cap,
+        name="r5.lateral_accel_at_cap",
+        covers=covers("R5", note="bicycle model"),
+        statement="|a_lat(v, ±s_max)| <= A_lat_max",
+        assumptions="any speed >= 0 where the cap is above its floor (s_max > s_floor)",
+        build=_lateral_at_cap,
     ),
 )
 """The bounds' obligations, in report order."""

@@ -280,11 +280,13 @@ _ACTUATION = "any actuation state: speed v >= 0, hazard distance d (negative inc
 
 _CAP_LEMMAS: tuple[Obligation, ...] = tuple(
     Obligation(
-        name,
-        covers("DESIGN §5", "DESIGN §11", note="the sampled cap: a lemma of sampled.cap_sound / tight.cap"),
-        statement,
-        assumptions + "; every numeric parameter over its range",
-        build,
+        name=name,
+        covers=covers(
+            "DESIGN §5", "DESIGN §11", note="the sampled cap: a lemma of sampled.cap_sound / tight.cap"
+        ),
+        statement=statement,
+        assumptions=assumptions + "; every numeric parameter over its range",
+        build=build,
         profiles=("sampled",),
         strategies=("preprocess", "default", "nlsat"),
     )
@@ -344,11 +346,12 @@ argument, every parameter free, small enough to decide in well under a second.""
 def _needless_braking_obligations() -> tuple[Obligation, ...]:
     return tuple(
         Obligation(
-            f"tight.no_needless_braking.{rule}",
-            covers(*items, "DESIGN §11", note="tightness"),
-            "a hazard out of reach imposes nothing: the bound is exactly 1 (an always-brake rule fails here)",
-            assumptions,
-            _no_needless_braking(rule),
+            name=f"tight.no_needless_braking.{rule}",
+            covers=covers(*items, "DESIGN §11", note="tightness"),
+            statement="a hazard out of reach imposes nothing: the bound is exactly 1 (an always-brake rule "
+            "fails here)",
+            assumptions=assumptions,
+            build=_no_needless_braking(rule),
             parameters="fixed",
             parameters_why=_CAP_FIXED_WHY,
             strategies=("preprocess", "default"),
@@ -360,22 +363,25 @@ def _needless_braking_obligations() -> tuple[Obligation, ...]:
 
 OBLIGATIONS: tuple[Obligation, ...] = (
     Obligation(
-        "sampled.full_brake_invariant",
-        covers("DESIGN §5", note="the brake-safe set at actuation"),
-        "full brake (u = -1) for one period keeps h_act >= 0: S_act is invariant under full braking",
-        "any state with h_act >= 0; every numeric parameter over its range; a car that stops inside "
+        name="sampled.full_brake_invariant",
+        covers=covers("DESIGN §5", note="the brake-safe set at actuation"),
+        statement="full brake (u = -1) for one period keeps h_act >= 0: S_act is invariant under full "
+        "braking",
+        assumptions="any state with h_act >= 0; every numeric parameter over its range; a car that stops "
+        "inside "
         "the period stays stopped",
-        _full_brake_invariant,
+        build=_full_brake_invariant,
     ),
     *_CAP_LEMMAS,
     Obligation(
-        "sampled.cap_sound",
-        covers("DESIGN §5", "DESIGN §11", note="the sampled cap with actuation delay"),
-        "any command u <= u_cap(v, d) keeps the invariant: h_act >= 0 after the period and the "
+        name="sampled.cap_sound",
+        covers=covers("DESIGN §5", "DESIGN §11", note="the sampled cap with actuation delay"),
+        statement="any command u <= u_cap(v, d) keeps the invariant: h_act >= 0 after the period and the "
         "hazard is not passed within it",
-        IN_FLIGHT + "; R1's cap stage as the rule runs it; any command u in [-1, 1]; every numeric "
+        assumptions=IN_FLIGHT
+        + "; R1's cap stage as the rule runs it; any command u in [-1, 1]; every numeric "
         "parameter over its range",
-        _cap_sound,
+        build=_cap_sound,
         profiles=("sampled",),
         lemmas=(
             "sampled.full_brake_invariant",
@@ -389,21 +395,22 @@ OBLIGATIONS: tuple[Obligation, ...] = (
         timeout_s=20.0,
     ),
     Obligation(
-        "sampled.cap_stages_agree",
-        covers("DESIGN §11", "R1", "R3", "R4", note="one cap for the three rules"),
-        "R3's and R4's cap stages equal R1's cap stage at the same speed and hazard distance",
-        "any speed >= 0 and distance; every numeric parameter over its range",
-        _cap_stages_agree,
+        name="sampled.cap_stages_agree",
+        covers=covers("DESIGN §11", "R1", "R3", "R4", note="one cap for the three rules"),
+        statement="R3's and R4's cap stages equal R1's cap stage at the same speed and hazard distance",
+        assumptions="any speed >= 0 and distance; every numeric parameter over its range",
+        build=_cap_stages_agree,
         profiles=("sampled",),
     ),
     Obligation(
-        "tight.cap",
-        covers("DESIGN §11", note="tightness of the sampled cap"),
-        "every command that keeps h_act >= 0 from the worst case of the delay is at most u_cap(v, d): "
+        name="tight.cap",
+        covers=covers("DESIGN §11", note="tightness of the sampled cap"),
+        statement="every command that keeps h_act >= 0 from the worst case of the delay is at most "
+        "u_cap(v, d): "
         "the cap is the largest safe command (an always-brake cap fails here)",
-        "a decision state whose worst case is brake-safe (h(v, d) >= 0); R1's cap stage; every "
+        assumptions="a decision state whose worst case is brake-safe (h(v, d) >= 0); R1's cap stage; every "
         "numeric parameter over its range",
-        _cap_tight,
+        build=_cap_tight,
         profiles=("sampled",),
         lemmas=("sampled.cap_maximal", "sampled.cap_units_converse"),
         strategies=("preprocess", "default", "nlsat"),

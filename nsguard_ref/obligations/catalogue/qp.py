@@ -198,120 +198,127 @@ def _qp_kkt_row_signs(b: Builder) -> z3.BoolRef:
 
 OBLIGATIONS: tuple[Obligation, ...] = (
     Obligation(
-        "qp.feasible",
-        covers("Eq. 10"),
-        "the clamp of x0 lies in C (so C is nonempty and the executed command is feasible)",
-        "x0 in [-1, 1]^2; u-bounds in [-1, 1] and the steering cap in (0, 1] (range.*, r5.cap_range)",
-        _qp_feasible,
+        name="qp.feasible",
+        covers=covers("Eq. 10"),
+        statement="the clamp of x0 lies in C (so C is nonempty and the executed command is feasible)",
+        assumptions="x0 in [-1, 1]^2; u-bounds in [-1, 1] and the steering cap in (0, 1] (range.*, "
+        "r5.cap_range)",
+        build=_qp_feasible,
     ),
     Obligation(
-        "qp.optimal",
-        covers("Eq. 11", note="the shipped rules table; the certificate of nsguard_ref/projection.py"),
-        "a point x the certificate accepts is optimal: |x - x0|^2 <= |y - x0|^2 for all y in C",
-        "x0 in [-1, 1]^2, bounds as for qp.feasible; (x, lambda) satisfies the runtime's certificate "
+        name="qp.optimal",
+        covers=covers("Eq. 11", note="the shipped rules table; the certificate of nsguard_ref/projection.py"),
+        statement="a point x the certificate accepts is optimal: |x - x0|^2 <= |y - x0|^2 for all y in C",
+        assumptions="x0 in [-1, 1]^2, bounds as for qp.feasible; (x, lambda) satisfies the runtime's "
+        "certificate "
         "predicate (nsguard_ref.certificate.holds, lowered to z3) over the shipped rows; "
         f"qp.projection_identity.m{qp.GENERAL_ROWS[0]} and qp.kkt_row_signs enter as lemmas",
-        _qp_optimal,
+        build=_qp_optimal,
         lemmas=(f"qp.projection_identity.m{qp.GENERAL_ROWS[0]}", "qp.kkt_row_signs"),
     ),
     Obligation(
-        "qp.identity",
-        covers("Eq. 11"),
-        "x0 in C implies the projection is x0 (the guard does not touch a safe proposal)",
-        "as for qp.optimal",
-        _qp_identity,
+        name="qp.identity",
+        covers=covers("Eq. 11"),
+        statement="x0 in C implies the projection is x0 (the guard does not touch a safe proposal)",
+        assumptions="as for qp.optimal",
+        build=_qp_identity,
     ),
     Obligation(
-        "qp.never_widens",
-        covers("Eq. 10", "Eq. 11", note="rules table right-hand sides, the executed command"),
-        "bounds' <= bounds (each rule's entry) implies the command certified under bounds' satisfies "
+        name="qp.never_widens",
+        covers=covers("Eq. 10", "Eq. 11", note="rules table right-hand sides, the executed command"),
+        statement="bounds' <= bounds (each rule's entry) implies the command certified under bounds' "
+        "satisfies "
         "every relation of spec/rules.toml under bounds' and under bounds, and lies in U",
-        "any proposal x0 (any real pair, inside U or not); two bound vectors in the ranges of "
+        assumptions="any proposal x0 (any real pair, inside U or not); two bound vectors in the ranges of "
         "qp.feasible; (x, lambda) satisfies the certificate predicate under bounds'",
-        _qp_never_widens,
+        build=_qp_never_widens,
     ),
     Obligation(
-        "qp.only_slows",
-        covers("Eq. 11", note="with the rules table"),
-        "the projection has u* <= u0 and |s*| <= |s0| (only slows, only straightens)",
-        "as for qp.optimal",
-        _qp_only_slows,
+        name="qp.only_slows",
+        covers=covers("Eq. 11", note="with the rules table"),
+        statement="the projection has u* <= u0 and |s*| <= |s0| (only slows, only straightens)",
+        assumptions="as for qp.optimal",
+        build=_qp_only_slows,
     ),
     Obligation(
-        "qp.firm_identity",
-        covers("Eq. 11", note="a lemma of qp.non_expansive"),
-        "|a - c|^2 - |p - q|^2 = |(a - c) - (p - q)|^2 + (|q - a|^2 - |p - a|^2 + |p - c|^2 - "
+        name="qp.firm_identity",
+        covers=covers("Eq. 11", note="a lemma of qp.non_expansive"),
+        statement="|a - c|^2 - |p - q|^2 = |(a - c) - (p - q)|^2 + (|q - a|^2 - |p - a|^2 + |p - c|^2 - "
         "|q - c|^2) - 2 |p - q|^2, |q - p|^2 = |p - q|^2 and |(a - c) - (p - q)|^2 >= 0",
-        "any points a, c, p, q (every one free; an algebraic identity)",
-        _qp_firm_identity,
+        assumptions="any points a, c, p, q (every one free; an algebraic identity)",
+        build=_qp_firm_identity,
     ),
     Obligation(
-        "qp.non_expansive",
-        covers("Eq. 11"),
-        "|x*(a) - x*(b)|^2 <= |a - b|^2 for two proposals under the same bounds",
-        "as for qp.optimal, for two proposals a, b; qp.projection_identity.m"
+        name="qp.non_expansive",
+        covers=covers("Eq. 11"),
+        statement="|x*(a) - x*(b)|^2 <= |a - b|^2 for two proposals under the same bounds",
+        assumptions="as for qp.optimal, for two proposals a, b; qp.projection_identity.m"
         f"{qp.GENERAL_ROWS[0]}, qp.kkt_row_signs and qp.firm_identity enter as lemmas",
-        _qp_non_expansive,
+        build=_qp_non_expansive,
         lemmas=(f"qp.projection_identity.m{qp.GENERAL_ROWS[0]}", "qp.kkt_row_signs", "qp.firm_identity"),
     ),
     Obligation(
-        "qp.clamp_axis",
-        covers("Eq. 11", note="axis-aligned D; a lemma of qp.clamp_optimal, one axis"),
-        "lo <= y <= hi implies (clamp(x, lo, hi) - x)^2 <= (y - x)^2",
-        "any reals x, lo, hi, y (every one free)",
-        _qp_clamp_axis,
+        name="qp.clamp_axis",
+        covers=covers("Eq. 11", note="axis-aligned D; a lemma of qp.clamp_optimal, one axis"),
+        statement="lo <= y <= hi implies (clamp(x, lo, hi) - x)^2 <= (y - x)^2",
+        assumptions="any reals x, lo, hi, y (every one free)",
+        build=_qp_clamp_axis,
     ),
     Obligation(
-        "qp.clamp_optimal",
-        covers("Eq. 11", note="axis-aligned D; a lemma of qp.clamp_equals_projection"),
-        "the clamp lies in C and is optimal over C: |clamp(x0) - x0|^2 <= |y - x0|^2 for all y in C",
-        "x0 in [-1, 1]^2, bounds as for qp.feasible; no certificate; qp.feasible and qp.clamp_axis "
+        name="qp.clamp_optimal",
+        covers=covers("Eq. 11", note="axis-aligned D; a lemma of qp.clamp_equals_projection"),
+        statement="the clamp lies in C and is optimal over C: |clamp(x0) - x0|^2 <= |y - x0|^2 for all y "
+        "in C",
+        assumptions="x0 in [-1, 1]^2, bounds as for qp.feasible; no certificate; qp.feasible and "
+        "qp.clamp_axis "
         "enter as lemmas",
-        _qp_clamp_optimal,
+        build=_qp_clamp_optimal,
         lemmas=("qp.feasible", "qp.clamp_axis"),
     ),
     Obligation(
-        "qp.clamp_equals_projection",
-        covers("Eq. 11", note="axis-aligned D; licenses the fast clamp"),
-        "the clamp lies in C, is optimal over C, and equals every point the certificate accepts",
-        "as for qp.optimal; qp.clamp_optimal, qp.projection_identity.m"
+        name="qp.clamp_equals_projection",
+        covers=covers("Eq. 11", note="axis-aligned D; licenses the fast clamp"),
+        statement="the clamp lies in C, is optimal over C, and equals every point the certificate accepts",
+        assumptions="as for qp.optimal; qp.clamp_optimal, qp.projection_identity.m"
         f"{qp.GENERAL_ROWS[0]} and qp.kkt_row_signs enter as lemmas",
-        _qp_clamp,
+        build=_qp_clamp,
         lemmas=("qp.clamp_optimal", f"qp.projection_identity.m{qp.GENERAL_ROWS[0]}", "qp.kkt_row_signs"),
     ),
     Obligation(
-        "qp.kkt_row_signs",
-        covers("Eq. 11", note="a lemma of the certificate's proof, one row"),
-        "lambda >= 0 and a.y <= b imply lambda (b - a.y) >= 0; lambda = 0 or a.x = b implies "
+        name="qp.kkt_row_signs",
+        covers=covers("Eq. 11", note="a lemma of the certificate's proof, one row"),
+        statement="lambda >= 0 and a.y <= b imply lambda (b - a.y) >= 0; lambda = 0 or a.x = b implies "
         "lambda (b - a.x) = 0",
-        "any row a, right-hand side b, multiplier lambda and points x, y (every one free)",
-        _qp_kkt_row_signs,
+        assumptions="any row a, right-hand side b, multiplier lambda and points x, y (every one free)",
+        build=_qp_kkt_row_signs,
     ),
     *[
         Obligation(
-            f"qp.projection_identity.m{m}",
-            covers("Eq. 11", note="a lemma of the certificate's proof, general D"),
-            "x0 - x - A^T lambda = 0 implies |y - x0|^2 - |x - x0|^2 = |y - x|^2 + "
+            name=f"qp.projection_identity.m{m}",
+            covers=covers("Eq. 11", note="a lemma of the certificate's proof, general D"),
+            statement="x0 - x - A^T lambda = 0 implies |y - x0|^2 - |x - x0|^2 = |y - x|^2 + "
             "2 sum_i lambda_i (b_i - A_i y) - 2 sum_i lambda_i (b_i - A_i x); |y - x|^2 >= 0, and > 0 "
             "when y != x",
-            f"A = [D; I; -I] with D any {m}x2 real matrix, b = [g; 1]; x0, x, y and lambda free (an "
+            assumptions=f"A = [D; I; -I] with D any {m}x2 real matrix, b = [g; 1]; x0, x, y and lambda "
+            "free (an "
             "algebraic identity: no certificate is assumed)",
-            _qp_projection_identity(m),
+            build=_qp_projection_identity(m),
         )
         for m in qp.GENERAL_ROWS
     ],
     *[
         Obligation(
-            f"qp.certificate_is_projection.m{m}",
-            covers("Eq. 11", note="general D; the certificate of nsguard_ref/projection.py"),
-            "a point x the certificate accepts is the Euclidean projection of x0 onto "
+            name=f"qp.certificate_is_projection.m{m}",
+            covers=covers("Eq. 11", note="general D; the certificate of nsguard_ref/projection.py"),
+            statement="a point x the certificate accepts is the Euclidean projection of x0 onto "
             "C = {x : D x <= g} ∩ U: D x <= g, x in U, |x - x0|^2 <= |y - x0|^2 for every y in C, "
             "and < for every other y in C (the projection is unique)",
-            f"D any {m}x2 real matrix and g any real vector (every coefficient free), x0 any real "
+            assumptions=f"D any {m}x2 real matrix and g any real vector (every coefficient free), x0 any "
+            "real "
             "pair; (x, lambda) satisfies the runtime's certificate predicate "
             "(nsguard_ref.certificate.holds, lowered to z3) over A = [D; I; -I], b = [g; 1]; "
             f"qp.projection_identity.m{m} and qp.kkt_row_signs enter as lemmas",
-            _qp_certificate_is_projection(m),
+            build=_qp_certificate_is_projection(m),
             strategies=("preprocess", "default"),
             lemmas=(f"qp.projection_identity.m{m}", "qp.kkt_row_signs"),
         )

@@ -223,70 +223,73 @@ _EXECUTED = (
 
 WHOLE_STEP: tuple[Obligation, ...] = (
     Obligation(
-        "step.respects_every_rule",
-        covers("Eq. 10", "Eq. 11", note="the executed command"),
-        "the executed x* satisfies every rule: u* <= g_coll, g_speed, g_red, g_ped and |s*| <= g_lat, "
+        name="step.respects_every_rule",
+        covers=covers("Eq. 10", "Eq. 11", note="the executed command"),
+        statement="the executed x* satisfies every rule: u* <= g_coll, g_speed, g_red, g_ped and |s*| <= "
+        "g_lat, "
         "and x* lies in U",
-        "any proposal x0 in U; x* satisfies the projection's certificate under the shipped rules "
+        assumptions="any proposal x0 in U; x* satisfies the projection's certificate under the shipped rules "
         "table; bounds in their proven ranges",
-        _step_respects_every_rule,
+        build=_step_respects_every_rule,
     ),
     Obligation(
-        "step.emergency",
-        covers("R1 emergency cap", "§3.2", note="the executed command"),
-        "gap <= d_emergency implies u* = -1",
-        "any proposal; R1's composition as the rule runs it; every other bound free in its range",
-        _step_emergency,
+        name="step.emergency",
+        covers=covers("R1 emergency cap", "§3.2", note="the executed command"),
+        statement="gap <= d_emergency implies u* = -1",
+        assumptions="any proposal; R1's composition as the rule runs it; every other bound free in its range",
+        build=_step_emergency,
     ),
     Obligation(
-        "step.throttle_block",
-        covers("R1 throttle block", "§3.2", note="the executed command"),
-        "an obstacle not pulling away (v_obs - v_ego <= v_pull) implies u* <= 0 (under "
+        name="step.throttle_block",
+        covers=covers("R1 throttle block", "§3.2", note="the executed command"),
+        statement="an obstacle not pulling away (v_obs - v_ego <= v_pull) implies u* <= 0 (under "
         "r1_throttle_block = stopping_distance: one within d_block)",
-        "any proposal, gap and speeds; R1's composition; every other bound free in its range",
-        _step_throttle_block,
+        assumptions="any proposal, gap and speeds; R1's composition; every other bound free in its range",
+        build=_step_throttle_block,
     ),
     Obligation(
-        "step.speed_limit",
-        covers("R2", "Table 1", note="the executed command"),
-        "v_ego > v_limit implies u* <= 0, and u* < 0 when g_speed_min < 0 (over the limit the car "
+        name="step.speed_limit",
+        covers=covers("R2", "Table 1", note="the executed command"),
+        statement="v_ego > v_limit implies u* <= 0, and u* < 0 when g_speed_min < 0 (over the limit the car "
         "never accelerates, and brakes when R2 may ask for braking)",
-        "any proposal; R2's composition; every other bound free in its range",
-        _step_speed_limit,
+        assumptions="any proposal; R2's composition; every other bound free in its range",
+        build=_step_speed_limit,
     ),
     Obligation(
-        "step.red_brakes",
-        covers("R3", "Eq. 8", "§3.2", note="the executed command"),
-        "a certain red light (P = 1) ahead with v_ego > v_stop(d, a_red) implies u* < 0",
-        "any proposal; the stop line not passed and (dilemma option) stoppable before it; R3's "
+        name="step.red_brakes",
+        covers=covers("R3", "Eq. 8", "§3.2", note="the executed command"),
+        statement="a certain red light (P = 1) ahead with v_ego > v_stop(d, a_red) implies u* < 0",
+        assumptions="any proposal; the stop line not passed and (dilemma option) stoppable before it; R3's "
         "composition; every other bound free in its range",
-        _step_red_brakes,
+        build=_step_red_brakes,
         lemmas=("sampled.cap_range",),
     ),
     Obligation(
-        "step.red_full_brake",
-        covers("R3", "Eq. 8", note="the executed command"),
-        "a certain red light with v_ego - v_stop(d, a_red) >= v_comfort implies u* = -1",
-        "as step.red_brakes",
-        _step_red_full_brake,
+        name="step.red_full_brake",
+        covers=covers("R3", "Eq. 8", note="the executed command"),
+        statement="a certain red light with v_ego - v_stop(d, a_red) >= v_comfort implies u* = -1",
+        assumptions="as step.red_brakes",
+        build=_step_red_full_brake,
         lemmas=("sampled.cap_range",),
     ),
     Obligation(
-        "step.ped_brakes",
-        covers("R4", "Table 1", note="the executed command"),
-        "a pedestrian straight ahead with closing speed v_ego + max(0, v_toward) > v_stop(d, a_ped) "
+        name="step.ped_brakes",
+        covers=covers("R4", "Table 1", note="the executed command"),
+        statement="a pedestrian straight ahead with closing speed v_ego + max(0, v_toward) > v_stop(d, "
+        "a_ped) "
         "implies u* < 0",
-        "any proposal and pedestrian speed; the pedestrian ahead of the reference point (x > 0, a "
+        assumptions="any proposal and pedestrian speed; the pedestrian ahead of the reference point (x > "
+        "0, a "
         "candidate of the rule's procedure); R4's composition; every other bound free in its range",
-        _step_ped_brakes,
+        build=_step_ped_brakes,
     ),
     Obligation(
-        "step.lateral",
-        covers("R5", note="bicycle model; the executed command"),
-        "|a_lat(v, s*)| <= A_lat_max",
-        "any proposal; any speed >= 0 where the cap is above its floor (s_max > s_floor); R5's "
+        name="step.lateral",
+        covers=covers("R5", note="bicycle model; the executed command"),
+        statement="|a_lat(v, s*)| <= A_lat_max",
+        assumptions="any proposal; any speed >= 0 where the cap is above its floor (s_max > s_floor); R5's "
         "composition; every other bound free in its range",
-        _step_lateral,
+        build=_step_lateral,
     ),
 )
 """The whole step's obligations, in report order."""
@@ -294,13 +297,14 @@ WHOLE_STEP: tuple[Obligation, ...] = (
 
 INVARIANTS: tuple[Obligation, ...] = (
     Obligation(
-        "step.invariant.r1",
-        covers("R1", "DESIGN §7", "DESIGN §11", note="in discrete time with actuation delay"),
-        "J holds after the step: h_act >= 0 for the obstacle's stopping point after the period, "
+        name="step.invariant.r1",
+        covers=covers("R1", "DESIGN §7", "DESIGN §11", note="in discrete time with actuation delay"),
+        statement="J holds after the step: h_act >= 0 for the obstacle's stopping point after the period, "
         "and it is not passed within the period",
-        IN_FLIGHT + "; a lead obstacle at gap d moving away or braking at up to a_obs (its stopping "
+        assumptions=IN_FLIGHT
+        + "; a lead obstacle at gap d moving away or braking at up to a_obs (its stopping "
         "point gap + v_obs²/(2 a_obs) is the hazard); R1's composition as the rule runs it; " + _EXECUTED,
-        _step_invariant("r1"),
+        build=_step_invariant("r1"),
         lemmas=_STEP_LEMMAS,
         fixed_for_findings=True,
         parameters_why=_SAMPLED_WHY,
@@ -318,12 +322,13 @@ INVARIANTS: tuple[Obligation, ...] = (
         replay="r1",
     ),
     Obligation(
-        "step.invariant.r3",
-        covers("R3", "DESIGN §7", "DESIGN §11", note="in discrete time with actuation delay"),
-        "J holds after the step for the stop point (stop line - front overhang - buffer)",
-        IN_FLIGHT + "; a red light with confidence P in [P_cap, 1] (the light at least that sure); "
+        name="step.invariant.r3",
+        covers=covers("R3", "DESIGN §7", "DESIGN §11", note="in discrete time with actuation delay"),
+        statement="J holds after the step for the stop point (stop line - front overhang - buffer)",
+        assumptions=IN_FLIGHT
+        + "; a red light with confidence P in [P_cap, 1] (the light at least that sure); "
         "R3's composition as the rule runs it; " + _EXECUTED,
-        _step_invariant("r3"),
+        build=_step_invariant("r3"),
         lemmas=_STEP_LEMMAS,
         fixed_for_findings=True,
         parameters_why=_SAMPLED_WHY,
@@ -340,12 +345,15 @@ INVARIANTS: tuple[Obligation, ...] = (
         replay="r3",
     ),
     Obligation(
-        "step.invariant.r3_uncertain",
-        covers("R3", "DESIGN §11", note="P < P_cap under sampled: the class limit for uncertain lights"),
-        "J holds after the step for a light below the cap's confidence P_cap",
-        IN_FLIGHT + "; a red light with confidence P < P_cap (the graded template alone, no cap); "
+        name="step.invariant.r3_uncertain",
+        covers=covers(
+            "R3", "DESIGN §11", note="P < P_cap under sampled: the class limit for uncertain lights"
+        ),
+        statement="J holds after the step for a light below the cap's confidence P_cap",
+        assumptions=IN_FLIGHT
+        + "; a red light with confidence P < P_cap (the graded template alone, no cap); "
         "R3's composition; " + _EXECUTED,
-        _step_invariant("r3_uncertain"),
+        build=_step_invariant("r3_uncertain"),
         profiles=("sampled",),
         fixed_for_findings=True,
         parameters_why=_SAMPLED_WHY,
@@ -360,12 +368,13 @@ INVARIANTS: tuple[Obligation, ...] = (
         replay="r3_uncertain",
     ),
     Obligation(
-        "step.invariant.r4",
-        covers("R4", "DESIGN §7", "DESIGN §11", note="in discrete time with actuation delay"),
-        "J holds after the step for the stop point before the pedestrian (x - front overhang - buffer)",
-        IN_FLIGHT + "; a pedestrian straight ahead, standing or walking away (v_toward <= 0; one "
+        name="step.invariant.r4",
+        covers=covers("R4", "DESIGN §7", "DESIGN §11", note="in discrete time with actuation delay"),
+        statement="J holds after the step for the stop point before the pedestrian (x - front overhang - "
+        "buffer)",
+        assumptions=IN_FLIGHT + "; a pedestrian straight ahead, standing or walking away (v_toward <= 0; one "
         "walking toward the car is outside the class, docs/proofs.md); R4's composition; " + _EXECUTED,
-        _step_invariant("r4"),
+        build=_step_invariant("r4"),
         lemmas=_STEP_LEMMAS,
         fixed_for_findings=True,
         parameters_why=_SAMPLED_WHY,
