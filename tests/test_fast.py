@@ -679,22 +679,25 @@ def test_generated_episodes_agree_step_by_step() -> None:
 # ----------------------------------------------------------------------------- the pieces
 
 
-@settings(max_examples=200, deadline=None)
-@given(x=st.floats(allow_nan=False, allow_infinity=False), y=st.floats(allow_nan=False, allow_infinity=False))
+@settings(max_examples=300, deadline=None)
+@given(x=st.floats(), y=st.floats())
 def test_math_hypot_is_bit_identical_to_math_hypot(x: float, y: float) -> None:
-    """``math_hypot`` reproduces :func:`math.hypot` exactly (above 2**-1024, see its docstring).
+    """``math_hypot`` (the compiled lane loop's distance) reproduces :func:`math.hypot` exactly:
+    subnormals, infinities and NaN included (infinity wins over NaN, as in CPython).
 
     Known-answer twin: :func:`test_known_answer_math_hypot`.
     """
-    if max(abs(x), abs(y)) < 2.0**-1024:
-        return
-    assert float(math_hypot(x, y)) == math.hypot(x, y)
+    ours, py = float(math_hypot(x, y)), math.hypot(x, y)
+    assert ours == py or (math.isnan(ours) and math.isnan(py))
 
 
 def test_known_answer_math_hypot() -> None:
     """3-4-5; hypot(x, 0) = |x|; and (−123.4133…, 2.9642…), where the C library's hypot (numpy's)
     returns one ulp more than math.hypot: the fast guard must follow math.hypot."""
     assert float(math_hypot(3.0, 4.0)) == 5.0 and float(math_hypot(-7.25, 0.0)) == 7.25
+    assert float(math_hypot(math.inf, math.nan)) == math.inf and math.isnan(float(math_hypot(1.0, math.nan)))
+    tiny = 5e-324 * 3  # below 2**-1024: CPython lifts subnormals before scaling
+    assert float(math_hypot(tiny, tiny)) == math.hypot(tiny, tiny)
     rng = np.random.default_rng(0)
     x, y = rng.uniform(-200, 200, 20000), rng.uniform(-50, 50, 20000)
     ours = math_hypot(x, y)
@@ -812,17 +815,35 @@ def test_binding_columns_follow_the_rule_order() -> None:
     assert Command(float(d.u[0]), float(d.s[0])) == REF["paper"].step(scene(20.0, u=1.0, s=1.0))[0].command
 
 
-def test_the_segment_lengths_r1_path_hands_on_are_the_chunks_own() -> None:
-    """``Chunk.seg_len`` (the planned segments' lengths r1_path measured, read back by the arc
-    length) equals math_hypot of the chunk's own segments, bit for bit, wherever it is known, and
-    covers the planned segments of the lanes whose path is not replaced by the heading."""
-    fg = FAST["paper"]
-    for batch in (synthetic_batch(11, 3000), _edge_batch(12, 3000)):
-        c = fg.kernels.prepare(batch)
-        known = ~np.isnan(c.seg_len)
-        assert known.any()
-        measured = math_hypot(c.dx[known], c.dy[known])
-        assert np.array_equal(c.seg_len[known], measured, equal_nan=True)
-        # and each known length is math.hypot's (the reference's) on the same extents
-        for v, dx, dy in list(zip(c.seg_len[known], c.dx[known], c.dy[known], strict=True))[:500]:
-            assert v == math.hypot(dx, dy)
+def _rescaled(batch: SceneBatch, scale: float, grid: float | None = None) -> SceneBatch:
+    """``batch`` with every position scaled (and, with ``grid``, rounded to multiples of it first):
+    exact ties between segments, obstacles exactly on the path, squares that underflow."""
+    fields: dict[str, np.ndarray] = {}
+    for name in ("waypoints_x_m", "waypoints_y_m", "det_x_m", "det_y_m", "radar_x_m", "radar_y_m"):
+        v = getattr(batch, name)
+        if grid is not None:
+            v = np.round(v / grid) * grid
+        fields[name] = np.clip(v * scale, -999.0, 999.0)
+    if scale < 1.0:
+        fields["det_length_m"] = batch.det_length_m * scale
+        fields["det_width_m"] = batch.det_width_m * scale
+    return dataclasses.replace(batch, **fields)
+
+
+@pytest.mark.parametrize(
+    ("scale", "grid"),
+    [(1.0, 0.5), (1e-150, None), (1e-160, 0.5), (1e-300, None), (7.0, 1.0)],
+    ids=["ties on a half-metre grid", "1e-150", "1e-160 on a grid", "1e-300 (subnormal squares)", "x7"],
+)
+def test_r1_screens_agree_with_the_reference_at_the_edges_of_magnitude(scale: float, grid: float | None) -> None:
+    """The compiled R1 measures a distance with :func:`math.hypot`'s algorithm only where squared
+    distances cannot order it (near ties, squares that under- or overflow) and skips obstacles far
+    from the path's box: on tied, on-path, tiny and large scenes every lane is the reference's."""
+    base = synthetic_batch(31, 400, max_waypoints=6, max_detections=5, max_radar=5)
+    batch = _rescaled(base, scale, grid)
+    for profile in PROFILES:
+        d, _ = FAST[profile].step_batch(batch)
+        for i in range(batch.size):
+            sc = batch.scene(i)
+            ref, _ = REF[profile].step(sc)
+            assert_lane_agrees(ref, d, i, sc, f"{profile} scale {scale} lane {i}")

@@ -1,4 +1,4 @@
-r"""The fast guard: every rule and the projection, vectorised over a batch of scenes (numpy).
+r"""The fast guard: every rule and the projection over a batch of scenes (numpy, R1's geometry compiled).
 
 This is the implementation the oracle certifies first (DESIGN.md §8). It computes, for B scenes at
 once, what :meth:`nsguard_ref.guard.Guard.step` computes for one: the five bounds of g (paper
@@ -11,11 +11,13 @@ the template (Eq. 8), the emergency cap, the throttle block, the sampled-data ca
 confidence grading, the dilemma zone and the yellow option, R4's corridor and worst-case closing
 speed, R5 with the scene's wheelbase — and evaluates every formula through the ``vector`` twins
 of :mod:`nsguard_ref.formulas` (generated from the sympy derivations; nothing is retyped here).
+R1's geometry (the path, the gate, the gap, the obstacle's speed) is the reference's scalar
+procedure compiled with numba and run lane by lane on every core (:mod:`nsguard_ref.fast.r1_lanes`).
 
 Projection. For an axis-aligned rules table the Euclidean projection onto C is the coordinate
 clamp (paper Eqs. 10–11, :mod:`nsguard_ref.fast.guard`); a coupled table is refused with
 :class:`FastGuardError`. Distances are computed as :func:`math.hypot` computes them
-(:func:`math_hypot`, :mod:`nsguard_ref.fast.floats`), so gates, ties and gaps agree with the
+(:func:`math_hypot`, :mod:`nsguard_ref.fast.hypot`), so gates, ties and gaps agree with the
 reference bit for bit; the ``vector`` twins of the formulas differ from their ``math`` twins by at
 most an ulp (≈1e-14 m/s in v_allow, rarely), which the oracle's tolerance absorbs.
 
@@ -25,8 +27,10 @@ every lane at once and threads a :class:`FastState` (R1's track per lane), so B 
 advance together; :meth:`FastGuard.run_episode` runs one sequence. The package's modules follow
 that data flow:
 
-- :mod:`nsguard_ref.fast.floats` — :func:`math_hypot` and the exact distance comparisons;
+- :mod:`nsguard_ref.fast.floats` — Python's float semantics over arrays (``min``, ``x**2``);
 - :mod:`nsguard_ref.fast.batch` — :class:`SceneBatch` (its checks) and :func:`pack`;
+- :mod:`nsguard_ref.fast.hypot` — :func:`math_hypot` (CPython's algorithm, compiled);
+- :mod:`nsguard_ref.fast.r1_lanes` — R1's geometry per lane, compiled;
 - :mod:`nsguard_ref.fast.kernels` — every stateless part of R1–R5 over a batch;
 - :mod:`nsguard_ref.fast.state` — :class:`FastState` (R1's track) and :class:`BatchDecision`;
 - :mod:`nsguard_ref.fast.guard` — :class:`FastGuard`: the track, the projection, the step.
@@ -48,8 +52,8 @@ with v_obs = 0 (no radar), v_allow solves 0.3 v + v²/8 = 24.5, v = −1.2 + √
 """
 
 from nsguard_ref.fast.batch import LIGHT_ABSENT, SceneBatch, pack
-from nsguard_ref.fast.floats import math_hypot
 from nsguard_ref.fast.guard import FastGuard, FastGuardError
+from nsguard_ref.fast.hypot import math_hypot
 from nsguard_ref.fast.state import RULE_NAMES, BatchDecision, FastState
 
 __all__ = [

@@ -1,0 +1,478 @@
+r"""R1's geometry, compiled: the reference's scalar procedure run lane by lane (numba).
+
+For every lane of a batch this runs what :class:`~nsguard_ref.rules.r1_collision.R1Collision`
+does for one scene before its composition: the path R1 gates on (the planned polyline of Eq. 5
+made to reach the stopping distance, :meth:`nsguard_ref.geometry.Path.reaching`), and for each
+detection (channel A) and radar return (channel B) in the scene's order the near-ego test, the
+bypass intent, the projection onto the path and the gate of Eq. 6, the gap along the path, and
+the obstacle's speed (radar fusion to the detection's box, else its reported velocity along the
+path tangent, else static; a return's radial velocity for channel B). It is a loop over scalars in
+the reference's order of operations, compiled without fast-math (no reassociation, no fused
+multiply-add), so every comparison and every float it hands on is the reference's bit for bit;
+distances are CPython's :func:`math.hypot` algorithm (:func:`nsguard_ref.fast.hypot.hypot`), not
+the C library's.
+
+Nothing here is a formula of the paper: R1's composition (v_allow, the template, the caps, the
+throttle block) is evaluated afterwards over the gated obstacles by the generated ``vector``
+twin (:meth:`nsguard_ref.fast.kernels.RuleKernels.obstacle_bound`), and the stopping distance
+the path must reach arrives as ``reach``, computed from the generated twins too.
+
+The functions compile on first use and are cached beside this file (``cache=True``); lanes are
+independent, so :func:`r1_lanes` spreads them over the machine's cores (``prange``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Final
+
+import numpy as np
+from numba import prange
+
+from nsguard_ref.fast.floats import BoolArray, FloatArray
+from nsguard_ref.fast.hypot import compiled, hypot
+
+__all__ = ["CEIL2", "EXTENDED", "FLOOR2", "HEADING", "KEPT", "SCREEN_REL", "path_vertices", "r1_lanes"]
+
+KEPT: Final = 0
+"""Path note: the planned path is kept (it reaches the stopping distance)."""
+EXTENDED: Final = 1
+"""Path note: one vertex was added beyond the planned path's end."""
+HEADING: Final = 2
+"""Path note: the path was replaced by the ego heading (it never moves or goes only backwards)."""
+
+
+_BLOCK: Final = 256
+"""Lanes per parallel task of :func:`r1_lanes` (they share one set of scratch arrays)."""
+SCREEN_REL: Final = 1e-12
+"""Relative margin of the squared-distance screens, far above the few-ulp error of a square sum."""
+FLOOR2: Final = 1e-270
+"""Squared distances below this are not trusted to order distances (underflow)."""
+CEIL2: Final = 1e280
+"""... nor above this (overflow)."""
+
+
+@compiled(inline=True)
+def _lane_path(
+    lane: int,
+    wx: FloatArray,
+    wy: FloatArray,
+    wm: BoolArray,
+    reach: float,
+    px: FloatArray,
+    py: FloatArray,
+    cum: FloatArray,
+    sl: FloatArray,
+) -> tuple[int, int]:  # pragma: no cover - compiled
+    """The path R1 gates on for one lane into ``px, py`` (origin first), its arc lengths ``cum``
+    and its segment lengths ``sl`` (``sl[i]`` ends at vertex i: the reference measures each segment
+    with the same :func:`hypot` wherever it needs its length).
+
+    The planned polyline ``[(0, 0), w_1 .. w_T]`` (``Path.from_waypoints``), then
+    ``Path.reaching(reach)``. Returns the number of vertices and the path note
+    (:data:`KEPT`, :data:`EXTENDED`, :data:`HEADING`).
+    """
+    px[0] = 0.0
+    py[0] = 0.0
+    n = 1
+    for j in range(wx.shape[1]):
+        if wm[lane, j]:
+            px[n] = wx[lane, j]
+            py[n] = wy[lane, j]
+            n += 1
+    cum[0] = 0.0
+    for i in range(1, n):
+        sl[i] = hypot(px[i] - px[i - 1], py[i] - py[i - 1])
+        cum[i] = cum[i - 1] + sl[i]
+    # the last segment of non-zero length, searched from the end (Path.last_direction)
+    has_dir = False
+    tx = 0.0
+    ty = 0.0
+    for i in range(n - 1, 0, -1):
+        length = sl[i]
+        if length > 0.0:
+            tx = (px[i] - px[i - 1]) / length
+            ty = (py[i] - py[i - 1]) / length
+            has_dir = True
+            break
+    ahead = False
+    behind = False
+    for i in range(1, n):
+        if px[i] > 0.0:
+            ahead = True
+        if px[i] < 0.0:
+            behind = True
+    if not has_dir or (not ahead and behind):
+        px[1] = reach
+        py[1] = 0.0
+        sl[1] = hypot(reach - 0.0, 0.0 - 0.0)
+        cum[1] = cum[0] + sl[1]
+        return 2, HEADING
+    length = cum[n - 1]
+    if not length < reach:
+        return n, KEPT
+    if not tx > 0.0:
+        tx = 1.0
+        ty = 0.0
+    extra = reach - length
+    px[n] = px[n - 1] + extra * tx
+    py[n] = py[n - 1] + extra * ty
+    sl[n] = hypot(px[n] - px[n - 1], py[n] - py[n - 1])
+    cum[n] = cum[n - 1] + sl[n]
+    return n + 1, EXTENDED
+
+
+@compiled(inline=True)
+def _bypass(
+    lane: int, wx: FloatArray, wy: FloatArray, wm: BoolArray, limit: float, y_bypass: float, n_bypass: int
+) -> bool:  # pragma: no cover - compiled
+    """Bypass intent (the reference's ``bypass_intent``): ``n_bypass`` consecutive waypoints with
+    0 < x <= ``limit`` (the obstacle's far end) on one side, |y| >= y_bypass; others skipped."""
+    run = 0
+    side = 0
+    for j in range(wx.shape[1]):
+        if not wm[lane, j]:
+            continue
+        x = wx[lane, j]
+        if x <= 0.0 or x > limit:
+            continue
+        y = wy[lane, j]
+        s = 1 if y >= y_bypass else (-1 if y <= -y_bypass else 0)
+        if s == 0:
+            run = 0
+        elif s == side:
+            run += 1
+        else:
+            run = 1
+        side = s
+        if run >= n_bypass:
+            return True
+    return False
+
+
+@compiled(inline=True)
+def _radial_speed(
+    x: float, y: float, radial: float, v_ego: float, min_cos: float
+) -> float:  # pragma: no cover - compiled
+    """Speed along the path from a radar return (the reference's ``obstacle_speed``)."""
+    rng = hypot(x, y)
+    cos = x / rng if rng > 0.0 else 0.0
+    if cos < min_cos:
+        return 0.0
+    return v_ego + radial / cos
+
+
+@compiled(inline=True)
+def _project(
+    x: float, y: float, px: FloatArray, py: FloatArray, cum: FloatArray, n: int, buf: FloatArray
+) -> tuple[float, float, int]:  # pragma: no cover - compiled
+    """``Path.project``: distance, arc length and index of the closest segment (ties: the earlier).
+
+    Distances are :func:`hypot` of the offsets, as the reference's; only the segments whose
+    squared offset lies within :data:`SCREEN_REL` of the smallest are measured (a segment farther
+    by more is farther in every rounding), all of them when the squares may have under- or
+    overflowed. ``buf`` (4, ≥ n) holds each segment's t, offsets and squared offset.
+    """
+    d2_min = math.inf
+    for i in range(n - 1):
+        x0 = px[i]
+        y0 = py[i]
+        dx = px[i + 1] - x0
+        dy = py[i + 1] - y0
+        seg2 = dx * dx + dy * dy
+        t = 0.0
+        if seg2 != 0.0:
+            q = ((x - x0) * dx + (y - y0) * dy) / seg2
+            m = q if q > 0.0 else 0.0  # Python's max(0.0, q)
+            t = m if m < 1.0 else 1.0  # Python's min(1.0, m)
+        ex = x - (x0 + t * dx)
+        ey = y - (y0 + t * dy)
+        d2 = ex * ex + ey * ey
+        buf[0, i] = t
+        buf[1, i] = ex
+        buf[2, i] = ey
+        buf[3, i] = d2
+        if d2 < d2_min:
+            d2_min = d2
+    screen = d2_min <= CEIL2
+    thr = (d2_min if d2_min > FLOOR2 else FLOOR2) * (1.0 + 16.0 * SCREEN_REL)
+    best = math.inf
+    arc = 0.0
+    seg = 0
+    for i in range(n - 1):
+        if screen and not buf[3, i] <= thr:
+            continue
+        dist = hypot(buf[1, i], buf[2, i])
+        if dist < best:
+            dx = px[i + 1] - px[i]
+            dy = py[i + 1] - py[i]
+            best = dist
+            arc = cum[i] + buf[0, i] * math.sqrt(dx * dx + dy * dy)
+            seg = i
+    return best, arc, seg
+
+
+@compiled(inline=True)
+def _assess(
+    lane: int,
+    x: float,
+    y: float,
+    half_l: float,
+    half_w: float,
+    px: FloatArray,
+    py: FloatArray,
+    cum: FloatArray,
+    n: int,
+    box: FloatArray,
+    wx: FloatArray,
+    wy: FloatArray,
+    wm: BoolArray,
+    prm: FloatArray,
+    n_bypass: int,
+    buf: FloatArray,
+) -> tuple[bool, float, int]:  # pragma: no cover - compiled
+    """The gate of one obstacle (``R1Collision._assess``): gated?, its gap, its closest segment.
+
+    ``box`` is the path's bounding box and largest coordinate (x min, x max, y min, y max, size):
+    an obstacle not near the ego and farther from the box than the widest corridor (plus its half
+    width and a margin for the reference's rounding) is farther than that from the path, so it is
+    not gated and not projected.
+    """
+    front, rear, half_ego, margin = prm[0], prm[1], prm[2], prm[3]
+    d_emerg, om_nom, om_tight, y_bypass = prm[4], prm[5], prm[6], prm[7]
+    gap = x - front - half_l - margin  # near_ego_gap_m: straight along the heading
+    near = gap <= d_emerg and x + half_l >= -rear and abs(y) - half_w <= half_ego
+    om_max = om_nom if om_nom > om_tight else om_tight
+    if not near:
+        size = max(box[4], abs(x), abs(y))
+        slack = om_max + half_w + 1e-9 * (1.0 + 2.0 * size + half_w)
+        if x < box[0] - slack or x > box[1] + slack or y < box[2] - slack or y > box[3] + slack:
+            return False, math.nan, 0
+    best, arc, seg = _project(x, y, px, py, cum, n, buf)
+    if near:
+        return True, gap, seg
+    side = best - half_w
+    if arc <= 0.0 or side > om_max:
+        return False, math.nan, seg
+    if side > (om_tight if om_nom > om_tight else om_nom):  # the corridor decides: is it tightened?
+        corridor = om_tight if _bypass(lane, wx, wy, wm, x + half_l, y_bypass, n_bypass) else om_nom
+        if side > corridor:
+            return False, math.nan, seg
+    return True, arc - front - half_l - margin, seg
+
+
+@compiled(inline=True)
+def _detection_speed(
+    k: int,
+    lane: int,
+    seg: int,
+    px: FloatArray,
+    py: FloatArray,
+    sl: FloatArray,
+    det_x: FloatArray,
+    det_y: FloatArray,
+    det_l: FloatArray,
+    det_w: FloatArray,
+    det_vx: FloatArray,
+    det_vy: FloatArray,
+    rad_x: FloatArray,
+    rad_y: FloatArray,
+    rad_v: FloatArray,
+    rad_m: BoolArray,
+    v_ego: float,
+    r_assoc: float,
+    min_cos: float,
+) -> float:  # pragma: no cover - compiled
+    """Channel A's v_obs (the reference's ``detection_speed``, without the velocity hold).
+
+    A return whose squared distance to the box exceeds r_assoc² by more than :data:`SCREEN_REL`
+    is beyond r_assoc in every rounding and is not measured.
+    """
+    length = sl[seg + 1]  # path_tangent: the segment's direction, the heading if it has no length
+    tx = 1.0
+    ty = 0.0
+    if length != 0.0:
+        tx = (px[seg + 1] - px[seg]) / length
+        ty = (py[seg + 1] - py[seg]) / length
+    cx = det_x[lane, k]
+    cy = det_y[lane, k]
+    hl = det_l[lane, k] / 2.0
+    hw = det_w[lane, k] / 2.0
+    r2 = r_assoc * r_assoc
+    screen = FLOOR2 <= r2 <= CEIL2
+    thr = r2 * (1.0 + 16.0 * SCREEN_REL)
+    best = math.inf
+    fused = -1
+    for r in range(rad_x.shape[1]):
+        if not rad_m[lane, r]:
+            continue
+        ex = rad_x[lane, r] - cx
+        ey = rad_y[lane, r] - cy
+        along = abs(ex * tx + ey * ty) - hl
+        across = abs(ey * tx - ex * ty) - hw
+        along = along if along > 0.0 else 0.0  # Python's max(0.0, ...)
+        across = across if across > 0.0 else 0.0
+        if screen and along * along + across * across > thr:
+            continue
+        dist = hypot(along, across)
+        if dist <= r_assoc and dist < best:
+            best = dist
+            fused = r
+    if fused >= 0:
+        return _radial_speed(rad_x[lane, fused], rad_y[lane, fused], rad_v[lane, fused], v_ego, min_cos)
+    vx = det_vx[lane, k]
+    vy = det_vy[lane, k]
+    along_path: float = 0.0
+    if not (math.isnan(vx) or math.isnan(vy)):
+        along_path = vx * tx + vy * ty
+    return along_path
+
+
+@compiled(inline=True)
+def _one_lane(
+    lane: int,
+    v_ego: FloatArray,
+    reach: FloatArray,
+    wx: FloatArray,
+    wy: FloatArray,
+    wm: BoolArray,
+    det_x: FloatArray,
+    det_y: FloatArray,
+    det_l: FloatArray,
+    det_w: FloatArray,
+    det_vx: FloatArray,
+    det_vy: FloatArray,
+    det_ok: BoolArray,
+    rad_x: FloatArray,
+    rad_y: FloatArray,
+    rad_v: FloatArray,
+    rad_m: BoolArray,
+    prm: FloatArray,
+    n_bypass: int,
+    gated: BoolArray,
+    gap: FloatArray,
+    v_obs: FloatArray,
+    px: FloatArray,
+    py: FloatArray,
+    cum: FloatArray,
+    sl: FloatArray,
+    box: FloatArray,
+    buf: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`r1_lanes` for one lane, with scratch arrays for its path."""
+    k_max = det_x.shape[1]
+    r_assoc, min_cos = prm[8], prm[9]
+    n, _ = _lane_path(lane, wx, wy, wm, reach[lane], px, py, cum, sl)
+    box[0] = box[1] = px[0]
+    box[2] = box[3] = py[0]
+    for i in range(1, n):
+        box[0] = min(box[0], px[i])
+        box[1] = max(box[1], px[i])
+        box[2] = min(box[2], py[i])
+        box[3] = max(box[3], py[i])
+    box[4] = max(-box[0], box[1], -box[2], box[3])
+    v = v_ego[lane]
+    for k in range(k_max):
+        gated[lane, k] = False
+        gap[lane, k] = math.nan
+        v_obs[lane, k] = math.nan
+        if not det_ok[lane, k]:
+            continue
+        ok, g, seg = _assess(
+            lane, det_x[lane, k], det_y[lane, k], det_l[lane, k] / 2.0, det_w[lane, k] / 2.0,
+            px, py, cum, n, box, wx, wy, wm, prm, n_bypass, buf,
+        )  # fmt: skip
+        if ok:
+            gated[lane, k] = True
+            gap[lane, k] = g
+            v_obs[lane, k] = _detection_speed(
+                k, lane, seg, px, py, sl, det_x, det_y, det_l, det_w, det_vx, det_vy,
+                rad_x, rad_y, rad_v, rad_m, v, r_assoc, min_cos,
+            )  # fmt: skip
+    for r in range(rad_x.shape[1]):
+        s = k_max + r
+        gated[lane, s] = False
+        gap[lane, s] = math.nan
+        v_obs[lane, s] = math.nan
+        if not rad_m[lane, r]:
+            continue
+        x, y = rad_x[lane, r], rad_y[lane, r]
+        ok, g, _ = _assess(lane, x, y, 0.0, 0.0, px, py, cum, n, box, wx, wy, wm, prm, n_bypass, buf)
+        if ok:
+            gated[lane, s] = True
+            gap[lane, s] = g
+            v_obs[lane, s] = _radial_speed(x, y, rad_v[lane, r], v, min_cos)
+
+
+@compiled(parallel=True)
+def r1_lanes(
+    v_ego: FloatArray,
+    reach: FloatArray,
+    wx: FloatArray,
+    wy: FloatArray,
+    wm: BoolArray,
+    det_x: FloatArray,
+    det_y: FloatArray,
+    det_l: FloatArray,
+    det_w: FloatArray,
+    det_vx: FloatArray,
+    det_vy: FloatArray,
+    det_ok: BoolArray,
+    rad_x: FloatArray,
+    rad_y: FloatArray,
+    rad_v: FloatArray,
+    rad_m: BoolArray,
+    prm: FloatArray,
+    n_bypass: int,
+    gated: BoolArray,
+    gap: FloatArray,
+    v_obs: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """Every obstacle of every lane through R1's gate, in the reference's order.
+
+    Arrays are lane-major: waypoints (B, T), detections (B, K), radar (B, R); ``det_ok`` marks the
+    detections channel A considers (real, a solid class, confidence >= c_min). ``prm`` holds
+    ℓ_front, ℓ_rear, w_ego/2, margin, d_emergency, ω, ω_tight, y_bypass, r_assoc and
+    ``MIN_COS_FOR_RADIAL``. Fills ``gated``, ``gap`` and ``v_obs`` (B, K + R): slot k < K is
+    detection k, slot K + r radar return r; ``gap`` and ``v_obs`` hold NaN where not gated.
+    Lanes are independent: blocks of :data:`_BLOCK` lanes run in parallel.
+    """
+    n_lanes = wx.shape[0]
+    t_max = wx.shape[1]
+    n_blocks = (n_lanes + _BLOCK - 1) // _BLOCK
+    for blk in prange(n_blocks):
+        px = np.empty(t_max + 2)
+        py = np.empty(t_max + 2)
+        cum = np.empty(t_max + 2)
+        sl = np.empty(t_max + 2)
+        box = np.empty(5)
+        buf = np.empty((4, t_max + 2))
+        for lane in range(blk * _BLOCK, min(n_lanes, (blk + 1) * _BLOCK)):
+            _one_lane(
+                lane, v_ego, reach, wx, wy, wm, det_x, det_y, det_l, det_w, det_vx, det_vy, det_ok,
+                rad_x, rad_y, rad_v, rad_m, prm, n_bypass, gated, gap, v_obs, px, py, cum, sl, box, buf,
+            )  # fmt: skip
+
+
+@compiled()
+def path_vertices(
+    reach: FloatArray,
+    wx: FloatArray,
+    wy: FloatArray,
+    wm: BoolArray,
+    px: FloatArray,
+    py: FloatArray,
+    pm: BoolArray,
+) -> None:  # pragma: no cover - compiled
+    """The vertices after the origin of R1's path per lane into ``px, py, pm`` (B, T + 1)."""
+    t_max = wx.shape[1]
+    qx = np.empty(t_max + 2)
+    qy = np.empty(t_max + 2)
+    cum = np.empty(t_max + 2)
+    sl = np.empty(t_max + 2)
+    for lane in range(wx.shape[0]):
+        n, _ = _lane_path(lane, wx, wy, wm, reach[lane], qx, qy, cum, sl)
+        for i in range(t_max + 1):
+            pm[lane, i] = i + 1 < n
+            px[lane, i] = qx[i + 1] if i + 1 < n else 0.0
+            py[lane, i] = qy[i + 1] if i + 1 < n else 0.0
