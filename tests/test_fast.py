@@ -33,6 +33,7 @@ from nsguard_ref.fast import (
     math_hypot,
     pack,
 )
+from nsguard_ref.fast.r1_lanes import worst_per_lane
 from nsguard_ref.guard import Decision, Guard, GuardState
 from nsguard_ref.params import PROFILES, load_params
 from nsguard_ref.rules import Track
@@ -798,6 +799,57 @@ def test_chunking_does_not_change_the_result() -> None:
     assert np.array_equal(s1.gap_m, s2.gap_m, equal_nan=True)
 
 
+def test_threads_do_not_change_the_result() -> None:
+    """Chunks stepped on 1, 2 or 5 threads give bit-identical decisions and states, over two
+    threaded steps (the second from the first's state), and in the batch's lane order."""
+    batch = dataclasses.replace(
+        _edge_batch(4, 2000), episode=np.array([f"e{i % 7}" for i in range(2000)], dtype=object)
+    )
+    runs = []
+    for threads in (1, 2, 5):
+        fg = FastGuard("paper", chunk_lanes=128, threads=threads)
+        d1, s1 = fg.step_batch(batch)
+        d2, s2 = fg.step_batch(batch, s1)
+        runs.append((d1, s1, d2, s2))
+    for other in runs[1:]:
+        for a, b in zip(runs[0], other, strict=True):
+            for f, v in vars(a).items():
+                w = getattr(b, f)
+                if v.dtype == object:
+                    assert v.tolist() == w.tolist(), f
+                else:
+                    assert np.array_equal(v.view(np.uint8), w.view(np.uint8)), f
+    assert runs[0][0].intervened.any() and runs[0][1].has_track.any()
+
+
+@pytest.mark.parametrize("threads", [0, -1, 1.5, True])
+def test_a_bad_thread_count_is_refused_naming_it(threads: object) -> None:
+    with pytest.raises(FastGuardError, match="threads: expected a positive int"):
+        FastGuard("paper", threads=threads)  # type: ignore[arg-type]
+
+
+def test_known_answer_worst_obstacle_is_the_references_min_by_bound_then_gap() -> None:
+    """Per lane the first obstacle minimising (bound, gap) in Python's tuple order: a smaller bound
+    wins; equal bounds (0.0 and −0.0 are equal) go to the smaller gap, and keep that obstacle's own
+    bound; equal pairs keep the first; lanes without obstacles are left as they were."""
+    lane = np.array([0, 0, 0, 2, 2, 2, 3], dtype=np.int64)
+    bound = np.array([0.5, -0.2, -0.2, 0.0, -0.0, 0.3, 1.0])
+    gap = np.array([1.0, 9.0, 4.0, 5.0, 3.0, 1.0, 7.0])
+    v_obs = np.arange(7, dtype=float)
+    found = np.zeros(4, dtype=bool)
+    out_b, out_g, out_v = np.ones(4), np.full(4, np.nan), np.full(4, np.nan)
+    worst_per_lane(lane, bound, gap, v_obs, found, out_b, out_g, out_v)
+    assert found.tolist() == [True, False, True, True]
+    assert out_g.tolist()[0] == 4.0 and out_v[0] == 2.0 and out_b[0] == -0.2
+    assert out_g[2] == 3.0 and out_v[2] == 4.0 and math.copysign(1.0, out_b[2]) == -1.0
+    assert out_b[1] == 1.0 and np.isnan(out_g[1]) and out_v[3] == 6.0
+    first = np.zeros(1, dtype=bool)
+    ob, og, ov = np.ones(1), np.zeros(1), np.zeros(1)
+    two = np.zeros(2, dtype=np.int64)
+    worst_per_lane(two, np.zeros(2), np.ones(2), np.array([7.0, 8.0]), first, ob, og, ov)
+    assert ov[0] == 7.0, "equal (bound, gap): the first obstacle, as min() keeps it"
+
+
 def test_reference_states_convert_to_fast_states() -> None:
     """A reference GuardState's R1 Track becomes lane data: (gap, v_obs, seen, missing), steps, episode."""
     st0 = GuardState({"R1": Track(12.5, 3.0, "vehicle", 4, 1)}, 7, "ep")
@@ -835,7 +887,9 @@ def _rescaled(batch: SceneBatch, scale: float, grid: float | None = None) -> Sce
     [(1.0, 0.5), (1e-150, None), (1e-160, 0.5), (1e-300, None), (7.0, 1.0)],
     ids=["ties on a half-metre grid", "1e-150", "1e-160 on a grid", "1e-300 (subnormal squares)", "x7"],
 )
-def test_r1_screens_agree_with_the_reference_at_the_edges_of_magnitude(scale: float, grid: float | None) -> None:
+def test_r1_screens_agree_with_the_reference_at_the_edges_of_magnitude(
+    scale: float, grid: float | None
+) -> None:
     """The compiled R1 measures a distance with :func:`math.hypot`'s algorithm only where squared
     distances cannot order it (near ties, squares that under- or overflow) and skips obstacles far
     from the path's box: on tied, on-path, tiny and large scenes every lane is the reference's."""

@@ -18,13 +18,18 @@ A coupled table is refused with :class:`FastGuardError`: use the reference guard
 
 Stepping. :meth:`FastGuard.step_batch` steps every lane at once and threads a
 :class:`~nsguard_ref.fast.state.FastState` (R1's track per lane), so B parallel episodes advance
-together; :meth:`FastGuard.run_episode` runs one sequence (the stateless rules for all steps at
-once, then the track as a scalar scan).
+together; a batch larger than ``chunk_lanes`` is stepped chunk by chunk, the chunks on
+``threads`` threads at once (lanes are independent, and numpy's array loops and the compiled R1
+release the GIL; the results are the same for any number of threads).
+:meth:`FastGuard.run_episode` runs one sequence (the stateless rules for all steps at once, then
+the track as a scalar scan).
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -42,7 +47,15 @@ from nsguard_ref.guard import GuardState
 from nsguard_ref.params import Params, load_params
 from nsguard_ref.scene import Scene
 
-__all__ = ["FastGuard", "FastGuardError"]
+__all__ = ["FastGuard", "FastGuardError", "usable_cpus"]
+
+
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity mask where the platform has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - platforms without sched_getaffinity
+        return max(1, os.cpu_count() or 1)
 
 
 class FastGuardError(NsguardError):
@@ -75,6 +88,9 @@ class FastGuard:
         :class:`FastGuardError`).
     chunk_lanes
         Lanes evaluated together; chunks keep the temporaries cache-sized.
+    threads
+        Chunks of one :meth:`step_batch` stepped at once (a batch of at most ``chunk_lanes`` is one
+        chunk); by default the CPUs this process may use. The results do not depend on it.
     """
 
     def __init__(
@@ -83,7 +99,8 @@ class FastGuard:
         *,
         override: str | Path | Mapping[str, Any] | None = None,
         table: RulesTable = TABLE,
-        chunk_lanes: int = 16384,
+        chunk_lanes: int = 32768,
+        threads: int | None = None,
     ) -> None:
         if isinstance(profile, Params):
             if override is not None:
@@ -93,6 +110,11 @@ class FastGuard:
             self.params = load_params(profile, override)
         if not (isinstance(chunk_lanes, int) and chunk_lanes > 0):
             raise FastGuardError(f"chunk_lanes: expected a positive int, got {chunk_lanes!r}")
+        if threads is None:
+            threads = usable_cpus()
+        if not (isinstance(threads, int) and not isinstance(threads, bool) and threads > 0):
+            raise FastGuardError(f"threads: expected a positive int, got {threads!r}")
+        self.threads = threads
         if self.params.r1_velocity_hold:
             raise FastGuardError(
                 "r1_velocity_hold = true: the fast guard does not hold radar speeds through missed "
@@ -158,14 +180,22 @@ class FastGuard:
             return empty_decision(), state
         if n <= self.chunk_lanes:
             return self._step_chunk(batch, state)
-        parts: list[BatchDecision] = []
-        states: list[FastState] = []
-        for lo in range(0, n, self.chunk_lanes):
-            sl = slice(lo, min(n, lo + self.chunk_lanes))
-            d, s = self._step_chunk(batch.take(sl), state.take(sl))
-            parts.append(d)
-            states.append(s)
-        return BatchDecision.concatenate(parts), FastState.concatenate(states)
+        slices = [slice(lo, min(n, lo + self.chunk_lanes)) for lo in range(0, n, self.chunk_lanes)]
+        lanes = state
+
+        def step(sl: slice) -> tuple[BatchDecision, FastState]:
+            return self._step_chunk(batch.take(sl), lanes.take(sl))
+
+        workers = min(self.threads, len(slices))
+        if workers > 1:  # chunks are independent; numpy and the compiled R1 release the GIL
+            with ThreadPoolExecutor(workers, thread_name_prefix="nsguard-fast") as pool:
+                results = list(pool.map(step, slices))
+        else:
+            results = [step(sl) for sl in slices]
+        return (
+            BatchDecision.concatenate([d for d, _ in results]),
+            FastState.concatenate([st for _, st in results]),
+        )
 
     def run_episode(
         self, scenes: Sequence[Scene] | SceneBatch, state: GuardState | FastState | None = None

@@ -11,12 +11,14 @@ loops of :mod:`nsguard_ref.fast.r1_lanes`; :func:`math_hypot` applies it element
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from typing import Any, Final, TypeVar, cast
 
 import numpy as np
 from llvmlite import ir
 from numba import njit, types
+from numba.core.errors import NumbaPerformanceWarning
 from numba.extending import intrinsic
 
 from nsguard_ref.fast.floats import FloatArray
@@ -29,17 +31,32 @@ _SPLIT: Final = 134217729.0  # 2**27 + 1: Veltkamp's splitter for a lossless flo
 _F = TypeVar("_F", bound=Callable[..., Any])
 
 
-def compiled(*, inline: bool = False, parallel: bool = False) -> Callable[[_F], _F]:
-    """numba's ``njit`` as this module uses it: cached beside the source, releasing the GIL, IEEE
+def compiled(*, inline: bool = False, optimised: bool = False) -> Callable[[_F], _F]:
+    """numba's ``njit`` as this package uses it: cached beside the source, releasing the GIL, IEEE
     arithmetic (no fast-math: no reassociation, no contraction to fused multiply-add), division by
-    zero as IEEE (``error_model="numpy"``; the reference's divisions are guarded anyway), the small
-    helpers inlined into their callers (a call passing arrays costs reference counting)."""
+    zero as IEEE (``error_model="numpy"``; the reference's divisions are guarded anyway).
+
+    ``inline`` inlines a helper into its callers (a call passing arrays costs reference counting).
+    ``optimised`` compiles through numba's parallel pipeline (``parallel=True``) although the
+    function has no parallel loop (no ``prange``, no array expression: it runs on the calling
+    thread, so callers may run it on several threads at once); here that pipeline gives the lane
+    loop code about three times faster than the default one, with the same arithmetic (the
+    results are bit-identical) — the warning numba gives for a parallel function with nothing to
+    parallelise is silenced for these functions only.
+    """
 
     def wrap(fn: _F) -> _F:
         if inline:
-            jit = njit(cache=True, nogil=True, error_model="numpy", parallel=parallel, inline="always")
+            jit = njit(cache=True, nogil=True, error_model="numpy", inline="always")
+        elif optimised:
+            jit = njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+            warnings.filterwarnings(
+                "ignore",
+                message=rf"(?s).*parallel=True.*no transformation.*\b{fn.__name__}\b",
+                category=NumbaPerformanceWarning,
+            )
         else:
-            jit = njit(cache=True, nogil=True, error_model="numpy", parallel=parallel)
+            jit = njit(cache=True, nogil=True, error_model="numpy")
         return cast("_F", jit(fn))
 
     return wrap

@@ -18,7 +18,7 @@ import numpy as np
 
 from nsguard_ref.fast.batch import SceneBatch
 from nsguard_ref.fast.floats import BoolArray, FloatArray, scalar_may_differ
-from nsguard_ref.fast.r1_lanes import path_vertices, r1_lanes
+from nsguard_ref.fast.r1_lanes import path_vertices, r1_lanes, worst_per_lane
 from nsguard_ref.formulas import Formulas
 from nsguard_ref.params import Params
 from nsguard_ref.rules.r1_collision import MIN_COS_FOR_RADIAL, SOLID_CLASSES
@@ -156,7 +156,7 @@ class RuleKernels:
         The geometry (path, gate, gap, obstacle speed) is :func:`nsguard_ref.fast.r1_lanes.r1_lanes`,
         the reference's procedure compiled; R1's composition is the vector twin over the gated
         obstacles, and each lane keeps the first obstacle minimising (bound, gap), as the
-        reference's ``min(key=...)`` does.
+        reference's ``min(key=...)`` does (:func:`~nsguard_ref.fast.r1_lanes.worst_per_lane`).
         """
         p, bt = self.params, c.batch
         b = bt.size
@@ -164,45 +164,25 @@ class RuleKernels:
         det_ok = bt.det_mask & _SOLID_LUT[bt.det_class] & (bt.det_confidence >= p.c_min)
         if not (det_ok.any() or bt.radar_mask.any()):
             return none
-        n_slots = det_ok.shape[1] + bt.radar_mask.shape[1]
-        gated = np.empty((b, n_slots), dtype=bool)
-        gap_all = np.empty((b, n_slots))
-        v_all = np.empty((b, n_slots))
+        cap = b * (det_ok.shape[1] + bt.radar_mask.shape[1])
+        lane = np.empty(cap, dtype=np.int64)
+        gap = np.empty(cap)
+        v_obs = np.empty(cap)
         cc = np.ascontiguousarray
-        r1_lanes(
+        m = r1_lanes(
             c.v, c.reach, cc(bt.waypoints_x_m), cc(bt.waypoints_y_m), cc(bt.waypoints_mask),
             cc(bt.det_x_m), cc(bt.det_y_m), cc(bt.det_length_m), cc(bt.det_width_m), cc(bt.det_vx_mps),
             cc(bt.det_vy_mps), det_ok, cc(bt.radar_x_m), cc(bt.radar_y_m), cc(bt.radar_radial_mps),
-            cc(bt.radar_mask), self._prm, int(p.n_bypass), gated, gap_all, v_all,
+            cc(bt.radar_mask), self._prm, int(p.n_bypass), lane, gap, v_obs,
         )  # fmt: skip
-        flat = np.flatnonzero(gated)
-        if len(flat) == 0:
+        if m == 0:
             return none
-        lane = flat // n_slots
-        gap = gap_all.ravel()[flat]
-        v_obs = v_all.ravel()[flat]
+        lane, gap, v_obs = lane[:m], gap[:m], v_obs[:m]
         bound = self.obstacle_bound(gap, v_obs, c.v[lane])
-        first = np.empty(len(lane), dtype=bool)  # gated obstacles are sorted by lane
-        first[0] = True
-        np.not_equal(lane[1:], lane[:-1], out=first[1:])
-        starts = np.flatnonzero(first)
-        group = np.cumsum(first) - 1
-        lanes_u = lane[starts]
-        # Per lane, the first obstacle minimising (bound, gap): the reference's min(key=...).
-        min_b = np.minimum.reduceat(bound, starts)
-        on_b = bound == min_b[group]
-        gap_on = np.where(on_b, gap, np.inf)
-        min_g = np.minimum.reduceat(gap_on, starts)
-        key = np.where(on_b & (gap_on == min_g[group]), np.arange(len(lane)), len(lane))
-        pick = np.minimum.reduceat(key, starts)
-        found = np.zeros(b, dtype=bool)
-        found[lanes_u] = True
-        out_b = np.ones(b)
-        out_b[lanes_u] = min_b
-        out_g = np.full(b, np.nan)
-        out_g[lanes_u] = gap[pick]
-        out_v = np.full(b, np.nan)
-        out_v[lanes_u] = v_obs[pick]
+        found, out_b, out_g, out_v = none.found, none.bound, none.gap_m, none.v_obs_mps
+        worst_per_lane(
+            lane, np.ascontiguousarray(bound, dtype=np.float64), gap, v_obs, found, out_b, out_g, out_v
+        )
         return R1Obstacles(found, out_b, out_g, out_v)
 
     # -- R2 .. R5 -----------------------------------------------------------------------------------

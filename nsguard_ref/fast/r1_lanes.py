@@ -17,8 +17,9 @@ throttle block) is evaluated afterwards over the gated obstacles by the generate
 twin (:meth:`nsguard_ref.fast.kernels.RuleKernels.obstacle_bound`), and the stopping distance
 the path must reach arrives as ``reach``, computed from the generated twins too.
 
-The functions compile on first use and are cached beside this file (``cache=True``); lanes are
-independent, so :func:`r1_lanes` spreads them over the machine's cores (``prange``).
+The functions compile on first use and are cached beside this file (``cache=True``). A call
+runs on the calling thread and releases the GIL: :class:`~nsguard_ref.fast.FastGuard` steps the
+chunks of a large batch on several threads at once.
 """
 
 from __future__ import annotations
@@ -27,12 +28,21 @@ import math
 from typing import Final
 
 import numpy as np
-from numba import prange
 
-from nsguard_ref.fast.floats import BoolArray, FloatArray
+from nsguard_ref.fast.floats import BoolArray, FloatArray, IntArray
 from nsguard_ref.fast.hypot import compiled, hypot
 
-__all__ = ["CEIL2", "EXTENDED", "FLOOR2", "HEADING", "KEPT", "SCREEN_REL", "path_vertices", "r1_lanes"]
+__all__ = [
+    "CEIL2",
+    "EXTENDED",
+    "FLOOR2",
+    "HEADING",
+    "KEPT",
+    "SCREEN_REL",
+    "path_vertices",
+    "r1_lanes",
+    "worst_per_lane",
+]
 
 KEPT: Final = 0
 """Path note: the planned path is kept (it reaches the stopping distance)."""
@@ -42,8 +52,6 @@ HEADING: Final = 2
 """Path note: the path was replaced by the ego heading (it never moves or goes only backwards)."""
 
 
-_BLOCK: Final = 256
-"""Lanes per parallel task of :func:`r1_lanes` (they share one set of scratch arrays)."""
 SCREEN_REL: Final = 1e-12
 """Relative margin of the squared-distance screens, far above the few-ulp error of a square sum."""
 FLOOR2: Final = 1e-270
@@ -349,18 +357,19 @@ def _one_lane(
     rad_m: BoolArray,
     prm: FloatArray,
     n_bypass: int,
-    gated: BoolArray,
-    gap: FloatArray,
-    v_obs: FloatArray,
+    out_lane: IntArray,
+    out_gap: FloatArray,
+    out_v: FloatArray,
+    m: int,
     px: FloatArray,
     py: FloatArray,
     cum: FloatArray,
     sl: FloatArray,
     box: FloatArray,
     buf: FloatArray,
-) -> None:  # pragma: no cover - compiled
-    """:func:`r1_lanes` for one lane, with scratch arrays for its path."""
-    k_max = det_x.shape[1]
+) -> int:  # pragma: no cover - compiled
+    """:func:`r1_lanes` for one lane, with scratch arrays for its path: appends its gated
+    obstacles at ``m`` and returns the new count."""
     r_assoc, min_cos = prm[8], prm[9]
     n, _ = _lane_path(lane, wx, wy, wm, reach[lane], px, py, cum, sl)
     box[0] = box[1] = px[0]
@@ -372,10 +381,7 @@ def _one_lane(
         box[3] = max(box[3], py[i])
     box[4] = max(-box[0], box[1], -box[2], box[3])
     v = v_ego[lane]
-    for k in range(k_max):
-        gated[lane, k] = False
-        gap[lane, k] = math.nan
-        v_obs[lane, k] = math.nan
+    for k in range(det_x.shape[1]):  # channel A, in the scene's order
         if not det_ok[lane, k]:
             continue
         ok, g, seg = _assess(
@@ -383,28 +389,27 @@ def _one_lane(
             px, py, cum, n, box, wx, wy, wm, prm, n_bypass, buf,
         )  # fmt: skip
         if ok:
-            gated[lane, k] = True
-            gap[lane, k] = g
-            v_obs[lane, k] = _detection_speed(
+            out_lane[m] = lane
+            out_gap[m] = g
+            out_v[m] = _detection_speed(
                 k, lane, seg, px, py, sl, det_x, det_y, det_l, det_w, det_vx, det_vy,
                 rad_x, rad_y, rad_v, rad_m, v, r_assoc, min_cos,
             )  # fmt: skip
-    for r in range(rad_x.shape[1]):
-        s = k_max + r
-        gated[lane, s] = False
-        gap[lane, s] = math.nan
-        v_obs[lane, s] = math.nan
+            m += 1
+    for r in range(rad_x.shape[1]):  # channel B
         if not rad_m[lane, r]:
             continue
         x, y = rad_x[lane, r], rad_y[lane, r]
         ok, g, _ = _assess(lane, x, y, 0.0, 0.0, px, py, cum, n, box, wx, wy, wm, prm, n_bypass, buf)
         if ok:
-            gated[lane, s] = True
-            gap[lane, s] = g
-            v_obs[lane, s] = _radial_speed(x, y, rad_v[lane, r], v, min_cos)
+            out_lane[m] = lane
+            out_gap[m] = g
+            out_v[m] = _radial_speed(x, y, rad_v[lane, r], v, min_cos)
+            m += 1
+    return m
 
 
-@compiled(parallel=True)
+@compiled(optimised=True)
 def r1_lanes(
     v_ego: FloatArray,
     reach: FloatArray,
@@ -424,34 +429,66 @@ def r1_lanes(
     rad_m: BoolArray,
     prm: FloatArray,
     n_bypass: int,
-    gated: BoolArray,
-    gap: FloatArray,
-    v_obs: FloatArray,
-) -> None:  # pragma: no cover - compiled
+    out_lane: IntArray,
+    out_gap: FloatArray,
+    out_v: FloatArray,
+) -> int:  # pragma: no cover - compiled
     """Every obstacle of every lane through R1's gate, in the reference's order.
 
     Arrays are lane-major: waypoints (B, T), detections (B, K), radar (B, R); ``det_ok`` marks the
     detections channel A considers (real, a solid class, confidence >= c_min). ``prm`` holds
     ℓ_front, ℓ_rear, w_ego/2, margin, d_emergency, ω, ω_tight, y_bypass, r_assoc and
-    ``MIN_COS_FOR_RADIAL``. Fills ``gated``, ``gap`` and ``v_obs`` (B, K + R): slot k < K is
-    detection k, slot K + r radar return r; ``gap`` and ``v_obs`` hold NaN where not gated.
-    Lanes are independent: blocks of :data:`_BLOCK` lanes run in parallel.
+    ``MIN_COS_FOR_RADIAL``. The gated obstacles are written to ``out_lane``, ``out_gap``,
+    ``out_v`` (each at least B·(K + R) long) in the reference's order — by lane, then a lane's
+    detections, then its radar returns — and their number is returned.
     """
-    n_lanes = wx.shape[0]
     t_max = wx.shape[1]
-    n_blocks = (n_lanes + _BLOCK - 1) // _BLOCK
-    for blk in prange(n_blocks):
-        px = np.empty(t_max + 2)
-        py = np.empty(t_max + 2)
-        cum = np.empty(t_max + 2)
-        sl = np.empty(t_max + 2)
-        box = np.empty(5)
-        buf = np.empty((4, t_max + 2))
-        for lane in range(blk * _BLOCK, min(n_lanes, (blk + 1) * _BLOCK)):
-            _one_lane(
-                lane, v_ego, reach, wx, wy, wm, det_x, det_y, det_l, det_w, det_vx, det_vy, det_ok,
-                rad_x, rad_y, rad_v, rad_m, prm, n_bypass, gated, gap, v_obs, px, py, cum, sl, box, buf,
-            )  # fmt: skip
+    px = np.empty(t_max + 2)
+    py = np.empty(t_max + 2)
+    cum = np.empty(t_max + 2)
+    sl = np.empty(t_max + 2)
+    box = np.empty(5)
+    buf = np.empty((4, t_max + 2))
+    m = 0
+    for lane in range(wx.shape[0]):
+        m = _one_lane(
+            lane, v_ego, reach, wx, wy, wm, det_x, det_y, det_l, det_w, det_vx, det_vy, det_ok,
+            rad_x, rad_y, rad_v, rad_m, prm, n_bypass, out_lane, out_gap, out_v, m,
+            px, py, cum, sl, box, buf,
+        )  # fmt: skip
+    return m
+
+
+@compiled(optimised=True)
+def worst_per_lane(
+    lane: IntArray,
+    bound: FloatArray,
+    gap: FloatArray,
+    v_obs: FloatArray,
+    found: BoolArray,
+    out_b: FloatArray,
+    out_g: FloatArray,
+    out_v: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """Per lane, the first obstacle minimising ``(bound, gap)`` — the reference's
+    ``min(obstacles, key=lambda o: (o.bound, o.gap_m))``, Python's tuple order — into the
+    lane-indexed outputs (left as they are for lanes without obstacles). ``lane`` is sorted."""
+    i = 0
+    m = lane.shape[0]
+    while i < m:
+        ln = lane[i]
+        best = i
+        j = i + 1
+        while j < m and lane[j] == ln:
+            b, bb = bound[j], bound[best]
+            if (b < bb) if b != bb else (gap[j] < gap[best]):
+                best = j
+            j += 1
+        found[ln] = True
+        out_b[ln] = bound[best]
+        out_g[ln] = gap[best]
+        out_v[ln] = v_obs[best]
+        i = j
 
 
 @compiled()
