@@ -1,6 +1,5 @@
 r"""Float operations of the fast guard: the reference's scalar arithmetic over arrays, bit for bit.
 
-:func:`py_min` is Python's ``min`` semantics (NaN handling included) elementwise;
 :func:`scalar_may_differ` evaluates a generated vector twin and flags the lanes where its scalar
 twin may still round otherwise (Python's ``x**2`` is libm's ``pow``). The distances R1 measures
 (CPython's :func:`math.hypot`) are computed by the compiled lane loop,
@@ -20,7 +19,6 @@ __all__ = [
     "FloatArray",
     "IntArray",
     "ObjArray",
-    "py_min",
     "scalar_may_differ",
 ]
 
@@ -176,9 +174,3 @@ def scalar_may_differ(fn: Callable[..., Any], lanes: FloatArray, *args: Any) -> 
     for flag in probe.log.flags:
         unsure = unsure | np.broadcast_to(flag, out.shape)
     return out, unsure
-
-
-def py_min(a: FloatArray | float, b: FloatArray | float) -> FloatArray:
-    """Python's ``min(a, b)`` elementwise: ``a`` unless ``b < a``."""
-    out: FloatArray = np.where(np.less(b, a), b, a)
-    return out

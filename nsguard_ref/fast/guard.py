@@ -36,10 +36,11 @@ from typing import Any
 
 import numpy as np
 
-from nsguard_ref.constraints import TABLE, RulesTable, is_axis_aligned
+from nsguard_ref.constraints import BOUND_NAMES, TABLE, RulesTable, is_axis_aligned
 from nsguard_ref.errors import NsguardError
 from nsguard_ref.fast.batch import SceneBatch, pack
-from nsguard_ref.fast.floats import BoolArray, FloatArray, IntArray, ObjArray, py_min
+from nsguard_ref.fast.clamp import FastRows, clamp_lanes
+from nsguard_ref.fast.floats import BoolArray, FloatArray, IntArray, ObjArray
 from nsguard_ref.fast.kernels import Chunk, LaneRules, R1Obstacles, RuleKernels
 from nsguard_ref.fast.state import RULE_NAMES, BatchDecision, FastState, empty_decision, fail_safe_decision
 from nsguard_ref.formulas import Formulas
@@ -125,6 +126,7 @@ class FastGuard:
         self.table = table
         self.chunk_lanes = chunk_lanes
         self._rows = self._plan(table)
+        self._fast_rows = self._as_arrays(self._rows)
 
     @staticmethod
     def _plan(table: RulesTable) -> tuple[_RowPlan, ...]:
@@ -151,6 +153,26 @@ class FastGuard:
             terms, const = table.rhs[i]
             plans.append(_RowPlan(names.index(row.rule), int(nz[0]), float(D[i, nz[0]]), terms, const))
         return tuple(plans)
+
+    @staticmethod
+    def _as_arrays(plans: tuple[_RowPlan, ...]) -> FastRows:
+        """The row plans as the arrays :func:`~nsguard_ref.fast.clamp.clamp_lanes` reads."""
+        width = max((len(r.terms) for r in plans), default=0) or 1
+        term = np.zeros((len(plans), width), dtype=np.int64)
+        coef = np.zeros((len(plans), width))
+        for i, r in enumerate(plans):
+            for t, (name, c) in enumerate(r.terms):
+                term[i, t] = BOUND_NAMES.index(name)
+                coef[i, t] = c
+        return FastRows(
+            np.array([r.rule for r in plans], dtype=np.int64),
+            np.array([r.axis for r in plans], dtype=np.int64),
+            np.array([r.sign for r in plans], dtype=np.float64),
+            np.array([r.const for r in plans], dtype=np.float64),
+            term,
+            coef,
+            np.array([len(r.terms) for r in plans], dtype=np.int64),
+        )
 
     # -- public API -------------------------------------------------------------------------------
     def step_batch(
@@ -340,55 +362,18 @@ class FastGuard:
     def _restrict(
         self, bt: SceneBatch, rules: LaneRules, coll: FloatArray, coasting: BoolArray
     ) -> BatchDecision:
-        """The bound vector (each entry min(1, rule value)) and the clamp projection with binding rules."""
-        one = 1.0
-        g = {
-            "coll": py_min(one, coll),
-            "speed": py_min(one, rules.speed),
-            "red": py_min(one, rules.red),
-            "ped": py_min(one, rules.ped),
-            "lat": py_min(one, rules.lat),
-        }
+        """The bound vector (each entry min(1, rule value)) and the clamp projection with binding rules
+        (:func:`~nsguard_ref.fast.clamp.clamp_lanes`)."""
         n = bt.size
-        x0 = (bt.proposal_u, bt.proposal_s)
-        lo = [np.full(n, -1.0), np.full(n, -1.0)]
-        hi = [np.full(n, 1.0), np.full(n, 1.0)]
-        rhs: list[FloatArray] = []
-        for row in self._rows:
-            acc: FloatArray | float = 0.0
-            for name, coef in row.terms:
-                acc = acc + coef * g[name]
-            val = np.asarray(row.const + acc, dtype=np.float64) + np.zeros(n)
-            rhs.append(val)
-            if row.sign > 0:
-                hi[row.axis] = np.minimum(hi[row.axis], val)
-            else:
-                lo[row.axis] = np.maximum(lo[row.axis], -val)
-        failed = (lo[0] > hi[0]) | (lo[1] > hi[1])
-        xs = [np.where(x0[a] > hi[a], hi[a], np.where(x0[a] < lo[a], lo[a], x0[a])) for a in (0, 1)]
-        intervened = (xs[0] != x0[0]) | (xs[1] != x0[1])
-        binding = np.zeros((n, len(RULE_NAMES)), dtype=bool)
-        for row, val in zip(self._rows, rhs, strict=True):
-            a = row.axis
-            tight = row.sign * xs[a] == val
-            violated = row.sign * x0[a] > val
-            binding[:, row.rule] |= tight & violated
-        binding &= intervened[:, None]
-        if np.any(failed):
-            xs[0] = np.where(failed, -1.0, xs[0])
-            xs[1] = np.where(failed, 0.0, xs[1])
-            intervened = intervened | failed
-            binding[failed] = False
-        return BatchDecision(
-            xs[0],
-            xs[1],
-            g["coll"],
-            g["speed"],
-            g["red"],
-            g["ped"],
-            g["lat"],
-            binding,
-            intervened,
-            coasting,
-            failed,
-        )
+        values = np.empty((len(BOUND_NAMES), n))
+        for j, v in enumerate((coll, rules.speed, rules.red, rules.ped, rules.lat)):
+            values[j] = v
+        g = np.empty((len(BOUND_NAMES), n))
+        x = np.empty((2, n))
+        binding = np.empty((n, len(RULE_NAMES)), dtype=bool)
+        intervened = np.empty(n, dtype=bool)
+        failed = np.empty(n, dtype=bool)
+        u0 = np.ascontiguousarray(bt.proposal_u, dtype=np.float64)
+        s0 = np.ascontiguousarray(bt.proposal_s, dtype=np.float64)
+        clamp_lanes(u0, s0, values, self._fast_rows, g, x, binding, intervened, failed)
+        return BatchDecision(x[0], x[1], g[0], g[1], g[2], g[3], g[4], binding, intervened, coasting, failed)

@@ -172,22 +172,33 @@ def _radial_speed(
 
 @compiled(inline=True)
 def _project(
-    x: float, y: float, px: FloatArray, py: FloatArray, cum: FloatArray, n: int, buf: FloatArray
+    x: float,
+    y: float,
+    px: FloatArray,
+    py: FloatArray,
+    cum: FloatArray,
+    n: int,
+    sg: FloatArray,
+    buf: FloatArray,
 ) -> tuple[float, float, int]:  # pragma: no cover - compiled
     """``Path.project``: distance, arc length and index of the closest segment (ties: the earlier).
 
     Distances are :func:`hypot` of the offsets, as the reference's; only the segments whose
     squared offset lies within :data:`SCREEN_REL` of the smallest are measured (a segment farther
-    by more is farther in every rounding), all of them when the squares may have under- or
-    overflowed. ``buf`` (4, ≥ n) holds each segment's t, offsets and squared offset.
+    by more is farther in every rounding: when no other segment is that near, only the nearest is
+    measured), all of them when the squares may have under- or overflowed. ``sg`` (3, ≥ n) holds
+    the path's segment extents and squared lengths; ``buf`` (4, ≥ n) receives each segment's t,
+    offsets and squared offset.
     """
     d2_min = math.inf
+    d2_next = math.inf
+    i_min = 0
     for i in range(n - 1):
         x0 = px[i]
         y0 = py[i]
-        dx = px[i + 1] - x0
-        dy = py[i + 1] - y0
-        seg2 = dx * dx + dy * dy
+        dx = sg[0, i]
+        dy = sg[1, i]
+        seg2 = sg[2, i]
         t = 0.0
         if seg2 != 0.0:
             q = ((x - x0) * dx + (y - y0) * dy) / seg2
@@ -201,9 +212,19 @@ def _project(
         buf[2, i] = ey
         buf[3, i] = d2
         if d2 < d2_min:
+            d2_next = d2_min
             d2_min = d2
+            i_min = i
+        elif d2 < d2_next:
+            d2_next = d2
     screen = d2_min <= CEIL2
     thr = (d2_min if d2_min > FLOOR2 else FLOOR2) * (1.0 + 16.0 * SCREEN_REL)
+    if screen and not d2_next <= thr:  # one segment is nearest in every rounding
+        return (
+            hypot(buf[1, i_min], buf[2, i_min]),
+            cum[i_min] + buf[0, i_min] * math.sqrt(sg[2, i_min]),
+            i_min,
+        )
     best = math.inf
     arc = 0.0
     seg = 0
@@ -212,10 +233,8 @@ def _project(
             continue
         dist = hypot(buf[1, i], buf[2, i])
         if dist < best:
-            dx = px[i + 1] - px[i]
-            dy = py[i + 1] - py[i]
             best = dist
-            arc = cum[i] + buf[0, i] * math.sqrt(dx * dx + dy * dy)
+            arc = cum[i] + buf[0, i] * math.sqrt(sg[2, i])
             seg = i
     return best, arc, seg
 
@@ -237,6 +256,7 @@ def _assess(
     wm: BoolArray,
     prm: FloatArray,
     n_bypass: int,
+    sg: FloatArray,
     buf: FloatArray,
 ) -> tuple[bool, float, int]:  # pragma: no cover - compiled
     """The gate of one obstacle (``R1Collision._assess``): gated?, its gap, its closest segment.
@@ -256,7 +276,7 @@ def _assess(
         slack = om_max + half_w + 1e-9 * (1.0 + 2.0 * size + half_w)
         if x < box[0] - slack or x > box[1] + slack or y < box[2] - slack or y > box[3] + slack:
             return False, math.nan, 0
-    best, arc, seg = _project(x, y, px, py, cum, n, buf)
+    best, arc, seg = _project(x, y, px, py, cum, n, sg, buf)
     if near:
         return True, gap, seg
     side = best - half_w
@@ -366,6 +386,7 @@ def _one_lane(
     cum: FloatArray,
     sl: FloatArray,
     box: FloatArray,
+    sg: FloatArray,
     buf: FloatArray,
 ) -> int:  # pragma: no cover - compiled
     """:func:`r1_lanes` for one lane, with scratch arrays for its path: appends its gated
@@ -380,13 +401,19 @@ def _one_lane(
         box[2] = min(box[2], py[i])
         box[3] = max(box[3], py[i])
     box[4] = max(-box[0], box[1], -box[2], box[3])
+    for i in range(n - 1):  # the segments' extents and squared lengths, as Path.project has them
+        dx = px[i + 1] - px[i]
+        dy = py[i + 1] - py[i]
+        sg[0, i] = dx
+        sg[1, i] = dy
+        sg[2, i] = dx * dx + dy * dy
     v = v_ego[lane]
     for k in range(det_x.shape[1]):  # channel A, in the scene's order
         if not det_ok[lane, k]:
             continue
         ok, g, seg = _assess(
             lane, det_x[lane, k], det_y[lane, k], det_l[lane, k] / 2.0, det_w[lane, k] / 2.0,
-            px, py, cum, n, box, wx, wy, wm, prm, n_bypass, buf,
+            px, py, cum, n, box, wx, wy, wm, prm, n_bypass, sg, buf,
         )  # fmt: skip
         if ok:
             out_lane[m] = lane
@@ -400,7 +427,7 @@ def _one_lane(
         if not rad_m[lane, r]:
             continue
         x, y = rad_x[lane, r], rad_y[lane, r]
-        ok, g, _ = _assess(lane, x, y, 0.0, 0.0, px, py, cum, n, box, wx, wy, wm, prm, n_bypass, buf)
+        ok, g, _ = _assess(lane, x, y, 0.0, 0.0, px, py, cum, n, box, wx, wy, wm, prm, n_bypass, sg, buf)
         if ok:
             out_lane[m] = lane
             out_gap[m] = g
@@ -448,13 +475,14 @@ def r1_lanes(
     cum = np.empty(t_max + 2)
     sl = np.empty(t_max + 2)
     box = np.empty(5)
+    sg = np.empty((3, t_max + 2))
     buf = np.empty((4, t_max + 2))
     m = 0
     for lane in range(wx.shape[0]):
         m = _one_lane(
             lane, v_ego, reach, wx, wy, wm, det_x, det_y, det_l, det_w, det_vx, det_vy, det_ok,
             rad_x, rad_y, rad_v, rad_m, prm, n_bypass, out_lane, out_gap, out_v, m,
-            px, py, cum, sl, box, buf,
+            px, py, cum, sl, box, sg, buf,
         )  # fmt: skip
     return m
 
