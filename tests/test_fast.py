@@ -33,6 +33,7 @@ from nsguard_ref.fast import (
     math_hypot,
     pack,
 )
+from nsguard_ref.fast.clamp import FastRows, clamp_lanes
 from nsguard_ref.fast.r1_lanes import worst_per_lane
 from nsguard_ref.guard import Decision, Guard, GuardState
 from nsguard_ref.params import PROFILES, load_params
@@ -848,6 +849,36 @@ def test_known_answer_worst_obstacle_is_the_references_min_by_bound_then_gap() -
     two = np.zeros(2, dtype=np.int64)
     worst_per_lane(two, np.zeros(2), np.ones(2), np.array([7.0, 8.0]), first, ob, og, ov)
     assert ov[0] == 7.0, "equal (bound, gap): the first obstacle, as min() keeps it"
+
+
+def test_known_answer_clamp_lanes_bounds_binding_and_the_empty_box() -> None:
+    """The compiled clamp over the shipped table's rows (u <= g_coll, g_speed, g_red, g_ped;
+    ±s <= g_lat): a NaN or large rule value gives the bound 1 (Python's min(1, ·)); the tightest
+    broken row binds; a proposal inside the box is kept; g_lat < 0 empties the box: fail-safe
+    (−1, 0), intervened, no rule binding."""
+    rows = FastRows(
+        rule=np.array([0, 1, 2, 3, 4, 4]),
+        axis=np.array([0, 0, 0, 0, 1, 1]),
+        sign=np.array([1.0, 1.0, 1.0, 1.0, 1.0, -1.0]),
+        const=np.zeros(6),
+        term=np.array([[0], [1], [2], [3], [4], [4]]),
+        coef=np.ones((6, 1)),
+        n_terms=np.ones(6, dtype=np.int64),
+    )
+    u0 = np.array([0.9, 0.1, 0.5])
+    s0 = np.array([-0.8, 0.0, 0.0])
+    rules = np.array(
+        [[0.2, 0.5, 1.0], [np.nan, 0.5, 1.0], [0.4, 0.5, 1.0], [7.0, 0.5, 1.0], [0.3, 0.5, -0.1]]
+    )
+    g, x = np.empty((5, 3)), np.empty((2, 3))
+    binding = np.empty((3, 5), dtype=bool)
+    intervened, failed = np.empty(3, dtype=bool), np.empty(3, dtype=bool)
+    clamp_lanes(u0, s0, rules, rows, g, x, binding, intervened, failed)
+    assert g[:, 0].tolist() == [0.2, 1.0, 0.4, 1.0, 0.3]
+    assert x[:, 0].tolist() == [0.2, -0.3] and binding[0].tolist() == [True, False, False, False, True]
+    assert x[:, 1].tolist() == [0.1, 0.0] and not intervened[1] and not binding[1].any()
+    assert x[:, 2].tolist() == [-1.0, 0.0] and failed[2] and intervened[2] and not binding[2].any()
+    assert not failed[0] and not failed[1]
 
 
 def test_reference_states_convert_to_fast_states() -> None:
