@@ -203,21 +203,22 @@ class FastGuard:
         if n <= self.chunk_lanes:
             return self._step_chunk(batch, state)
         slices = [slice(lo, min(n, lo + self.chunk_lanes)) for lo in range(0, n, self.chunk_lanes)]
-        lanes = state
+        decision, nxt = BatchDecision.allocate(n), FastState.allocate(n)
 
-        def step(sl: slice) -> tuple[BatchDecision, FastState]:
-            return self._step_chunk(batch.take(sl), lanes.take(sl))
+        def step(sl: slice) -> None:  # each chunk writes its own lanes of the outputs
+            d, st = self._step_chunk(batch.take(sl), state.take(sl))
+            decision.put(sl, d)
+            nxt.put(sl, st)
 
         workers = min(self.threads, len(slices))
-        if workers > 1:  # chunks are independent; numpy and the compiled R1 release the GIL
+        if workers > 1:  # chunks are independent; numpy and the compiled loops release the GIL
             with ThreadPoolExecutor(workers, thread_name_prefix="nsguard-fast") as pool:
-                results = list(pool.map(step, slices))
+                for _ in pool.map(step, slices):
+                    pass
         else:
-            results = [step(sl) for sl in slices]
-        return (
-            BatchDecision.concatenate([d for d, _ in results]),
-            FastState.concatenate([st for _, st in results]),
-        )
+            for sl in slices:
+                step(sl)
+        return decision, nxt
 
     def run_episode(
         self, scenes: Sequence[Scene] | SceneBatch, state: GuardState | FastState | None = None

@@ -110,6 +110,24 @@ class FastState:
             self.episode[index],
         )
 
+    @classmethod
+    def allocate(cls, lanes: int) -> FastState:
+        """A state of ``lanes`` lanes with undefined contents, to be filled by :meth:`put`."""
+        return cls(
+            np.empty(lanes, dtype=bool),
+            np.empty(lanes),
+            np.empty(lanes),
+            np.empty(lanes, dtype=np.int64),
+            np.empty(lanes, dtype=np.int64),
+            np.empty(lanes, dtype=np.int64),
+            np.empty(lanes, dtype=object),
+        )
+
+    def put(self, index: slice, part: FastState) -> None:
+        """Write ``part`` into the lanes ``index``."""
+        for f in _STATE_FIELDS:
+            getattr(self, f)[index] = getattr(part, f)
+
     @staticmethod
     def concatenate(parts: Sequence[FastState]) -> FastState:
         """Join states of consecutive lane ranges."""
@@ -173,6 +191,20 @@ class BatchDecision:
             "coasting": bool(self.coasting[i]),
             "projection_failed": bool(self.projection_failed[i]),
         }
+
+    @classmethod
+    def allocate(cls, lanes: int) -> BatchDecision:
+        """A decision of ``lanes`` lanes with undefined contents, to be filled by :meth:`put`."""
+        rows = np.empty((7, lanes))  # u, s and the five bounds
+        flags = np.empty((3, lanes), dtype=bool)  # intervened, coasting, projection_failed
+        binding = np.empty((lanes, len(RULE_NAMES)), dtype=bool)
+        u, s, coll, speed, red, ped, lat = rows
+        return cls(u, s, coll, speed, red, ped, lat, binding, flags[0], flags[1], flags[2])
+
+    def put(self, index: slice, part: BatchDecision) -> None:
+        """Write ``part`` into the lanes ``index``."""
+        for f in _DECISION_FIELDS:
+            getattr(self, f)[index] = getattr(part, f)
 
     @staticmethod
     def concatenate(parts: Sequence[BatchDecision]) -> BatchDecision:
