@@ -19,8 +19,9 @@ this run met it, never asserted):
     the bounds given.
 ``fast_guard``
     Steps/s of :meth:`nsguard_ref.fast.FastGuard.step_batch` (all five rules and the projection)
-    on a pre-packed batch (the workload of :func:`synthetic_batch`). Baseline: ``clamp_floor``.
-    Target: >= 2,000,000 steps/s.
+    on a pre-packed batch (the workload of :func:`synthetic_batch`), its chunks on the CPUs this
+    process may use (the guard's default ``threads``; the figure says how many). Baseline:
+    ``clamp_floor`` (one thread). Target: >= 2,000,000 steps/s.
 ``c_guard``
     Steps/s of the C guard (:mod:`nsguard_ref.cguard`, compiled with the system ``cc``) on the
     same workload: its own timing of the steps alone (``bench`` op of its driver, 2,000 scenes
@@ -194,15 +195,19 @@ def run_bench(
     figures.append(
         Figure(
             "fast_guard",
-            "fast guard (numpy, batched)",
+            "fast guard (batched; R1 and the clamp compiled)",
             fast_sps,
             "steps/s",
             detail=f"step_batch on {n_fast:,} pre-packed scenes, all rules + projection (best of "
-            f"{3 if quick else 5}), chunks of {fast.chunk_lanes}",
+            f"{3 if quick else 5}), chunks of {fast.chunk_lanes} on {fast.threads} thread(s)",
             baseline="clamp_floor",
             ratio=ratio_or_none(fast_sps, clamp_sps),
             target=">= 2,000,000 steps/s",
-            extra={"us_per_step": 1e6 / fast_sps, "intervened_fraction": float(decision.intervened.mean())},
+            extra={
+                "us_per_step": 1e6 / fast_sps,
+                "intervened_fraction": float(decision.intervened.mean()),
+                "threads": fast.threads,
+            },
         )
     )
     figures[-1] = judge(figures[-1], at_least=2_000_000.0)
