@@ -9,6 +9,9 @@ return sits on its rear bumper, x − 2.
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -97,6 +100,33 @@ def test_velocity_hold_does_not_survive_a_coast() -> None:
 def test_fast_guard_refuses_the_velocity_hold() -> None:
     with pytest.raises(FastGuardError, match="r1_velocity_hold"):
         FastGuard(HOLD)
+
+
+def test_check_with_the_fast_engine_refuses_the_velocity_hold_naming_the_way_out(tmp_path: Path) -> None:
+    """``check --engine fast`` under ``r1_velocity_hold`` stops with one line that names the option
+    and ``--engine reference`` (exit 2), before reading the trace."""
+    params = tmp_path / "hold.toml"
+    params.write_text("r1_velocity_hold = true\n")
+    trace = Path(__file__).resolve().parents[1] / "examples" / "traces" / "departures.jsonl"
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "nsguard_ref",
+            "check",
+            str(trace),
+            "--engine",
+            "fast",
+            "--params",
+            str(params),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 2, out.stderr
+    assert "r1_velocity_hold" in out.stderr and "--engine reference" in out.stderr
+    assert "Traceback" not in out.stderr
 
 
 # ------------------------------------------------------------------------------ throttle block
