@@ -20,8 +20,9 @@ this run met it, never asserted):
 ``fast_guard``
     Steps/s of :meth:`nsguard_ref.fast.FastGuard.step_batch` (all five rules and the projection)
     on a pre-packed batch (the workload of :func:`synthetic_batch`), its chunks on the CPUs this
-    process may use (the guard's default ``threads``; the figure says how many). Baseline:
-    ``clamp_floor`` (one thread). Target: >= 2,000,000 steps/s.
+    process may use (the guard's default ``threads``; the figure says how many, and gives the
+    one-thread figure beside it). Baseline: ``clamp_floor`` (one thread). Target: >= 2,000,000
+    steps/s.
 ``c_guard``
     Steps/s of the C guard (:mod:`nsguard_ref.cguard`, compiled with the system ``cc``) on the
     same workload: its own timing of the steps alone (``bench`` op of its driver, 2,000 scenes
@@ -181,6 +182,9 @@ def run_bench(
     fast = FastGuard(params)
     say("fast guard: stepping ...")
     fast_sps = fast_steps_per_s(fast, batch, repeats=3 if quick else 5)
+    one_sps = fast_sps
+    if fast.threads > 1:
+        one_sps = fast_steps_per_s(FastGuard(params, threads=1), batch, repeats=3)
     decision, _ = fast.step_batch(batch)
     clamp_sps = clamp_floor_steps_per_s(batch, decision.bounds)
     figures.append(
@@ -207,6 +211,7 @@ def run_bench(
                 "us_per_step": 1e6 / fast_sps,
                 "intervened_fraction": float(decision.intervened.mean()),
                 "threads": fast.threads,
+                "one_thread_steps_per_s": one_sps,
             },
         )
     )
