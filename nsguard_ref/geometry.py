@@ -104,15 +104,18 @@ class Path:
 
         Ties between segments go to the earlier one (the smaller arc length: conservative gap).
         """
-        best = PathProjection(math.inf, 0.0, 0)
-        for i, ((x0, y0), (x1, y1)) in enumerate(itertools.pairwise(self.points)):
+        pts, cum = self.points, self.cumulative_m
+        if len(pts) == 1:  # degenerate path (cannot happen: T >= 1) — distance to origin
+            return PathProjection(math.hypot(x_m, y_m), 0.0, 0)
+        best_d, best_arc, best_i = math.inf, 0.0, 0
+        x0, y0 = pts[0]
+        for i in range(len(pts) - 1):
+            x1, y1 = pts[i + 1]
             dx, dy = x1 - x0, y1 - y0
             seg2 = dx * dx + dy * dy
             t = 0.0 if seg2 == 0.0 else min(1.0, max(0.0, ((x_m - x0) * dx + (y_m - y0) * dy) / seg2))
-            px, py = x0 + t * dx, y0 + t * dy
-            dist = math.hypot(x_m - px, y_m - py)
-            if dist < best.distance_m:
-                best = PathProjection(dist, self.cumulative_m[i] + t * math.sqrt(seg2), i)
-        if len(self.points) == 1:  # degenerate path (cannot happen: T >= 1) — distance to origin
-            best = PathProjection(math.hypot(x_m, y_m), 0.0, 0)
-        return best
+            dist = math.hypot(x_m - (x0 + t * dx), y_m - (y0 + t * dy))
+            if dist < best_d:
+                best_d, best_arc, best_i = dist, cum[i] + t * math.sqrt(seg2), i
+            x0, y0 = x1, y1
+        return PathProjection(best_d, best_arc, best_i)
