@@ -356,86 +356,6 @@ def _detection_speed(
     return along_path
 
 
-@compiled(inline=True)
-def _one_lane(
-    lane: int,
-    v_ego: FloatArray,
-    reach: FloatArray,
-    wx: FloatArray,
-    wy: FloatArray,
-    wm: BoolArray,
-    det_x: FloatArray,
-    det_y: FloatArray,
-    det_l: FloatArray,
-    det_w: FloatArray,
-    det_vx: FloatArray,
-    det_vy: FloatArray,
-    det_ok: BoolArray,
-    rad_x: FloatArray,
-    rad_y: FloatArray,
-    rad_v: FloatArray,
-    rad_m: BoolArray,
-    prm: FloatArray,
-    n_bypass: int,
-    out_lane: IntArray,
-    out_gap: FloatArray,
-    out_v: FloatArray,
-    m: int,
-    px: FloatArray,
-    py: FloatArray,
-    cum: FloatArray,
-    sl: FloatArray,
-    box: FloatArray,
-    sg: FloatArray,
-    buf: FloatArray,
-) -> int:  # pragma: no cover - compiled
-    """:func:`r1_lanes` for one lane, with scratch arrays for its path: appends its gated
-    obstacles at ``m`` and returns the new count."""
-    r_assoc, min_cos = prm[8], prm[9]
-    n, _ = _lane_path(lane, wx, wy, wm, reach[lane], px, py, cum, sl)
-    box[0] = box[1] = px[0]
-    box[2] = box[3] = py[0]
-    for i in range(1, n):
-        box[0] = min(box[0], px[i])
-        box[1] = max(box[1], px[i])
-        box[2] = min(box[2], py[i])
-        box[3] = max(box[3], py[i])
-    box[4] = max(-box[0], box[1], -box[2], box[3])
-    for i in range(n - 1):  # the segments' extents and squared lengths, as Path.project has them
-        dx = px[i + 1] - px[i]
-        dy = py[i + 1] - py[i]
-        sg[0, i] = dx
-        sg[1, i] = dy
-        sg[2, i] = dx * dx + dy * dy
-    v = v_ego[lane]
-    for k in range(det_x.shape[1]):  # channel A, in the scene's order
-        if not det_ok[lane, k]:
-            continue
-        ok, g, seg = _assess(
-            lane, det_x[lane, k], det_y[lane, k], det_l[lane, k] / 2.0, det_w[lane, k] / 2.0,
-            px, py, cum, n, box, wx, wy, wm, prm, n_bypass, sg, buf,
-        )  # fmt: skip
-        if ok:
-            out_lane[m] = lane
-            out_gap[m] = g
-            out_v[m] = _detection_speed(
-                k, lane, seg, px, py, sl, det_x, det_y, det_l, det_w, det_vx, det_vy,
-                rad_x, rad_y, rad_v, rad_m, v, r_assoc, min_cos,
-            )  # fmt: skip
-            m += 1
-    for r in range(rad_x.shape[1]):  # channel B
-        if not rad_m[lane, r]:
-            continue
-        x, y = rad_x[lane, r], rad_y[lane, r]
-        ok, g, _ = _assess(lane, x, y, 0.0, 0.0, px, py, cum, n, box, wx, wy, wm, prm, n_bypass, sg, buf)
-        if ok:
-            out_lane[m] = lane
-            out_gap[m] = g
-            out_v[m] = _radial_speed(x, y, rad_v[lane, r], v, min_cos)
-            m += 1
-    return m
-
-
 @compiled(optimised=True)
 def r1_lanes(
     v_ego: FloatArray,
@@ -470,20 +390,57 @@ def r1_lanes(
     detections, then its radar returns — and their number is returned.
     """
     t_max = wx.shape[1]
-    px = np.empty(t_max + 2)
+    px = np.empty(t_max + 2)  # the lane's path, its arc lengths and segment lengths (scratch)
     py = np.empty(t_max + 2)
     cum = np.empty(t_max + 2)
     sl = np.empty(t_max + 2)
     box = np.empty(5)
     sg = np.empty((3, t_max + 2))
     buf = np.empty((4, t_max + 2))
+    r_assoc, min_cos = prm[8], prm[9]
     m = 0
     for lane in range(wx.shape[0]):
-        m = _one_lane(
-            lane, v_ego, reach, wx, wy, wm, det_x, det_y, det_l, det_w, det_vx, det_vy, det_ok,
-            rad_x, rad_y, rad_v, rad_m, prm, n_bypass, out_lane, out_gap, out_v, m,
-            px, py, cum, sl, box, sg, buf,
-        )  # fmt: skip
+        n, _ = _lane_path(lane, wx, wy, wm, reach[lane], px, py, cum, sl)
+        box[0] = box[1] = px[0]
+        box[2] = box[3] = py[0]
+        for i in range(1, n):
+            box[0] = min(box[0], px[i])
+            box[1] = max(box[1], px[i])
+            box[2] = min(box[2], py[i])
+            box[3] = max(box[3], py[i])
+        box[4] = max(-box[0], box[1], -box[2], box[3])
+        for i in range(n - 1):  # the segments' extents and squared lengths, as Path.project has them
+            dx = px[i + 1] - px[i]
+            dy = py[i + 1] - py[i]
+            sg[0, i] = dx
+            sg[1, i] = dy
+            sg[2, i] = dx * dx + dy * dy
+        v = v_ego[lane]
+        for k in range(det_x.shape[1]):  # channel A, in the scene's order
+            if not det_ok[lane, k]:
+                continue
+            ok, g, seg = _assess(
+                lane, det_x[lane, k], det_y[lane, k], det_l[lane, k] / 2.0, det_w[lane, k] / 2.0,
+                px, py, cum, n, box, wx, wy, wm, prm, n_bypass, sg, buf,
+            )  # fmt: skip
+            if ok:
+                out_lane[m] = lane
+                out_gap[m] = g
+                out_v[m] = _detection_speed(
+                    k, lane, seg, px, py, sl, det_x, det_y, det_l, det_w, det_vx, det_vy,
+                    rad_x, rad_y, rad_v, rad_m, v, r_assoc, min_cos,
+                )  # fmt: skip
+                m += 1
+        for r in range(rad_x.shape[1]):  # channel B
+            if not rad_m[lane, r]:
+                continue
+            x, y = rad_x[lane, r], rad_y[lane, r]
+            ok, g, _ = _assess(lane, x, y, 0.0, 0.0, px, py, cum, n, box, wx, wy, wm, prm, n_bypass, sg, buf)
+            if ok:
+                out_lane[m] = lane
+                out_gap[m] = g
+                out_v[m] = _radial_speed(x, y, rad_v[lane, r], v, min_cos)
+                m += 1
     return m
 
 
