@@ -43,8 +43,12 @@ from nsguard_ref.testing.strategies import box_surface_radar, scenes
 from tests.conftest import radar, scene, vehicle
 
 TOL = 1e-12
-REF = {p: Guard(p) for p in PROFILES}
-FAST = {p: FastGuard(p) for p in PROFILES}
+HOLD = "paper+velocity_hold"
+"""``paper`` with ``r1_velocity_hold`` (R1 keeps a track's radar speed through missed returns)."""
+REF = {p: Guard(p) for p in PROFILES} | {
+    HOLD: Guard(params=load_params("paper").replace(r1_velocity_hold=True))
+}
+FAST = {p: FastGuard(p) for p in PROFILES} | {HOLD: FastGuard(REF[HOLD].params)}
 DEGENERATE: list[str] = []  # lanes where only a zero-multiplier row made the reference name a rule
 SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -105,12 +109,16 @@ def assert_lane_agrees(ref: Decision, fast: BatchDecision, i: int, sc: Scene, wh
 
 
 def assert_state_agrees(ref: GuardState, fast: FastState, i: int, where: str = "") -> None:
-    """R1's memory: the same track (gap, v_obs, seen, missing) or none, the same step count."""
+    """R1's memory: the same track (gap, v_obs, seen, missing, the radar age of v_obs) or none,
+    the same step count."""
     track = ref.rules.get("R1")
     expected = (
         None if track is None else (track.gap_m, track.v_obs_mps, track.seen_steps, track.missing_steps)
     )
     assert fast.track(i) == expected, f"{where}: track {fast.track(i)} != {expected}"
+    if track is not None:
+        age = -1 if track.velocity_age is None else track.velocity_age
+        assert int(fast.velocity_age[i]) == age, f"{where}: velocity age {fast.velocity_age[i]} != {age}"
     assert int(fast.steps[i]) == ref.steps and fast.episode[i] == ref.episode
 
 
@@ -495,6 +503,58 @@ def test_parallel_episodes_step_together_like_separate_references(data: st.DataO
             assert_state_agrees(refs[i], state, i, f"lane {i} step {k}")
 
 
+@st.composite
+def flickering_radar_sequences(draw: st.DrawFn, length: int) -> list[Scene]:
+    """A leader without a reported velocity, its radar return on its box in some steps and missing
+    in others (the velocity hold's case), the gap drifting by up to ±1.5 m a step, sometimes
+    vanishing or jumping beyond r_assoc; episodes may switch."""
+    x = draw(st.floats(10.0, 40.0))
+    v_ego = draw(st.sampled_from([0.0, 8.0]) | st.floats(0.0, 20.0))
+    episode = draw(st.sampled_from(["a", "b"]))
+    out: list[Scene] = []
+    for k in range(length):
+        x = max(6.0, x + draw(st.floats(-1.5, 1.5) | st.just(12.0)))
+        seen = draw(st.integers(0, 9)) != 0
+        rads: list[dict[str, float]] = []
+        if seen and draw(st.booleans()):
+            r = draw(box_surface_radar(Detection(x, 0.0, "vehicle", 0.9, 4.0, 1.8), reach_m=0.5))
+            rads.append(radar(r.x_m, r.y_m, draw(st.floats(-8.0, 2.0))))
+        if draw(st.integers(0, 11)) == 0:
+            episode = "b" if episode == "a" else "a"
+        dets = [vehicle(x)] if seen else []
+        out.append(scene(v_ego, detections=dets, radar=rads, episode=episode, step=k))
+    return out
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_the_velocity_hold_agrees_with_the_reference_lane_by_lane_and_over_an_episode(
+    data: st.DataObject,
+) -> None:
+    """Under ``r1_velocity_hold`` the fast guard keeps a track's radar speed through missed returns
+    as the reference does: parallel episodes as the lanes of step_batch, and one of them through
+    run_episode, equal the reference at every step, the radar age of the track included.
+
+    Known-answer twin: ``test_velocity_hold_lasts_n_hold_steps_then_the_leader_is_static`` in
+    ``tests/test_r1_perception.py`` (also run on the fast guard there)."""
+    length = data.draw(st.integers(2, 12))
+    seqs = data.draw(st.lists(flickering_radar_sequences(length), min_size=1, max_size=4))
+    state: FastState | None = None
+    refs = [GuardState() for _ in seqs]
+    for k in range(length):
+        d, state = FAST[HOLD].step_batch(pack([s[k] for s in seqs]), state)
+        for i, s in enumerate(seqs):
+            ref, refs[i] = REF[HOLD].step(s[k], refs[i])
+            assert_lane_agrees(ref, d, i, s[k], f"hold lane {i} step {k}")
+            assert_state_agrees(refs[i], state, i, f"hold lane {i} step {k}")
+    d, one = FAST[HOLD].run_episode(seqs[0])
+    ref_state = GuardState()
+    for k, sc in enumerate(seqs[0]):
+        ref, ref_state = REF[HOLD].step(sc, ref_state)
+        assert_lane_agrees(ref, d, k, sc, f"hold run_episode step {k}")
+    assert_state_agrees(ref_state, one, 0, "hold run_episode end")
+
+
 def test_known_answer_coast_shrinks_the_gap_then_lets_go() -> None:
     """A vehicle at gap 24.5 m seen for 3 steps (n_confirm) at 10 m/s, then gone for 12 steps.
 
@@ -837,17 +897,20 @@ def test_known_answer_worst_obstacle_is_the_references_min_by_bound_then_gap() -
     bound = np.array([0.5, -0.2, -0.2, 0.0, -0.0, 0.3, 1.0])
     gap = np.array([1.0, 9.0, 4.0, 5.0, 3.0, 1.0, 7.0])
     v_obs = np.arange(7, dtype=float)
+    age = np.array([0, -1, 3, 0, 1, 0, 2], dtype=np.int64)
     found = np.zeros(4, dtype=bool)
     out_b, out_g, out_v = np.ones(4), np.full(4, np.nan), np.full(4, np.nan)
-    worst_per_lane(lane, bound, gap, v_obs, found, out_b, out_g, out_v)
+    out_age = np.full(4, -1, dtype=np.int64)
+    worst_per_lane(lane, bound, gap, v_obs, age, found, out_b, out_g, out_v, out_age)
     assert found.tolist() == [True, False, True, True]
     assert out_g.tolist()[0] == 4.0 and out_v[0] == 2.0 and out_b[0] == -0.2
     assert out_g[2] == 3.0 and out_v[2] == 4.0 and math.copysign(1.0, out_b[2]) == -1.0
     assert out_b[1] == 1.0 and np.isnan(out_g[1]) and out_v[3] == 6.0
+    assert out_age.tolist() == [3, -1, 1, 2], "the worst obstacle's radar age goes with it"
     first = np.zeros(1, dtype=bool)
-    ob, og, ov = np.ones(1), np.zeros(1), np.zeros(1)
+    ob, og, ov, oa = np.ones(1), np.zeros(1), np.zeros(1), np.zeros(1, dtype=np.int64)
     two = np.zeros(2, dtype=np.int64)
-    worst_per_lane(two, np.zeros(2), np.ones(2), np.array([7.0, 8.0]), first, ob, og, ov)
+    worst_per_lane(two, np.zeros(2), np.ones(2), np.array([7.0, 8.0]), two, first, ob, og, ov, oa)
     assert ov[0] == 7.0, "equal (bound, gap): the first obstacle, as min() keeps it"
 
 

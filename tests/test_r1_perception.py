@@ -8,6 +8,7 @@ return sits on its rear bumper, x − 2.
 
 from __future__ import annotations
 
+import json
 import math
 import subprocess
 import sys
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from nsguard_ref.fast import FastGuard, FastGuardError
+from nsguard_ref.fast import FastGuard, pack
 from nsguard_ref.guard import Guard, GuardState
 from nsguard_ref.obligations import CATALOGUE
 from nsguard_ref.obligations.discharge import discharge
@@ -97,36 +98,45 @@ def test_velocity_hold_does_not_survive_a_coast() -> None:
     assert d.outputs["R1"].value == -1.0
 
 
-def test_fast_guard_refuses_the_velocity_hold() -> None:
-    with pytest.raises(FastGuardError, match="r1_velocity_hold"):
-        FastGuard(HOLD)
+def _fast_r1_after(steps: list[Scene]) -> list[float]:
+    """R1's bound at each step of ``steps`` from the fast guard under the hold (one lane)."""
+    fast, state, out = FastGuard(HOLD), None, []
+    for sc in steps:
+        d, state = fast.step_batch(pack([sc]), state)
+        out.append(float(d.coll[0]))
+    return out
 
 
-def test_check_with_the_fast_engine_refuses_the_velocity_hold_naming_the_way_out(tmp_path: Path) -> None:
-    """``check --engine fast`` under ``r1_velocity_hold`` stops with one line that names the option
-    and ``--engine reference`` (exit 2), before reading the trace."""
+def test_the_fast_guard_holds_as_the_reference_does() -> None:
+    """The known answers above through the fast guard: the missed return keeps the leader moving
+    (0), for n_hold = 10 missed returns and not an eleventh (−1); a detection 3 m off the track's
+    gap is another object; a coasted track lends no speed. Its run_episode gives the same."""
+    lasts = [_leader(15.0, 10.0, True)] + [_leader(15.0, 10.0, False)] * 11
+    assert _fast_r1_after(lasts) == [0.0] * 11 + [-1.0] == _r1_after(Guard(params=HOLD), lasts)
+    d, st = FastGuard(HOLD).run_episode(lasts)
+    assert d.coll.tolist() == [0.0] * 11 + [-1.0] and int(st.velocity_age[0]) == -1
+    far = [_leader(15.0, 10.0, True), _leader(18.0, 10.0, False)]
+    assert _fast_r1_after(far)[1] == pytest.approx(((-2.4 + math.sqrt(405.76)) / 2.0 - 10.0) / 2.0, abs=1e-9)
+    coast = [_leader(15.0, 10.0, True)] * 3 + [scene(10.0), _leader(15.0, 10.0, False)]
+    assert _fast_r1_after(coast)[-1] == -1.0
+
+
+def test_check_with_the_fast_engine_under_the_hold_reports_as_the_reference(tmp_path: Path) -> None:
+    """``check --engine fast`` under ``r1_velocity_hold`` gives the reference engine's report (the
+    same classes and counts) on the bundled trace."""
     params = tmp_path / "hold.toml"
     params.write_text("r1_velocity_hold = true\n")
     trace = Path(__file__).resolve().parents[1] / "examples" / "traces" / "departures.jsonl"
-    out = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "nsguard_ref",
-            "check",
-            str(trace),
-            "--engine",
-            "fast",
-            "--params",
-            str(params),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert out.returncode == 2, out.stderr
-    assert "r1_velocity_hold" in out.stderr and "--engine reference" in out.stderr
-    assert "Traceback" not in out.stderr
+    reports = []
+    for engine in ("fast", "reference"):
+        cmd = ["check", str(trace), "--engine", engine, "--params", str(params), "--json"]
+        out = subprocess.run(
+            [sys.executable, "-m", "nsguard_ref", *cmd], capture_output=True, text=True, timeout=300
+        )
+        assert out.returncode in (0, 1), out.stderr
+        reports.append(json.loads(out.stdout))
+    fast, ref = reports
+    assert fast["classes"] == ref["classes"] and sum(ref["classes"].values()) > 0
 
 
 # ------------------------------------------------------------------------------ throttle block

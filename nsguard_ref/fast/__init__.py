@@ -6,7 +6,7 @@ Eq. 4) from R1–R5 and the executed command x* (paper Eq. 11), with the binding
 coast/recovery state. It mirrors the reference procedures branch for branch — the path gate to
 the obstacle's near side with the bypass-intent corridor (Eq. 6), channels A and B with radar
 fusion to the detection's box and, without a fused return, its reported velocity along the path,
-the gap, v_allow (Eq. 7),
+the gap, under ``r1_velocity_hold`` the track's radar speed through missed returns, v_allow (Eq. 7),
 the template (Eq. 8), the emergency cap, the throttle block, the sampled-data cap, R2, R3 with
 confidence grading, the dilemma zone and the yellow option, R4's corridor and worst-case closing
 speed, R5 with the scene's wheelbase — and evaluates every formula through the ``vector`` twins

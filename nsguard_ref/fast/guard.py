@@ -30,7 +30,7 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -116,11 +116,6 @@ class FastGuard:
         if not (isinstance(threads, int) and not isinstance(threads, bool) and threads > 0):
             raise FastGuardError(f"threads: expected a positive int, got {threads!r}")
         self.threads = threads
-        if self.params.r1_velocity_hold:
-            raise FastGuardError(
-                "r1_velocity_hold = true: the fast guard does not hold radar speeds through missed "
-                "returns (it threads only the coast track); use nsguard_ref.guard.Guard"
-            )
         self.formulas = Formulas(self.params)
         self.kernels = RuleKernels(self.params, self.formulas)
         self.table = table
@@ -249,6 +244,11 @@ class FastGuard:
         if st.size != 1:
             raise FastGuardError(f"state: run_episode threads one lane, got {st.size}")
         parts: list[BatchDecision] = []
+        if self.params.r1_velocity_hold:  # a detection's speed may come from the step before's track
+            for j in range(batch.size):
+                d, st = self.step_batch(batch.take(slice(j, j + 1)), st)
+                parts.append(d)
+            return (BatchDecision.concatenate(parts) if parts else empty_decision()), st
         for lo in range(0, batch.size, self.chunk_lanes):
             with np.errstate(all="ignore"):
                 d, st = self._episode_chunk(batch.take(slice(lo, min(batch.size, lo + self.chunk_lanes))), st)
@@ -265,18 +265,19 @@ class FastGuard:
         r1 = rules.r1
         n = batch.size
         found, gaps, vobs = r1.found.tolist(), r1.gap_m.tolist(), r1.v_obs_mps.tolist()
+        ages = r1.velocity_age.tolist()
         v_ego = chunk.v.tolist()
         eps: list[Any] = [None] * n if batch.episode is None else batch.episode.tolist()
         has, gap, vo = bool(st.has_track[0]), float(st.gap_m[0]), float(st.v_obs_mps[0])
         seen, missing = int(st.seen_steps[0]), int(st.missing_steps[0])
-        steps, episode = int(st.steps[0]), st.episode[0]
+        steps, episode, age = int(st.steps[0]), st.episode[0], int(st.velocity_age[0])
         coast: list[tuple[int, float, float]] = []
         for j in range(n):  # the reference's GuardState threading and R1 Track update, step by step
             if eps[j] != episode and steps:
                 has, steps = False, 0
             if found[j]:
                 seen = seen + 1 if has and missing == 0 else 1
-                has, gap, vo, missing = True, gaps[j], vobs[j], 0
+                has, gap, vo, missing, age = True, gaps[j], vobs[j], 0, ages[j]
             elif has and seen >= p.n_confirm and missing < p.n_hold:
                 gap = gap - v_ego[j] * p.dt_s
                 missing += 1
@@ -302,6 +303,7 @@ class FastGuard:
             np.array([missing if has else 0], dtype=np.int64),
             np.array([steps], dtype=np.int64),
             np.array([episode], dtype=object),
+            np.array([age if has else -1], dtype=np.int64),
         )
         return self._restrict(batch, rules, coll, coasting), nxt
 
@@ -309,22 +311,33 @@ class FastGuard:
     def _step_chunk(self, batch: SceneBatch, state: FastState) -> tuple[BatchDecision, FastState]:
         try:
             with np.errstate(all="ignore"):  # inf/NaN arise only in masked-out or unselected entries
-                chunk = self.kernels.prepare(batch)
+                has = self._continuing(batch, state)
+                chunk = self.kernels.prepare(batch, replace(state, has_track=has))
                 rules = self.kernels.stateless(chunk)
-                coll, coasting, nxt = self._track(chunk, rules.r1, state)
+                coll, coasting, nxt = self._track(chunk, rules.r1, state, has)
                 return self._restrict(batch, rules, coll, coasting), nxt
         except Exception:  # never an unchecked command: every lane fails safe, flagged
             return fail_safe_decision(batch.size), state
 
-    def _track(self, c: Chunk, r1: R1Obstacles, state: FastState) -> tuple[FloatArray, BoolArray, FastState]:
-        """Coast/recovery (Algorithm 1 line 3): R1's bound per lane and the next state."""
-        p = self.params
-        ep_next = c.batch.episode if c.batch.episode is not None else np.empty(c.batch.size, dtype=object)
+    @staticmethod
+    def _continuing(batch: SceneBatch, state: FastState) -> BoolArray:
+        """The lanes whose track carries into this step: those with one, unless the step starts a
+        new episode (``GuardState``'s reset on a different episode id)."""
         has = state.has_track
         if np.any(state.steps > 0):
+            ep_next = batch.episode if batch.episode is not None else np.empty(batch.size, dtype=object)
             changed = np.asarray(ep_next != state.episode, dtype=bool) & (state.steps > 0)
             if np.any(changed):
                 has = has & ~changed
+        return has
+
+    def _track(
+        self, c: Chunk, r1: R1Obstacles, state: FastState, has: BoolArray
+    ) -> tuple[FloatArray, BoolArray, FastState]:
+        """Coast/recovery (Algorithm 1 line 3): R1's bound per lane and the next state (``has``:
+        :meth:`_continuing`)."""
+        p = self.params
+        ep_next = c.batch.episode if c.batch.episode is not None else np.empty(c.batch.size, dtype=object)
         found = r1.found
         can_coast = ~found & has & (state.seen_steps >= p.n_confirm) & (state.missing_steps < p.n_hold)
         coll = np.where(found, r1.bound, 1.0)
@@ -346,6 +359,7 @@ class FastGuard:
             np.where(found, 0, np.where(can_coast, state.missing_steps + 1, 0)),
             self._next_steps(state, ep_next),
             ep_next,
+            np.where(found, r1.velocity_age, np.where(can_coast, state.velocity_age, -1)),
         )
         return coll, can_coast, nxt
 

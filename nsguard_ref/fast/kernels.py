@@ -17,8 +17,9 @@ from typing import Final
 import numpy as np
 
 from nsguard_ref.fast.batch import SceneBatch
-from nsguard_ref.fast.floats import BoolArray, FloatArray, scalar_may_differ
+from nsguard_ref.fast.floats import BoolArray, FloatArray, IntArray, scalar_may_differ
 from nsguard_ref.fast.r1_lanes import path_vertices, r1_lanes, worst_per_lane
+from nsguard_ref.fast.state import FastState
 from nsguard_ref.formulas import Formulas
 from nsguard_ref.params import Params
 from nsguard_ref.rules.r1_collision import MIN_COS_FOR_RADIAL, SOLID_CLASSES
@@ -40,6 +41,7 @@ class R1Obstacles:
     bound: FloatArray
     gap_m: FloatArray
     v_obs_mps: FloatArray
+    velocity_age: IntArray  # radar age of v_obs (-1: not measured by radar)
 
 
 @dataclass
@@ -60,6 +62,7 @@ class Chunk:
     batch: SceneBatch
     v: FloatArray  # (B,) ego speeds
     reach: FloatArray  # (B,) ℓ_front + margin + d_safe(v, 0): how far R1's path must reach
+    hold: FloatArray  # (B, 4) the track the velocity hold may read (see r1_lanes.r1_lanes)
 
 
 class RuleKernels:
@@ -84,9 +87,20 @@ class RuleKernels:
             ]
         )  # fmt: skip
 
-    def prepare(self, batch: SceneBatch) -> Chunk:
-        """The lanes' speeds and R1's reach (the reference's ``R1Collision.path_for``)."""
-        return Chunk(batch, batch.ego_speed_mps, self.reach(batch.ego_speed_mps))
+    def prepare(self, batch: SceneBatch, track: FastState | None = None) -> Chunk:
+        """The lanes' speeds, R1's reach (the reference's ``R1Collision.path_for``) and, under
+        ``r1_velocity_hold``, the previous step's track (``track``: the lanes' state with any
+        lane starting a new episode already cleared) as the hold reads it (``held_velocity``)."""
+        hold = np.zeros((batch.size, 4))
+        p = self.params
+        if p.r1_velocity_hold and track is not None:
+            ok = track.has_track & (track.missing_steps == 0) & (track.velocity_age >= 0)
+            ok &= track.velocity_age < p.n_hold
+            hold[:, 0] = ok
+            hold[:, 1] = track.gap_m
+            hold[:, 2] = track.v_obs_mps
+            hold[:, 3] = track.velocity_age
+        return Chunk(batch, batch.ego_speed_mps, self.reach(batch.ego_speed_mps), hold)
 
     def reach(self, v_ego: FloatArray) -> FloatArray:
         r"""How far R1's path must reach, per lane: :math:`\ell_\text{front} + d_\text{margin} +
@@ -160,7 +174,13 @@ class RuleKernels:
         """
         p, bt = self.params, c.batch
         b = bt.size
-        none = R1Obstacles(np.zeros(b, dtype=bool), np.ones(b), np.full(b, np.nan), np.full(b, np.nan))
+        none = R1Obstacles(
+            np.zeros(b, dtype=bool),
+            np.ones(b),
+            np.full(b, np.nan),
+            np.full(b, np.nan),
+            np.full(b, -1, dtype=np.int64),
+        )
         det_ok = bt.det_mask & _SOLID_LUT[bt.det_class] & (bt.det_confidence >= p.c_min)
         if not (det_ok.any() or bt.radar_mask.any()):
             return none
@@ -168,22 +188,24 @@ class RuleKernels:
         lane = np.empty(cap, dtype=np.int64)
         gap = np.empty(cap)
         v_obs = np.empty(cap)
+        age = np.empty(cap, dtype=np.int64)
         cc = np.ascontiguousarray
         m = r1_lanes(
             c.v, c.reach, cc(bt.waypoints_x_m), cc(bt.waypoints_y_m), cc(bt.waypoints_mask),
             cc(bt.det_x_m), cc(bt.det_y_m), cc(bt.det_length_m), cc(bt.det_width_m), cc(bt.det_vx_mps),
             cc(bt.det_vy_mps), det_ok, cc(bt.radar_x_m), cc(bt.radar_y_m), cc(bt.radar_radial_mps),
-            cc(bt.radar_mask), self._prm, int(p.n_bypass), lane, gap, v_obs,
+            cc(bt.radar_mask), self._prm, int(p.n_bypass), c.hold, lane, gap, v_obs, age,
         )  # fmt: skip
         if m == 0:
             return none
-        lane, gap, v_obs = lane[:m], gap[:m], v_obs[:m]
+        lane, gap, v_obs, age = lane[:m], gap[:m], v_obs[:m], age[:m]
         bound = self.obstacle_bound(gap, v_obs, c.v[lane])
-        found, out_b, out_g, out_v = none.found, none.bound, none.gap_m, none.v_obs_mps
+        out = none  # filled in place for the lanes with obstacles
         worst_per_lane(
-            lane, np.ascontiguousarray(bound, dtype=np.float64), gap, v_obs, found, out_b, out_g, out_v
-        )
-        return R1Obstacles(found, out_b, out_g, out_v)
+            lane, np.ascontiguousarray(bound, dtype=np.float64), gap, v_obs, age,
+            out.found, out.bound, out.gap_m, out.v_obs_mps, out.velocity_age,
+        )  # fmt: skip
+        return out
 
     # -- R2 .. R5 -----------------------------------------------------------------------------------
     def r2(self, bt: SceneBatch) -> FloatArray:

@@ -310,8 +310,14 @@ def _detection_speed(
     v_ego: float,
     r_assoc: float,
     min_cos: float,
-) -> float:  # pragma: no cover - compiled
-    """Channel A's v_obs (the reference's ``detection_speed``, without the velocity hold).
+    gap: float,
+    held: FloatArray,
+) -> tuple[float, int]:  # pragma: no cover - compiled
+    """Channel A's v_obs and its radar age (the reference's ``detection_speed``): the fused return's
+    (age 0), else the reported velocity along the tangent (no age), else under the velocity hold
+    the lane's track speed when ``gap`` lies within r_assoc of its gap (its age + 1), else 0.
+
+    ``held`` is the lane's (track eligible for the hold: 1 or 0, its gap, its speed, its age).
 
     A return whose squared distance to the box exceeds r_assoc² by more than :data:`SCREEN_REL`
     is beyond r_assoc in every rounding and is not measured.
@@ -347,13 +353,15 @@ def _detection_speed(
             best = dist
             fused = r
     if fused >= 0:
-        return _radial_speed(rad_x[lane, fused], rad_y[lane, fused], rad_v[lane, fused], v_ego, min_cos)
+        return _radial_speed(rad_x[lane, fused], rad_y[lane, fused], rad_v[lane, fused], v_ego, min_cos), 0
     vx = det_vx[lane, k]
     vy = det_vy[lane, k]
-    along_path: float = 0.0
     if not (math.isnan(vx) or math.isnan(vy)):
-        along_path = vx * tx + vy * ty
-    return along_path
+        along_path: float = vx * tx + vy * ty
+        return along_path, -1
+    if held[0] != 0.0 and abs(gap - held[1]) <= r_assoc:  # held_velocity
+        return held[2], int(held[3]) + 1
+    return 0.0, -1
 
 
 @compiled(optimised=True)
@@ -376,17 +384,22 @@ def r1_lanes(
     rad_m: BoolArray,
     prm: FloatArray,
     n_bypass: int,
+    hold: FloatArray,
     out_lane: IntArray,
     out_gap: FloatArray,
     out_v: FloatArray,
+    out_age: IntArray,
 ) -> int:  # pragma: no cover - compiled
     """Every obstacle of every lane through R1's gate, in the reference's order.
 
     Arrays are lane-major: waypoints (B, T), detections (B, K), radar (B, R); ``det_ok`` marks the
     detections channel A considers (real, a solid class, confidence >= c_min). ``prm`` holds
     ℓ_front, ℓ_rear, w_ego/2, margin, d_emergency, ω, ω_tight, y_bypass, r_assoc and
-    ``MIN_COS_FOR_RADIAL``. The gated obstacles are written to ``out_lane``, ``out_gap``,
-    ``out_v`` (each at least B·(K + R) long) in the reference's order — by lane, then a lane's
+    ``MIN_COS_FOR_RADIAL``. ``hold`` (B, 4) is each lane's track as the velocity hold reads it:
+    eligible (1.0: the option is on, the track was seen the step before and its radar speed is
+    fewer than n_hold steps old; else 0.0), its gap, speed and radar age. The gated obstacles are
+    written to ``out_lane``, ``out_gap``, ``out_v`` and ``out_age`` (the radar age of their speed,
+    −1 for none; each at least B·(K + R) long) in the reference's order — by lane, then a lane's
     detections, then its radar returns — and their number is returned.
     """
     t_max = wx.shape[1]
@@ -426,9 +439,9 @@ def r1_lanes(
             if ok:
                 out_lane[m] = lane
                 out_gap[m] = g
-                out_v[m] = _detection_speed(
+                out_v[m], out_age[m] = _detection_speed(
                     k, lane, seg, px, py, sl, det_x, det_y, det_l, det_w, det_vx, det_vy,
-                    rad_x, rad_y, rad_v, rad_m, v, r_assoc, min_cos,
+                    rad_x, rad_y, rad_v, rad_m, v, r_assoc, min_cos, g, hold[lane],
                 )  # fmt: skip
                 m += 1
         for r in range(rad_x.shape[1]):  # channel B
@@ -440,6 +453,7 @@ def r1_lanes(
                 out_lane[m] = lane
                 out_gap[m] = g
                 out_v[m] = _radial_speed(x, y, rad_v[lane, r], v, min_cos)
+                out_age[m] = 0  # measured by radar this step
                 m += 1
     return m
 
@@ -450,10 +464,12 @@ def worst_per_lane(
     bound: FloatArray,
     gap: FloatArray,
     v_obs: FloatArray,
+    age: IntArray,
     found: BoolArray,
     out_b: FloatArray,
     out_g: FloatArray,
     out_v: FloatArray,
+    out_age: IntArray,
 ) -> None:  # pragma: no cover - compiled
     """Per lane, the first obstacle minimising ``(bound, gap)`` — the reference's
     ``min(obstacles, key=lambda o: (o.bound, o.gap_m))``, Python's tuple order — into the
@@ -473,6 +489,7 @@ def worst_per_lane(
         out_b[ln] = bound[best]
         out_g[ln] = gap[best]
         out_v[ln] = v_obs[best]
+        out_age[ln] = age[best]
         i = j
 
 

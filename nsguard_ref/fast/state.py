@@ -43,6 +43,9 @@ class FastState:
         Steps taken in the lane's current episode history (``GuardState.steps``).
     episode : (B,) object
         The lane's last episode id (str or None); a different id starts the lane afresh.
+    velocity_age : (B,) int64
+        Steps since the remembered obstacle's speed was measured by radar (``Track.velocity_age``;
+        −1 for ``None``): what ``r1_velocity_hold`` reads.
     """
 
     has_track: BoolArray
@@ -52,6 +55,7 @@ class FastState:
     missing_steps: IntArray
     steps: IntArray
     episode: ObjArray
+    velocity_age: IntArray
 
     @classmethod
     def initial(cls, lanes: int) -> FastState:
@@ -65,6 +69,7 @@ class FastState:
             np.zeros(lanes, dtype=np.int64),
             np.zeros(lanes, dtype=np.int64),
             ep,
+            np.full(lanes, -1, dtype=np.int64),
         )
 
     @classmethod
@@ -81,6 +86,7 @@ class FastState:
                 out.v_obs_mps[i] = tr.v_obs_mps
                 out.seen_steps[i] = tr.seen_steps
                 out.missing_steps[i] = tr.missing_steps
+                out.velocity_age[i] = -1 if tr.velocity_age is None else tr.velocity_age
         return out
 
     @property
@@ -108,6 +114,7 @@ class FastState:
             self.missing_steps[index],
             self.steps[index],
             self.episode[index],
+            self.velocity_age[index],
         )
 
     @classmethod
@@ -121,6 +128,7 @@ class FastState:
             np.empty(lanes, dtype=np.int64),
             np.empty(lanes, dtype=np.int64),
             np.empty(lanes, dtype=object),
+            np.empty(lanes, dtype=np.int64),
         )
 
     def put(self, index: slice, part: FastState) -> None:

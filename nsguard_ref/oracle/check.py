@@ -95,11 +95,6 @@ def check_config(
     resolved = params if params is not None else load_params(profile, override)
     certificate = None
     if engine == "fast":
-        if resolved.r1_velocity_hold:
-            raise NsguardError(
-                "engine fast: the fast guard does not hold radar speeds through missed returns "
-                "(r1_velocity_hold = true in these parameters); use --engine reference"
-            )
         certificate = certify_fast(resolved)
         if not certificate.ok:
             raise NsguardError(f"engine fast: not certified, use --engine reference\n{certificate}")

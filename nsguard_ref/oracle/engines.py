@@ -113,11 +113,11 @@ difference, a residual of D x - g) lies within this of a decision threshold (tol
 band); such records are re-decided by the reference. It is ten times the agreement to which the
 fast guard is certified (1e-12), so a robust verdict is the reference's verdict."""
 
-_TrackTuple = tuple[bool, float, float, int, int, int, Any]
+_TrackTuple = tuple[bool, float, float, int, int, int, Any, int]
 """One episode's R1 memory in the fast guard's terms: has_track, gap, v_obs, seen, missing,
-steps, episode."""
+steps, episode, radar age of v_obs (-1: none)."""
 
-_EMPTY_TRACK: Final[_TrackTuple] = (False, 0.0, 0.0, 0, 0, 0, None)
+_EMPTY_TRACK: Final[_TrackTuple] = (False, 0.0, 0.0, 0, 0, 0, None, -1)
 
 
 def _fast_module() -> Any:
@@ -246,8 +246,9 @@ class FastReplayer:
     def _guard_state(self, t: _TrackTuple) -> GuardState:
         from nsguard_ref.rules import Track
 
-        has, gap, vo, seen, missing, steps, episode = t
-        rules = {"R1": Track(gap, vo, "obstacle (from the fast guard's state)", seen, missing)} if has else {}
+        has, gap, vo, seen, missing, steps, episode, age = t
+        what = "obstacle (from the fast guard's state)"
+        rules = {"R1": Track(gap, vo, what, seen, missing, None if age < 0 else age)} if has else {}
         return GuardState(rules, steps, episode)
 
     def _track_of(self, state: GuardState) -> _TrackTuple:
@@ -264,10 +265,11 @@ class FastReplayer:
             int(fs.missing_steps[i]),
             int(fs.steps[i]),
             fs.episode[i],
+            int(fs.velocity_age[i]),
         )
 
     def _state_of(self, tracks: Sequence[_TrackTuple]) -> Any:
-        cols = list(zip(*tracks, strict=True)) if tracks else [()] * 7
+        cols = list(zip(*tracks, strict=True)) if tracks else [()] * 8
         episode = np.empty(len(tracks), dtype=object)
         episode[:] = list(cols[6])
         return self._FastState(
@@ -278,6 +280,7 @@ class FastReplayer:
             np.array(cols[4], dtype=np.int64),
             np.array(cols[5], dtype=np.int64),
             episode,
+            np.array(cols[7], dtype=np.int64),
         )
 
     # -- one batch --------------------------------------------------------------------------------
