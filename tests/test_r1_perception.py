@@ -123,16 +123,17 @@ def test_the_fast_guard_holds_as_the_reference_does() -> None:
 
 def test_check_with_the_fast_engine_under_the_hold_reports_as_the_reference(tmp_path: Path) -> None:
     """``check --engine fast`` under ``r1_velocity_hold`` gives the reference engine's report (the
-    same classes and counts) on the bundled trace."""
+    same classes and counts) on the bundled trace (its worst cases written under ``tmp_path``)."""
     params = tmp_path / "hold.toml"
     params.write_text("r1_velocity_hold = true\n")
     trace = Path(__file__).resolve().parents[1] / "examples" / "traces" / "departures.jsonl"
     reports = []
     for engine in ("fast", "reference"):
+        worst = str(tmp_path / f"worst-{engine}")
         cmd = ["check", str(trace), "--engine", engine, "--params", str(params), "--json"]
-        out = subprocess.run(
-            [sys.executable, "-m", "nsguard_ref", *cmd], capture_output=True, text=True, timeout=300
-        )
+        cmd += ["--worst-dir", worst]
+        argv = [sys.executable, "-m", "nsguard_ref", *cmd]
+        out = subprocess.run(argv, capture_output=True, text=True, timeout=300, cwd=tmp_path)
         assert out.returncode in (0, 1), out.stderr
         reports.append(json.loads(out.stdout))
     fast, ref = reports
