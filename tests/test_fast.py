@@ -122,6 +122,29 @@ def assert_state_agrees(ref: GuardState, fast: FastState, i: int, where: str = "
     assert int(fast.steps[i]) == ref.steps and fast.episode[i] == ref.episode
 
 
+def assert_lanes_agree_step_by_step(profile: str, seqs: Sequence[Sequence[Scene]]) -> None:
+    """Episodes of equal length as the lanes of step_batch, one call per step: every lane equals
+    its own reference at every step, decision and R1 memory."""
+    state: FastState | None = None
+    refs = [GuardState() for _ in seqs]
+    for k in range(len(seqs[0])):
+        d, state = FAST[profile].step_batch(pack([s[k] for s in seqs]), state)
+        for i, s in enumerate(seqs):
+            ref, refs[i] = REF[profile].step(s[k], refs[i])
+            assert_lane_agrees(ref, d, i, s[k], f"{profile} lane {i} step {k}")
+            assert_state_agrees(refs[i], state, i, f"{profile} lane {i} step {k}")
+
+
+def assert_episode_agrees(profile: str, seq: Sequence[Scene]) -> None:
+    """One episode through run_episode: every step, and the final R1 memory, equal the reference's."""
+    ref_state = GuardState()
+    d, state = FAST[profile].run_episode(seq)
+    for j, sc in enumerate(seq):
+        ref, ref_state = REF[profile].step(sc, ref_state)
+        assert_lane_agrees(ref, d, j, sc, f"{profile} step {j}")
+    assert_state_agrees(ref_state, state, 0, f"{profile} run_episode end")
+
+
 def check_batch(scs: Sequence[Scene], profile: str) -> float:
     """Step ``scs`` as one batch (fresh state) and compare every lane with the reference."""
     d, _ = FAST[profile].step_batch(pack(scs))
@@ -476,12 +499,7 @@ def test_run_episode_coasts_and_recovers_like_the_reference(seq: list[Scene], pr
 
     Known-answer twin: :func:`test_known_answer_coast_shrinks_the_gap_then_lets_go`.
     """
-    ref_state = GuardState()
-    d, state = FAST[profile].run_episode(seq)
-    for j, sc in enumerate(seq):
-        ref, ref_state = REF[profile].step(sc, ref_state)
-        assert_lane_agrees(ref, d, j, sc, f"{profile} step {j}")
-    assert_state_agrees(ref_state, state, 0)
+    assert_episode_agrees(profile, seq)
 
 
 @SETTINGS
@@ -493,14 +511,7 @@ def test_parallel_episodes_step_together_like_separate_references(data: st.DataO
     """
     length = data.draw(st.integers(1, 16))
     seqs = data.draw(st.lists(coast_sequences(length), min_size=1, max_size=4))
-    state: FastState | None = None
-    refs = [GuardState() for _ in seqs]
-    for k in range(length):
-        d, state = FAST[profile].step_batch(pack([s[k] for s in seqs]), state)
-        for i, s in enumerate(seqs):
-            ref, refs[i] = REF[profile].step(s[k], refs[i])
-            assert_lane_agrees(ref, d, i, s[k], f"{profile} lane {i} step {k}")
-            assert_state_agrees(refs[i], state, i, f"lane {i} step {k}")
+    assert_lanes_agree_step_by_step(profile, seqs)
 
 
 @st.composite
@@ -539,20 +550,8 @@ def test_the_velocity_hold_agrees_with_the_reference_lane_by_lane_and_over_an_ep
     ``tests/test_r1_perception.py`` (also run on the fast guard there)."""
     length = data.draw(st.integers(2, 12))
     seqs = data.draw(st.lists(flickering_radar_sequences(length), min_size=1, max_size=4))
-    state: FastState | None = None
-    refs = [GuardState() for _ in seqs]
-    for k in range(length):
-        d, state = FAST[HOLD].step_batch(pack([s[k] for s in seqs]), state)
-        for i, s in enumerate(seqs):
-            ref, refs[i] = REF[HOLD].step(s[k], refs[i])
-            assert_lane_agrees(ref, d, i, s[k], f"hold lane {i} step {k}")
-            assert_state_agrees(refs[i], state, i, f"hold lane {i} step {k}")
-    d, one = FAST[HOLD].run_episode(seqs[0])
-    ref_state = GuardState()
-    for k, sc in enumerate(seqs[0]):
-        ref, ref_state = REF[HOLD].step(sc, ref_state)
-        assert_lane_agrees(ref, d, k, sc, f"hold run_episode step {k}")
-    assert_state_agrees(ref_state, one, 0, "hold run_episode end")
+    assert_lanes_agree_step_by_step(HOLD, seqs)
+    assert_episode_agrees(HOLD, seqs[0])
 
 
 def test_known_answer_coast_shrinks_the_gap_then_lets_go() -> None:

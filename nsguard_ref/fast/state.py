@@ -136,11 +136,6 @@ class FastState:
         for f in _STATE_FIELDS:
             getattr(self, f)[index] = getattr(part, f)
 
-    @staticmethod
-    def concatenate(parts: Sequence[FastState]) -> FastState:
-        """Join states of consecutive lane ranges."""
-        return FastState(*(np.concatenate([getattr(p, f) for p in parts]) for f in _STATE_FIELDS))
-
 
 @dataclass(frozen=True, eq=False)
 class BatchDecision:
